@@ -6,3 +6,4 @@
 pub mod arch;
 pub mod ddpg;
 pub mod env;
+pub mod cli;

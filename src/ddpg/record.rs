@@ -1,0 +1,35 @@
+//! The per-epoch record of a run: what the store writes as one Parquet row per epoch.
+
+use serde::{Deserialize, Serialize};
+
+/// One epoch (1000 env steps, 20 cycles) of one run, as logged after its evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    /// 1-based epoch number.
+    pub epoch: u32,
+    /// Training-env steps so far (1000 x epoch).
+    pub step: u64,
+    /// Mean undiscounted return of the evaluation episodes run after this epoch.
+    pub eval_return: f64,
+    /// Each evaluation episode's return.
+    pub eval_returns: Vec<f64>,
+    /// Each evaluation episode's length.
+    pub eval_lengths: Vec<u32>,
+    /// Running mean return of all training episodes finished so far (as the original logs it;
+    /// NaN before the first episode ends).
+    pub rollout_return: f64,
+    /// Training episodes finished so far.
+    pub rollout_episodes: u32,
+    /// Mean actor loss (-Q) over this epoch's gradient steps.
+    pub actor_loss: f64,
+    /// Mean critic loss (TD error squared plus L2) over this epoch's gradient steps.
+    pub critic_loss: f64,
+    /// Mean Q(s, a) of the critic over this epoch's training batches.
+    pub q_mean: f64,
+    /// Parameter-noise sigma at the end of the epoch.
+    pub param_noise_sigma: f64,
+    /// Mean action-space distance of this epoch's last cycle's adaptations (NaN if none).
+    pub param_noise_distance: f64,
+    /// Wall-clock seconds since the run started, evaluation included (volatile).
+    pub wall_s: f64,
+}
