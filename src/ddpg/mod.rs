@@ -1,5 +1,17 @@
 //! DDPG with adaptive parameter-space noise, as the original authors' code ran it.
+//!
+//! Roles as in Acme: the behaviour policy (perturbed actor, [`noise`]), the [`learner`]
+//! (updates), and the loop ([`trainer`]: rollouts, training, evaluation).
 mod config;
+pub mod eval;
+pub mod learner;
+pub mod memory;
+pub mod noise;
+pub mod normalizer;
 mod record;
+pub mod rng;
+pub mod trainer;
+
 pub use config::{DdpgConfig, NoiseRefresh, ParamNoiseConfig};
 pub use record::EpochRecord;
+pub use trainer::{Flow, MemorySink, RunSetup, RunSink, Trainer, TrainerSnapshot, TrainError};

@@ -1,0 +1,59 @@
+# wsrl: the two commands are `just demo` and `just test`; `just reproduce [PROFILE]` is the study.
+
+set shell := ["bash", "-euo", "pipefail", "-c"]
+
+root := justfile_directory()
+deps := env_var_or_default("WSRL_DEPS", root / ".deps")
+export CARGO_TARGET_DIR := env_var_or_default("CARGO_TARGET_DIR", env_var("HOME") / ".cache/wsrl-target")
+export MUJOCO_DYNAMIC_LINK_DIR := deps / "mujoco/lib"
+export WSRL_ASSETS := deps / "assets"
+export WSRL_DEPS := deps
+bin := CARGO_TARGET_DIR / "release/wsrl"
+
+default:
+    @just --list
+
+# Fetch MuJoCo 3.17.0 and the robot models from PyPI into .deps/ (idempotent, <1 s when done).
+setup:
+    @python3 scripts/setup.py
+
+# The Python venv (mujoco, gymnasium, scipy, rliable) the parity and statistics tests compare against.
+setup-venv: setup
+    @python3 scripts/setup.py --venv
+
+# Build the release binary.
+build: setup
+    cargo build --release --quiet
+
+# Run the smoke grid and write its HTML report to reports/smoke/.
+demo: build
+    {{bin}} grid run experiments/smoke.toml
+    {{bin}} report experiments/smoke.toml --out reports/smoke
+    @echo "report: {{root}}/reports/smoke/index.html"
+
+# The whole default test suite (unit, integration, parity, golden snapshots).
+test: setup-venv
+    cargo test --quiet --no-fail-fast 2>&1
+
+# The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale).
+reproduce PROFILE="paper": build
+    for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}} --dry-run; done
+    for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}}; done
+    {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
+
+# Long learning checks (real training, 3 seeds x 100 epochs); not in the default suite.
+learn-check: setup
+    cargo test --release --quiet --test learning -- --ignored --nocapture --test-threads 1
+
+# Benchmarks: env overhead, DDPG update efficiency, training throughput.
+bench: build
+    {{bin}} bench env
+    {{bin}} bench update --env Ant-v2 --arch baseline
+    {{bin}} bench train --env Ant-v2 --arch baseline --steps 20000
+    {{bin}} bench train --env HalfCheetah-v2 --arch baseline --steps 20000
+
+# Format, lint and test, as before every commit.
+check: setup-venv
+    cargo fmt --check
+    cargo clippy --all-targets --quiet -- -D warnings
+    just test

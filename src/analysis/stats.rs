@@ -1,0 +1,255 @@
+//! Statistics of per-seed final performance: percentiles, interquartile mean with a
+//! percentile-bootstrap interval, Welch's t-test, a permutation test and the probability of
+//! improvement. Distributions come from `statrs`; the resampling is written here because it is
+//! a few lines over a seeded ChaCha stream, which keeps every number reproducible.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+/// Seed of every bootstrap and permutation stream (fixed, so reports are reproducible).
+pub const BOOTSTRAP_SEED: u64 = 20180322;
+/// Bootstrap resamples.
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+
+/// Mean of a slice (NaN when empty).
+pub fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+/// Sample variance with n - 1 in the denominator.
+pub fn variance(x: &[f64]) -> f64 {
+    let m = mean(x);
+    x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() as f64 - 1.0)
+}
+
+/// The q-th percentile (0..=100) with linear interpolation between order statistics
+/// (NumPy's and pandas' default).
+pub fn percentile(x: &[f64], q: f64) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = x.to_vec();
+    s.sort_by(f64::total_cmp);
+    percentile_sorted(&s, q)
+}
+
+fn percentile_sorted(s: &[f64], q: f64) -> f64 {
+    let pos = q / 100.0 * (s.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    s[lo] + (s[hi] - s[lo]) * (pos - lo as f64)
+}
+
+/// Interquartile mean as rliable defines it: `scipy.stats.trim_mean(x, 0.25)`, the mean of
+/// the values left after cutting floor(0.25 n) from each end of the sorted sample.
+pub fn iqm(x: &[f64]) -> f64 {
+    let mut s = x.to_vec();
+    s.sort_by(f64::total_cmp);
+    let cut = (0.25 * s.len() as f64).floor() as usize;
+    mean(&s[cut..s.len() - cut])
+}
+
+/// A point estimate with a 95% interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interval {
+    /// The estimate on the full sample.
+    pub point: f64,
+    /// 2.5th percentile of the bootstrap distribution.
+    pub lo: f64,
+    /// 97.5th percentile of the bootstrap distribution.
+    pub hi: f64,
+}
+
+/// IQM with a 95% percentile-bootstrap interval, resampling seeds with replacement.
+pub fn iqm_ci(x: &[f64]) -> Interval {
+    let mut rng = ChaCha8Rng::seed_from_u64(BOOTSTRAP_SEED);
+    let mut buf = vec![0.0; x.len()];
+    let mut stats: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            for b in buf.iter_mut() {
+                *b = x[rng.random_range(0..x.len())];
+            }
+            iqm(&buf)
+        })
+        .collect();
+    stats.sort_by(f64::total_cmp);
+    Interval { point: iqm(x), lo: percentile_sorted(&stats, 2.5), hi: percentile_sorted(&stats, 97.5) }
+}
+
+/// P(X > Y) + 0.5 P(X = Y) over all pairs: the probability that a run of X beats a run of Y.
+pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for a in x {
+        for b in y {
+            s += if a > b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    s / (x.len() * y.len()) as f64
+}
+
+/// Probability of improvement with a 95% interval, resampling each sample independently
+/// (a stratified bootstrap, as rliable does for two algorithms on one task).
+pub fn probability_of_improvement_ci(x: &[f64], y: &[f64]) -> Interval {
+    let mut rng = ChaCha8Rng::seed_from_u64(BOOTSTRAP_SEED);
+    let (mut bx, mut by) = (vec![0.0; x.len()], vec![0.0; y.len()]);
+    let mut stats: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            for b in bx.iter_mut() {
+                *b = x[rng.random_range(0..x.len())];
+            }
+            for b in by.iter_mut() {
+                *b = y[rng.random_range(0..y.len())];
+            }
+            probability_of_improvement(&bx, &by)
+        })
+        .collect();
+    stats.sort_by(f64::total_cmp);
+    Interval {
+        point: probability_of_improvement(x, y),
+        lo: percentile_sorted(&stats, 2.5),
+        hi: percentile_sorted(&stats, 97.5),
+    }
+}
+
+/// Result of a two-sample test of a difference of means.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TwoSample {
+    /// mean(x) - mean(y).
+    pub diff: f64,
+    /// Test statistic (t for Welch; the difference for the permutation test).
+    pub statistic: f64,
+    /// Two-sided p-value.
+    pub p: f64,
+}
+
+/// Welch's unequal-variance t-test, two-sided (as `scipy.stats.ttest_ind(equal_var=False)`).
+/// NaN p-value when either sample has fewer than two values or both variances are zero.
+pub fn welch(x: &[f64], y: &[f64]) -> TwoSample {
+    let diff = mean(x) - mean(y);
+    if x.len() < 2 || y.len() < 2 {
+        return TwoSample { diff, statistic: f64::NAN, p: f64::NAN };
+    }
+    let (vx, vy) = (variance(x) / x.len() as f64, variance(y) / y.len() as f64);
+    let se = (vx + vy).sqrt();
+    let t = diff / se;
+    let df = (vx + vy).powi(2) / (vx.powi(2) / (x.len() as f64 - 1.0) + vy.powi(2) / (y.len() as f64 - 1.0));
+    let p = match StudentsT::new(0.0, 1.0, df) {
+        Ok(dist) if t.is_finite() => 2.0 * dist.cdf(-t.abs()),
+        _ => f64::NAN,
+    };
+    TwoSample { diff, statistic: t, p }
+}
+
+/// Two-sided permutation test of the difference of means: exact over all splits when there are
+/// at most `BOOTSTRAP_RESAMPLES` of them, else Monte Carlo with that many seeded shuffles.
+pub fn permutation_test(x: &[f64], y: &[f64]) -> TwoSample {
+    let diff = mean(x) - mean(y);
+    let pooled: Vec<f64> = x.iter().chain(y).copied().collect();
+    let (n, k) = (pooled.len(), x.len());
+    let total: f64 = pooled.iter().sum();
+    let observed = diff.abs() - 1e-9 * diff.abs().max(1.0);
+    let stat = |sum_x: f64| (sum_x / k as f64 - (total - sum_x) / (n - k) as f64).abs();
+    let splits = binomial(n, k);
+    let (mut hits, mut count) = (0u64, 0u64);
+    if splits <= BOOTSTRAP_RESAMPLES as f64 {
+        let mut idx: Vec<usize> = (0..k).collect();
+        loop {
+            let s: f64 = idx.iter().map(|&i| pooled[i]).sum();
+            hits += u64::from(stat(s) >= observed);
+            count += 1;
+            if !next_combination(&mut idx, n) {
+                break;
+            }
+        }
+    } else {
+        let mut rng = ChaCha8Rng::seed_from_u64(BOOTSTRAP_SEED);
+        let mut perm = pooled.clone();
+        for _ in 0..BOOTSTRAP_RESAMPLES {
+            for i in (1..n).rev() {
+                perm.swap(i, rng.random_range(0..=i));
+            }
+            hits += u64::from(stat(perm[..k].iter().sum()) >= observed);
+            count += 1;
+        }
+    }
+    TwoSample { diff, statistic: diff, p: hits as f64 / count as f64 }
+}
+
+fn binomial(n: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+fn next_combination(idx: &mut [usize], n: usize) -> bool {
+    let k = idx.len();
+    let mut i = k;
+    while i > 0 {
+        i -= 1;
+        if idx[i] < n - k + i {
+            idx[i] += 1;
+            for j in i + 1..k {
+                idx[j] = idx[j - 1] + 1;
+            }
+            return true;
+        }
+    }
+    false
+}
+
+/// Trailing rolling mean over `window` values with at least one value (pandas'
+/// `rolling(window, min_periods=1).mean()`).
+pub fn rolling_mean(x: &[f64], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(x.len());
+    let mut sum = 0.0;
+    for i in 0..x.len() {
+        sum += x[i];
+        if i >= window {
+            sum -= x[i - window];
+        }
+        out.push(sum / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentile_interpolates_linearly() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(percentile(&x, 25.0), 1.75);
+        assert_eq!(percentile(&x, 50.0), 2.5);
+        assert_eq!(percentile(&x, 100.0), 4.0);
+    }
+
+    #[test]
+    fn iqm_trims_a_quarter_each_side() {
+        // n = 10: cut 2 from each end.
+        let x = [10.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, -100.0];
+        assert_eq!(iqm(&x), (2.0 + 3.0 + 4.0 + 5.0 + 6.0 + 7.0) / 6.0);
+    }
+
+    #[test]
+    fn exact_permutation_counts_every_split() {
+        // x = {3, 4}, y = {1, 2}: of the 6 splits, 2 are as extreme (the observed and its mirror).
+        let t = permutation_test(&[3.0, 4.0], &[1.0, 2.0]);
+        assert!((t.p - 2.0 / 6.0).abs() < 1e-12, "{}", t.p);
+    }
+
+    #[test]
+    fn rolling_mean_has_min_periods_one() {
+        assert_eq!(rolling_mean(&[2.0, 4.0, 6.0, 8.0], 2), vec![2.0, 3.0, 5.0, 7.0]);
+    }
+
+    #[test]
+    fn probability_of_improvement_counts_ties_half() {
+        assert_eq!(probability_of_improvement(&[1.0, 3.0], &[1.0, 2.0]), (0.5 + 0.0 + 1.0 + 1.0) / 4.0);
+    }
+}

@@ -1,0 +1,222 @@
+//! The replay memory (`memory.py`, ddpg-spec §9): five parallel FIFO ring buffers of raw
+//! f32 transitions, sampled with replacement from all but the oldest and newest entry.
+
+use rand::Rng;
+
+/// A minibatch of raw (unnormalised) transitions, row-major.
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// Observations before the step, `batch x obs_dim`.
+    pub obs0: Vec<f32>,
+    /// Actions in [-1, 1], `batch x act_dim`.
+    pub actions: Vec<f32>,
+    /// Rewards.
+    pub rewards: Vec<f32>,
+    /// Observations after the step.
+    pub obs1: Vec<f32>,
+    /// 1.0 where the step ended the episode as terminal, else 0.0.
+    pub terminals: Vec<f32>,
+}
+
+/// Fixed-capacity ring buffers; once full the oldest entry is overwritten.
+#[derive(Clone, Debug)]
+pub struct ReplayMemory {
+    capacity: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    start: usize,
+    len: usize,
+    total_added: u64,
+    obs0: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    obs1: Vec<f32>,
+    terminals: Vec<f32>,
+}
+
+impl ReplayMemory {
+    /// Empty memory for `capacity` transitions. Storage grows on demand up to the capacity, so
+    /// a short run does not reserve the gigabytes a full one needs.
+    pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
+        ReplayMemory {
+            capacity,
+            obs_dim,
+            act_dim,
+            start: 0,
+            len: 0,
+            total_added: 0,
+            obs0: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            obs1: Vec::new(),
+            terminals: Vec::new(),
+        }
+    }
+
+    /// Entries currently held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True before the first transition.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Transitions ever appended (the checkpoint log's length).
+    pub fn total_added(&self) -> u64 {
+        self.total_added
+    }
+
+    /// Appends one transition, overwriting the oldest when full.
+    pub fn push(&mut self, obs0: &[f32], action: &[f32], reward: f32, obs1: &[f32], terminal: bool) {
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let t = if terminal { 1.0 } else { 0.0 };
+        if self.len < self.capacity {
+            // Still filling: the slot is the next one in storage order (start == 0).
+            self.obs0.extend_from_slice(obs0);
+            self.actions.extend_from_slice(action);
+            self.rewards.push(reward);
+            self.obs1.extend_from_slice(obs1);
+            self.terminals.push(t);
+            self.len += 1;
+        } else {
+            let i = self.start;
+            self.obs0[i * d..(i + 1) * d].copy_from_slice(obs0);
+            self.actions[i * a..(i + 1) * a].copy_from_slice(action);
+            self.rewards[i] = reward;
+            self.obs1[i * d..(i + 1) * d].copy_from_slice(obs1);
+            self.terminals[i] = t;
+            self.start = (self.start + 1) % self.capacity;
+        }
+        self.total_added += 1;
+    }
+
+    /// Draws `n` indices as NumPy's `random_integers(len - 2, size=n)` did: uniform on
+    /// 1..=len-2 counted from the oldest entry, with replacement. Needs `len >= 3`.
+    pub fn sample_indices(&self, rng: &mut impl Rng, n: usize, out: &mut Vec<usize>) {
+        out.clear();
+        let hi = self.len - 2;
+        out.extend((0..n).map(|_| (self.start + rng.random_range(1..=hi)) % self.capacity));
+    }
+
+    /// Fills `batch` with `n` sampled transitions.
+    pub fn sample(&self, rng: &mut impl Rng, n: usize, idx: &mut Vec<usize>, batch: &mut Batch) {
+        self.sample_indices(rng, n, idx);
+        self.gather(idx, batch);
+    }
+
+    /// Fills only `obs0` with `n` sampled observations (the sigma-adaptation batch).
+    pub fn sample_obs(&self, rng: &mut impl Rng, n: usize, idx: &mut Vec<usize>, out: &mut Vec<f32>) {
+        self.sample_indices(rng, n, idx);
+        let d = self.obs_dim;
+        out.clear();
+        for &i in idx.iter() {
+            out.extend_from_slice(&self.obs0[i * d..(i + 1) * d]);
+        }
+    }
+
+    fn gather(&self, idx: &[usize], b: &mut Batch) {
+        let (d, a) = (self.obs_dim, self.act_dim);
+        b.obs0.clear();
+        b.actions.clear();
+        b.rewards.clear();
+        b.obs1.clear();
+        b.terminals.clear();
+        for &i in idx {
+            b.obs0.extend_from_slice(&self.obs0[i * d..(i + 1) * d]);
+            b.actions.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            b.rewards.push(self.rewards[i]);
+            b.obs1.extend_from_slice(&self.obs1[i * d..(i + 1) * d]);
+            b.terminals.push(self.terminals[i]);
+        }
+    }
+
+    /// The transitions appended since the first `since` ones, oldest first, as columns
+    /// (what a checkpoint adds to the replay log). Only those still held can be returned.
+    pub fn appended_since(&self, since: u64) -> Batch {
+        let new = (self.total_added - since).min(self.len as u64) as usize;
+        let first = self.len - new;
+        let idx: Vec<usize> = (first..self.len).map(|k| (self.start + k) % self.capacity).collect();
+        let mut b = Batch::default();
+        self.gather(&idx, &mut b);
+        b
+    }
+
+    /// Rebuilds a memory from its log: every transition ever appended, oldest first, as
+    /// columns (only the last `capacity` matter).
+    pub fn from_log(capacity: usize, obs_dim: usize, act_dim: usize, log: &Batch, total_added: u64) -> Self {
+        let mut m = ReplayMemory::new(capacity, obs_dim, act_dim);
+        let n = log.rewards.len();
+        for k in 0..n {
+            m.push(
+                &log.obs0[k * obs_dim..(k + 1) * obs_dim],
+                &log.actions[k * act_dim..(k + 1) * act_dim],
+                log.rewards[k],
+                &log.obs1[k * obs_dim..(k + 1) * obs_dim],
+                log.terminals[k] != 0.0,
+            );
+        }
+        m.total_added = total_added;
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn filled(cap: usize, n: usize) -> ReplayMemory {
+        let mut m = ReplayMemory::new(cap, 1, 1);
+        for k in 0..n {
+            let x = k as f32;
+            m.push(&[x], &[x], x, &[x + 0.5], false);
+        }
+        m
+    }
+
+    #[test]
+    fn never_samples_the_oldest_or_newest() {
+        let m = filled(100, 50);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut idx = Vec::new();
+        let mut seen = [false; 50];
+        for _ in 0..200 {
+            m.sample_indices(&mut rng, 128, &mut idx);
+            for &i in &idx {
+                seen[i] = true;
+            }
+        }
+        assert!(!seen[0] && !seen[49]);
+        assert!(seen[1..49].iter().all(|&s| s), "every middle entry drawn");
+    }
+
+    #[test]
+    fn ring_overwrites_oldest_and_counts_from_it() {
+        let m = filled(10, 25);
+        assert_eq!(m.len(), 10);
+        // Oldest held is 15, newest 24: indices count from 15, so 15 and 24 are excluded.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut b = Batch::default();
+        let mut idx = Vec::new();
+        for _ in 0..50 {
+            m.sample(&mut rng, 64, &mut idx, &mut b);
+            assert!(b.obs0.iter().all(|&x| (16.0..=23.0).contains(&x)), "{:?}", b.obs0);
+        }
+    }
+
+    #[test]
+    fn log_round_trip_rebuilds_the_same_memory() {
+        let m = filled(10, 25);
+        let log = filled(100, 25).appended_since(0);
+        let r = ReplayMemory::from_log(10, 1, 1, &log, 25);
+        let (mut a, mut b) = (Batch::default(), Batch::default());
+        let mut idx = Vec::new();
+        m.sample(&mut rand_chacha::ChaCha8Rng::seed_from_u64(3), 32, &mut idx, &mut a);
+        r.sample(&mut rand_chacha::ChaCha8Rng::seed_from_u64(3), 32, &mut idx, &mut b);
+        assert_eq!(a.obs0, b.obs0);
+        assert_eq!(a.obs1, b.obs1);
+        assert_eq!(m.appended_since(20).rewards, vec![20.0, 21.0, 22.0, 23.0, 24.0]);
+    }
+}

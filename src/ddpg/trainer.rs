@@ -1,0 +1,490 @@
+//! The training loop of the original (`training.py`, ddpg-spec §10): epochs of 20 cycles, each
+//! a 50-step rollout of the perturbed actor followed by 25 gradient steps, then evaluation.
+//!
+//! The trainer knows nothing of files: after each epoch it hands the record to a
+//! [`RunSink`], which may take a [`TrainerSnapshot`] (plus the new replay entries) to
+//! checkpoint, or stop the run.
+
+use std::time::Instant;
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::eval::evaluate;
+use super::learner::{Learner, LearnerState, UpdateStats};
+use super::memory::{Batch, ReplayMemory};
+use super::noise::{AdaptiveParamNoise, action_distance};
+use super::normalizer::ObsNormalizer;
+use super::rng::{self, Purpose, StreamPos};
+use super::{DdpgConfig, EpochRecord, NoiseRefresh};
+use crate::arch::Arch;
+use crate::env::{Env, EnvError, EnvState, Robot, make_env};
+use crate::nn::{Actor, ActorWorkspace, Critic};
+
+/// What one run is: robot, architecture, hyperparameters and seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSetup {
+    /// The robot.
+    pub robot: Robot,
+    /// The actor architecture.
+    pub arch: Arch,
+    /// All hyperparameters.
+    pub cfg: DdpgConfig,
+    /// The seed every stream derives from (see [`rng::original_seed`]).
+    pub seed: u64,
+}
+
+/// Why training stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The environment could not be built or restored.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The architecture does not fit the robot.
+    #[error("{0}")]
+    Layout(String),
+    /// A loss, parameter or observation became NaN or infinite.
+    #[error("diverged at epoch {epoch}: {reason}")]
+    Diverged {
+        /// The epoch in which it was detected.
+        epoch: u32,
+        /// What was not finite.
+        reason: String,
+    },
+    /// A checkpoint does not fit this run.
+    #[error("checkpoint does not fit this run: {0}")]
+    Snapshot(String),
+}
+
+/// What the sink tells the loop after an epoch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    /// Go on.
+    Continue,
+    /// Stop now (interrupted); the sink has already checkpointed if it wanted to.
+    Stop,
+}
+
+/// Receives each epoch's record; wired to the store by the grid, to memory in tests.
+pub trait RunSink {
+    /// Called after each epoch's evaluation.
+    fn on_epoch(&mut self, trainer: &Trainer, record: &EpochRecord) -> Flow;
+}
+
+/// Everything but the replay memory needed to continue a run bit-identically.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainerSnapshot {
+    /// The run this belongs to.
+    pub setup: RunSetup,
+    /// Epochs completed.
+    pub epoch: u32,
+    /// Training env steps done.
+    pub total_steps: u64,
+    /// Networks, targets, optimisers.
+    pub learner: LearnerState,
+    /// The behaviour (perturbed) actor as last refreshed.
+    pub perturbed: Vec<f32>,
+    /// Observation statistics.
+    pub normalizer: ObsNormalizer,
+    /// Parameter-noise sigma.
+    pub noise: AdaptiveParamNoise,
+    /// Replay entries ever appended (the log must hold exactly these).
+    pub replay_total: u64,
+    /// Random stream positions: replay, noise, train env, eval env.
+    pub streams: [StreamPos; 4],
+    /// Physics of the training env mid-episode.
+    pub train_env: EnvState,
+    /// The current training observation.
+    pub obs: Vec<f64>,
+    /// Return and length of the running training episode.
+    pub episode: (f64, u32),
+    /// Finished training episodes and the sum of their returns.
+    pub episodes_done: (u32, f64),
+    /// Wall seconds spent before this snapshot.
+    pub wall_s: f64,
+}
+
+/// One run's complete mutable state.
+pub struct Trainer {
+    setup: RunSetup,
+    learner: Learner,
+    perturbed: Vec<f32>,
+    adaptive: Vec<f32>,
+    normalizer: ObsNormalizer,
+    noise: AdaptiveParamNoise,
+    memory: ReplayMemory,
+    replay_rng: ChaCha8Rng,
+    noise_rng: ChaCha8Rng,
+    train_env_rng: ChaCha8Rng,
+    eval_env_rng: ChaCha8Rng,
+    env: Box<dyn Env>,
+    eval_env: Box<dyn Env>,
+    obs: Vec<f64>,
+    episode: (f64, u32),
+    episodes_done: (u32, f64),
+    epoch: u32,
+    total_steps: u64,
+    wall_before: f64,
+    started: Instant,
+    buf: Buffers,
+}
+
+/// Preallocated per-step and per-update buffers.
+struct Buffers {
+    act_ws: ActorWorkspace,
+    adapt_ws: ActorWorkspace,
+    obs32: Vec<f32>,
+    norm1: Vec<f32>,
+    action: Vec<f32>,
+    env_action: Vec<f64>,
+    next_obs: Vec<f64>,
+    next32: Vec<f32>,
+    batch: Batch,
+    idx: Vec<usize>,
+    adapt_obs: Vec<f32>,
+    adapt_norm: Vec<f32>,
+    adapt_mu: Vec<f32>,
+}
+
+fn networks(setup: &RunSetup) -> Result<(Actor, Critic), TrainError> {
+    let cfg = &setup.cfg;
+    let layout = crate::arch::layout(setup.arch, setup.robot, cfg).map_err(|e| TrainError::Layout(e.to_string()))?;
+    let eps = cfg.layer_norm_eps as f32;
+    let actor = Actor::new(layout, cfg.layer_norm, eps);
+    let critic = Critic::new(setup.robot.obs_dim(), setup.robot.act_dim(), cfg.critic_width, cfg.layer_norm, eps);
+    Ok((actor, critic))
+}
+
+impl Trainer {
+    /// A fresh run: initial weights from the run seed, targets equal to the online nets, the
+    /// behaviour actor perturbed with the initial sigma, the training env reset.
+    pub fn new(setup: RunSetup) -> Result<Self, TrainError> {
+        let (actor, critic) = networks(&setup)?;
+        let mut init = rng::stream(setup.seed, Purpose::Init);
+        let actor_params = actor.init_params(&mut init);
+        let critic_params = critic.init_params(&mut init);
+        let learner = Learner::new(actor, critic, actor_params, critic_params, &setup.cfg);
+        let mut t = Self::assemble(setup, learner)?;
+        t.refresh_perturbed();
+        let mut obs = std::mem::take(&mut t.obs);
+        t.env.reset(&mut t.train_env_rng, &mut obs);
+        t.obs = obs;
+        Ok(t)
+    }
+
+    /// Continues a run from a snapshot and the replay log it covers.
+    pub fn from_snapshot(snap: TrainerSnapshot, replay_log: &Batch) -> Result<Self, TrainError> {
+        let setup = snap.setup.clone();
+        let (actor, critic) = networks(&setup)?;
+        if snap.learner.actor.len() != actor.num_params() || snap.learner.critic.len() != critic.num_params() {
+            return Err(TrainError::Snapshot("parameter counts differ from the architecture".into()));
+        }
+        if replay_log.rewards.len() as u64 != snap.replay_total.min(setup.cfg.memory_limit as u64) {
+            return Err(TrainError::Snapshot(format!(
+                "replay log holds {} transitions, snapshot expects {}",
+                replay_log.rewards.len(),
+                snap.replay_total
+            )));
+        }
+        let learner = Learner::from_state(actor, critic, snap.learner, &setup.cfg);
+        let mut t = Self::assemble(setup, learner)?;
+        let seed = t.setup.seed;
+        t.memory = ReplayMemory::from_log(
+            t.setup.cfg.memory_limit,
+            t.setup.robot.obs_dim(),
+            t.setup.robot.act_dim(),
+            replay_log,
+            snap.replay_total,
+        );
+        t.perturbed = snap.perturbed;
+        t.normalizer = snap.normalizer;
+        t.normalizer.refresh();
+        t.noise = snap.noise;
+        t.replay_rng = rng::restore(seed, Purpose::Replay, snap.streams[0]);
+        t.noise_rng = rng::restore(seed, Purpose::Noise, snap.streams[1]);
+        t.train_env_rng = rng::restore(seed, Purpose::TrainEnv, snap.streams[2]);
+        t.eval_env_rng = rng::restore(seed, Purpose::EvalEnv, snap.streams[3]);
+        t.env.restore_state(&snap.train_env)?;
+        t.obs = snap.obs;
+        t.episode = snap.episode;
+        t.episodes_done = snap.episodes_done;
+        t.epoch = snap.epoch;
+        t.total_steps = snap.total_steps;
+        t.wall_before = snap.wall_s;
+        Ok(t)
+    }
+
+    fn assemble(setup: RunSetup, learner: Learner) -> Result<Self, TrainError> {
+        let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
+        let cfg = &setup.cfg;
+        let seed = setup.seed;
+        let n_actor = learner.actor.num_params();
+        let buf = Buffers {
+            act_ws: learner.actor.workspace(1),
+            adapt_ws: learner.actor.workspace(cfg.batch_size),
+            obs32: vec![0.0; d],
+            norm1: vec![0.0; d],
+            action: vec![0.0; a],
+            env_action: vec![0.0; a],
+            next_obs: vec![0.0; d],
+            next32: vec![0.0; d],
+            batch: Batch::default(),
+            idx: Vec::with_capacity(cfg.batch_size),
+            adapt_obs: Vec::with_capacity(cfg.batch_size * d),
+            adapt_norm: vec![0.0; cfg.batch_size * d],
+            adapt_mu: vec![0.0; cfg.batch_size * a],
+        };
+        Ok(Trainer {
+            perturbed: learner.state.actor.clone(),
+            adaptive: vec![0.0; n_actor],
+            normalizer: ObsNormalizer::new(d, cfg.obs_clip, cfg.normalize_observations),
+            noise: AdaptiveParamNoise::new(&cfg.param_noise),
+            memory: ReplayMemory::new(cfg.memory_limit, d, a),
+            replay_rng: rng::stream(seed, Purpose::Replay),
+            noise_rng: rng::stream(seed, Purpose::Noise),
+            train_env_rng: rng::stream(seed, Purpose::TrainEnv),
+            eval_env_rng: rng::stream(seed, Purpose::EvalEnv),
+            env: Box::new(make_env(setup.robot, None)?),
+            eval_env: Box::new(make_env(setup.robot, None)?),
+            obs: vec![0.0; d],
+            episode: (0.0, 0),
+            episodes_done: (0, 0.0),
+            epoch: 0,
+            total_steps: 0,
+            wall_before: 0.0,
+            started: Instant::now(),
+            learner,
+            setup,
+            buf,
+        })
+    }
+
+    /// The run this trainer executes.
+    pub fn setup(&self) -> &RunSetup {
+        &self.setup
+    }
+
+    /// Epochs completed so far.
+    pub fn epoch(&self) -> u32 {
+        self.epoch
+    }
+
+    /// The online actor's parameters.
+    pub fn actor_params(&self) -> &[f32] {
+        &self.learner.state.actor
+    }
+
+    /// All network parameters (actor, actor target, critic, critic target), for checksums.
+    pub fn learner_state(&self) -> &LearnerState {
+        &self.learner.state
+    }
+
+    /// Current parameter-noise sigma.
+    pub fn sigma(&self) -> f64 {
+        self.noise.sigma
+    }
+
+    /// Replay transitions appended after the first `since` (for incremental checkpoints).
+    pub fn replay_since(&self, since: u64) -> Batch {
+        self.memory.appended_since(since)
+    }
+
+    /// A snapshot of everything but the replay memory.
+    pub fn snapshot(&self) -> TrainerSnapshot {
+        TrainerSnapshot {
+            setup: self.setup.clone(),
+            epoch: self.epoch,
+            total_steps: self.total_steps,
+            learner: self.learner.state.clone(),
+            perturbed: self.perturbed.clone(),
+            normalizer: self.normalizer.clone(),
+            noise: self.noise.clone(),
+            replay_total: self.memory.total_added(),
+            streams: [
+                rng::save(&self.replay_rng),
+                rng::save(&self.noise_rng),
+                rng::save(&self.train_env_rng),
+                rng::save(&self.eval_env_rng),
+            ],
+            train_env: self.env.save_state(),
+            obs: self.obs.clone(),
+            episode: self.episode,
+            episodes_done: self.episodes_done,
+            wall_s: self.wall_s(),
+        }
+    }
+
+    fn wall_s(&self) -> f64 {
+        self.wall_before + self.started.elapsed().as_secs_f64()
+    }
+
+    fn refresh_perturbed(&mut self) {
+        let infos = self.learner.actor.params_info();
+        self.noise.perturb(&self.learner.state.actor, infos, &mut self.perturbed, &mut self.noise_rng);
+    }
+
+    /// One rollout step of the perturbed actor; stores the transition.
+    fn rollout_step(&mut self) -> Result<(), TrainError> {
+        let b = &mut self.buf;
+        let high = self.setup.robot.action_high();
+        for (o, &x) in b.obs32.iter_mut().zip(&self.obs) {
+            *o = x as f32;
+        }
+        self.normalizer.normalize(&b.obs32, &mut b.norm1);
+        let mu = self.learner.actor.forward(&self.perturbed, &b.norm1, 1, &mut b.act_ws);
+        for ((a, e), &m) in b.action.iter_mut().zip(&mut b.env_action).zip(mu) {
+            *a = m.clamp(-1.0, 1.0);
+            *e = f64::from(*a) * high;
+        }
+        let step = self.env.step(&b.env_action, &mut b.next_obs);
+        if !step.reward.is_finite() || b.next_obs.iter().any(|x| !x.is_finite()) {
+            return Err(self.diverged("observation or reward not finite"));
+        }
+        for (o, &x) in b.next32.iter_mut().zip(&b.next_obs) {
+            *o = x as f32;
+        }
+        let done = step.terminated || step.truncated;
+        let terminal = step.terminated || (step.truncated && self.setup.cfg.timeout_terminal);
+        let reward = (step.reward * self.setup.cfg.reward_scale) as f32;
+        self.memory.push(&b.obs32, &b.action, reward, &b.next32, terminal);
+        self.normalizer.update(&b.obs32);
+        std::mem::swap(&mut self.obs, &mut b.next_obs);
+        self.episode.0 += step.reward;
+        self.episode.1 += 1;
+        self.total_steps += 1;
+        if done {
+            self.episodes_done.0 += 1;
+            self.episodes_done.1 += self.episode.0;
+            self.episode = (0.0, 0);
+            self.refresh_perturbed();
+            let mut obs = std::mem::take(&mut self.obs);
+            self.env.reset(&mut self.train_env_rng, &mut obs);
+            self.obs = obs;
+        }
+        Ok(())
+    }
+
+    /// Measures the action distance of a freshly perturbed copy on a sampled batch and
+    /// adapts sigma (ddpg-spec §8).
+    fn adapt_noise(&mut self) -> f64 {
+        let n = self.setup.cfg.batch_size;
+        let b = &mut self.buf;
+        self.memory.sample_obs(&mut self.replay_rng, n, &mut b.idx, &mut b.adapt_obs);
+        self.normalizer.normalize(&b.adapt_obs, &mut b.adapt_norm);
+        let infos = self.learner.actor.params_info();
+        self.noise.perturb(&self.learner.state.actor, infos, &mut self.adaptive, &mut self.noise_rng);
+        let mu = self.learner.actor.forward(&self.learner.state.actor, &b.adapt_norm, n, &mut b.adapt_ws);
+        b.adapt_mu.copy_from_slice(mu);
+        let mu_tilde = self.learner.actor.forward(&self.adaptive, &b.adapt_norm, n, &mut b.adapt_ws);
+        let distance = action_distance(&b.adapt_mu, mu_tilde);
+        self.noise.adapt(distance);
+        distance
+    }
+
+    fn train_step(&mut self) -> UpdateStats {
+        let n = self.setup.cfg.batch_size;
+        let b = &mut self.buf;
+        self.memory.sample(&mut self.replay_rng, n, &mut b.idx, &mut b.batch);
+        // Raw observations are stored; they are normalised with the current statistics.
+        self.normalizer.normalize_in_place(&mut b.batch.obs0);
+        self.normalizer.normalize_in_place(&mut b.batch.obs1);
+        self.learner.update(&b.batch)
+    }
+
+    fn diverged(&self, reason: &str) -> TrainError {
+        TrainError::Diverged { epoch: self.epoch + 1, reason: reason.to_string() }
+    }
+
+    /// Runs one epoch (cycles of rollout and training) and its evaluation.
+    pub fn run_epoch(&mut self) -> Result<EpochRecord, TrainError> {
+        let cfg = self.setup.cfg.clone();
+        let (mut sum, mut updates) = (UpdateStats::default(), 0usize);
+        let mut last_cycle_distances = Vec::new();
+        for _ in 0..cfg.cycles_per_epoch {
+            if cfg.param_noise.refresh == NoiseRefresh::Cycle {
+                self.refresh_perturbed();
+            }
+            for _ in 0..cfg.rollout_steps {
+                self.rollout_step()?;
+            }
+            last_cycle_distances.clear();
+            for i in 0..cfg.train_steps {
+                if self.memory.len() >= cfg.batch_size && i % cfg.param_noise.adaptation_interval == 0 {
+                    last_cycle_distances.push(self.adapt_noise());
+                }
+                // The sampling rule needs three entries; the original never trains on fewer.
+                if self.memory.len() < 3 {
+                    continue;
+                }
+                let s = self.train_step();
+                if !(s.actor_loss.is_finite() && s.critic_loss.is_finite()) {
+                    return Err(self.diverged("actor or critic loss not finite"));
+                }
+                sum.actor_loss += s.actor_loss;
+                sum.critic_loss += s.critic_loss;
+                sum.q_mean += s.q_mean;
+                updates += 1;
+            }
+        }
+        if self.learner.state.actor.iter().chain(&self.learner.state.critic).any(|p| !p.is_finite()) {
+            return Err(self.diverged("network parameter not finite"));
+        }
+        let eval = evaluate(
+            self.eval_env.as_mut(),
+            &mut self.eval_env_rng,
+            &self.learner.actor,
+            &self.learner.state.actor,
+            &self.normalizer,
+            self.setup.robot.action_high(),
+            cfg.eval_episodes,
+            &mut self.buf.act_ws,
+        );
+        self.epoch += 1;
+        let k = updates.max(1) as f64;
+        let (episodes, return_sum) = self.episodes_done;
+        Ok(EpochRecord {
+            epoch: self.epoch,
+            step: self.total_steps,
+            eval_return: eval.mean_return(),
+            eval_returns: eval.returns.clone(),
+            eval_lengths: eval.lengths.clone(),
+            rollout_return: if episodes == 0 { f64::NAN } else { return_sum / f64::from(episodes) },
+            rollout_episodes: episodes,
+            actor_loss: sum.actor_loss / k,
+            critic_loss: sum.critic_loss / k,
+            q_mean: sum.q_mean / k,
+            param_noise_sigma: self.noise.sigma,
+            param_noise_distance: if last_cycle_distances.is_empty() {
+                f64::NAN
+            } else {
+                last_cycle_distances.iter().sum::<f64>() / last_cycle_distances.len() as f64
+            },
+            wall_s: self.wall_s(),
+        })
+    }
+
+    /// Trains until `epochs` are complete or the sink says stop; returns the epochs done.
+    pub fn train(&mut self, epochs: u32, sink: &mut dyn RunSink) -> Result<u32, TrainError> {
+        while self.epoch < epochs {
+            let record = self.run_epoch()?;
+            if sink.on_epoch(self, &record) == Flow::Stop {
+                break;
+            }
+        }
+        Ok(self.epoch)
+    }
+}
+
+/// A sink that keeps the records in memory (tests, `wsrl train`).
+#[derive(Debug, Default)]
+pub struct MemorySink {
+    /// Every record received, in order.
+    pub records: Vec<EpochRecord>,
+}
+
+impl RunSink for MemorySink {
+    fn on_epoch(&mut self, _: &Trainer, record: &EpochRecord) -> Flow {
+        self.records.push(record.clone());
+        Flow::Continue
+    }
+}

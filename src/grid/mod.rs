@@ -1,0 +1,222 @@
+//! Plans a grid (cells x seeds of one or more experiment files) against the store and runs
+//! what is missing on a rayon pool, one single-threaded run per worker.
+//!
+//! Results do not depend on `--jobs`: every run draws only from its own seeded streams.
+mod estimate;
+mod interrupt;
+mod progress;
+mod runner;
+
+pub use estimate::{Estimate, RateSource, Throughput, estimate, format_hours};
+pub use interrupt::Interrupt;
+pub use progress::{GridProgress, RunLine};
+pub use runner::{RunError, RunOptions, RunOutcome, run_one};
+
+use std::sync::Mutex;
+
+use rayon::prelude::*;
+
+use crate::spec::{Cell, Experiment};
+use crate::store::{RunState, Store};
+
+/// One run of the plan and where it stands in the store.
+#[derive(Clone, Debug)]
+pub struct PlannedRun {
+    /// Index into [`Plan::cells`].
+    pub cell: usize,
+    /// Seed index.
+    pub seed_index: u32,
+    /// State in the store when planned.
+    pub state: RunState,
+}
+
+impl PlannedRun {
+    /// Epochs already persisted.
+    pub fn epochs_done(&self) -> u32 {
+        match &self.state {
+            RunState::Done { epochs } => *epochs,
+            RunState::Partial { epoch, .. } | RunState::Running { epoch, .. } => *epoch,
+            _ => 0,
+        }
+    }
+
+    /// True if nothing is left to do.
+    pub fn is_done(&self) -> bool {
+        matches!(self.state, RunState::Done { .. })
+    }
+}
+
+/// The expanded grid with every run's state.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The cells, in file order.
+    pub cells: Vec<Cell>,
+    /// Every (cell, seed).
+    pub runs: Vec<PlannedRun>,
+}
+
+/// A filter from `--only KEY=VALUE` (keys: env, arch, seed, cell).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Only {
+    key: String,
+    value: String,
+}
+
+impl std::str::FromStr for Only {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (k, v) = s.split_once('=').ok_or_else(|| format!("--only {s}: expected KEY=VALUE"))?;
+        let key = k.trim().to_ascii_lowercase();
+        if !["env", "arch", "seed", "cell"].contains(&key.as_str()) {
+            return Err(format!("--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"));
+        }
+        Ok(Only { key, value: v.trim().to_string() })
+    }
+}
+
+impl Only {
+    fn matches(&self, cell: &Cell, seed: u32) -> bool {
+        match self.key.as_str() {
+            "env" => crate::env::Robot::from_id(&self.value) == Some(cell.spec.env),
+            "arch" => crate::arch::Arch::from_id(&self.value) == Some(cell.spec.arch),
+            "seed" => self.value.parse() == Ok(seed),
+            _ => cell.hash.to_hex().starts_with(&self.value.to_ascii_lowercase()),
+        }
+    }
+}
+
+/// Expands `experiments` into runs, keeps those every `only` filter accepts, and reads each
+/// run's state from `store`. A cell present in two files is planned once.
+pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
+    let mut cells: Vec<Cell> = Vec::new();
+    let mut runs = Vec::new();
+    for exp in experiments {
+        for cell in &exp.cells {
+            let idx = match cells.iter().position(|c| c.hash == cell.hash) {
+                Some(i) => i,
+                None => {
+                    cells.push(cell.clone());
+                    cells.len() - 1
+                }
+            };
+            for &seed in &cell.seeds {
+                if runs.iter().any(|r: &PlannedRun| r.cell == idx && r.seed_index == seed) {
+                    continue;
+                }
+                if only.iter().all(|o| o.matches(cell, seed)) {
+                    runs.push(PlannedRun { cell: idx, seed_index: seed, state: store.run_state(&cell.hash, seed) });
+                }
+            }
+        }
+    }
+    Plan { cells, runs }
+}
+
+impl Plan {
+    /// Runs still to do (missing, partial, failed, or interrupted).
+    pub fn todo(&self) -> impl Iterator<Item = &PlannedRun> {
+        self.runs.iter().filter(|r| !r.is_done())
+    }
+
+    /// Counts of (done, partial, failed, missing) runs.
+    pub fn counts(&self) -> (usize, usize, usize, usize) {
+        let mut c = (0, 0, 0, 0);
+        for r in &self.runs {
+            match r.state {
+                RunState::Done { .. } => c.0 += 1,
+                RunState::Partial { .. } | RunState::Running { .. } => c.1 += 1,
+                RunState::Failed { .. } | RunState::Unreadable { .. } => c.2 += 1,
+                RunState::Missing => c.3 += 1,
+            }
+        }
+        c
+    }
+
+    /// Cost of what is left, from this store's measured throughput.
+    pub fn estimate(&self, store: &Store, jobs: usize) -> Estimate {
+        let mut tp = Throughput::default();
+        if let Ok(all) = store.list() {
+            for s in all {
+                if let (Some(m), RunState::Done { .. } | RunState::Partial { .. }) = (&s.manifest, &s.state) {
+                    if let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index) {
+                        if let Some(last) = recs.last() {
+                            tp.observe(m.cell.env, m.cell.arch, last.step, last.wall_s);
+                        }
+                    }
+                }
+            }
+        }
+        let runs: Vec<_> = self
+            .todo()
+            .map(|r| {
+                let c = &self.cells[r.cell].spec;
+                let left = u64::from(c.epochs.saturating_sub(r.epochs_done())) * c.ddpg.steps_per_epoch() as u64;
+                (c.env, c.arch, c.ddpg.train_steps, left)
+            })
+            .collect();
+        estimate(&tp, &runs, jobs)
+    }
+}
+
+/// What a grid run did.
+#[derive(Clone, Debug, Default)]
+pub struct GridSummary {
+    /// Runs completed in this invocation.
+    pub completed: usize,
+    /// Runs that were already complete.
+    pub cached: usize,
+    /// Runs stopped by the interrupt (checkpointed).
+    pub interrupted: usize,
+    /// Runs that failed, with their reasons.
+    pub failed: Vec<String>,
+    /// Store or setup errors (a held lock, a full disk).
+    pub errors: Vec<String>,
+}
+
+/// Runs every unfinished run of `plan` on `jobs` workers.
+pub fn run_plan(
+    plan: &Plan,
+    store: &Store,
+    jobs: usize,
+    opts: &RunOptions,
+    interrupt: &Interrupt,
+    progress: &GridProgress,
+) -> Result<GridSummary, rayon::ThreadPoolBuildError> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build()?;
+    let summary = Mutex::new(GridSummary { cached: plan.runs.len() - plan.todo().count(), ..Default::default() });
+    let todo: Vec<&PlannedRun> = plan.todo().collect();
+    pool.install(|| {
+        todo.par_iter().with_max_len(1).for_each(|r| {
+            if interrupt.is_set() {
+                return;
+            }
+            let cell = &plan.cells[r.cell];
+            let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
+            let line = progress.start_run(label.clone(), cell.spec.epochs, r.epochs_done());
+            let steps_per_epoch = cell.spec.ddpg.steps_per_epoch() as u64;
+            let on_epoch = |rec: &crate::ddpg::EpochRecord| {
+                line.epoch(rec.epoch, rec.eval_return);
+                progress.advance(steps_per_epoch);
+            };
+            let warn = |w: String| progress.println(&format!("warning: {label}: {w}"));
+            let outcome = run_one(store, &cell.spec, r.seed_index, opts, interrupt, &on_epoch, &warn);
+            line.finish();
+            let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
+            match outcome {
+                Ok(RunOutcome::Done { .. }) => s.completed += 1,
+                Ok(RunOutcome::Cached) => s.cached += 1,
+                Ok(RunOutcome::Interrupted { .. }) => s.interrupted += 1,
+                Ok(RunOutcome::Failed { reason, epoch }) => {
+                    progress.println(&format!("failed: {label} at epoch {epoch}: {reason}"));
+                    s.failed.push(format!("{label}: epoch {epoch}: {reason}"));
+                }
+                Err(e) => {
+                    progress.println(&format!("error: {label}: {e}"));
+                    s.errors.push(format!("{label}: {e}"));
+                }
+            }
+            progress.message(format!("{} done, {} failed", s.completed + s.cached, s.failed.len()));
+        });
+    });
+    Ok(summary.into_inner().unwrap_or_else(|p| p.into_inner()))
+}

@@ -1,0 +1,190 @@
+//! Runs one seed of one cell against the store: lock, resume from the newest valid
+//! checkpoint, train with a sink that checkpoints every N epochs and on interruption, then
+//! mark the run done or failed. The only place where the trainer meets the store.
+
+use crate::ddpg::memory::Batch;
+use crate::ddpg::{EpochRecord, Flow, RunSetup, RunSink, TrainError, Trainer};
+use crate::spec::CellSpec;
+use crate::store::{ReplayChunk, ReplayColumns, RunHandle, Store, StoreError};
+
+use super::Interrupt;
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunOutcome {
+    /// All epochs done (`resumed_from` is the checkpoint epoch it started at, 0 if fresh).
+    Done {
+        /// Epoch the session started from.
+        resumed_from: u32,
+    },
+    /// Already complete in the store: a cache hit, nothing ran.
+    Cached,
+    /// Stopped by an interrupt after checkpointing at `epoch`.
+    Interrupted {
+        /// The checkpointed epoch.
+        epoch: u32,
+    },
+    /// Diverged or otherwise failed; marked `failed` in its manifest.
+    Failed {
+        /// Why.
+        reason: String,
+        /// Where.
+        epoch: u32,
+    },
+}
+
+/// Errors that stop a run without being a property of the run (I/O, a held lock).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The store refused or failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// The trainer could not be built (model missing, bad checkpoint).
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// Options of a run that do not change its results.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Checkpoint every this many epochs (and on interruption).
+    pub checkpoint_every: u32,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions { checkpoint_every: 10 }
+    }
+}
+
+/// Converts the store's restored replay columns into the memory's log form.
+fn replay_log(cols: &ReplayColumns) -> Batch {
+    Batch {
+        obs0: cols.obs0.clone(),
+        actions: cols.actions.clone(),
+        rewards: cols.rewards.clone(),
+        obs1: cols.obs1.clone(),
+        terminals: cols.terminals.iter().map(|&t| if t { 1.0 } else { 0.0 }).collect(),
+    }
+}
+
+struct StoreSink<'a> {
+    handle: &'a mut RunHandle,
+    records: Vec<EpochRecord>,
+    every: u32,
+    epochs: u32,
+    saved_total: u64,
+    interrupt: &'a Interrupt,
+    on_epoch: &'a (dyn Fn(&EpochRecord) + Sync),
+    error: Option<StoreError>,
+    interrupted_at: Option<u32>,
+}
+
+impl StoreSink<'_> {
+    fn checkpoint(&mut self, trainer: &Trainer) -> Result<(), StoreError> {
+        let snap = trainer.snapshot();
+        let new = trainer.replay_since(self.saved_total);
+        let terminals: Vec<bool> = new.terminals.iter().map(|&t| t != 0.0).collect();
+        let chunk = ReplayChunk {
+            obs0: &new.obs0,
+            actions: &new.actions,
+            rewards: &new.rewards,
+            obs1: &new.obs1,
+            terminals: &terminals,
+        };
+        self.handle.save_checkpoint(trainer.epoch(), &snap, chunk, &self.records)?;
+        self.saved_total = snap.replay_total;
+        Ok(())
+    }
+}
+
+impl RunSink for StoreSink<'_> {
+    fn on_epoch(&mut self, trainer: &Trainer, record: &EpochRecord) -> Flow {
+        self.records.push(record.clone());
+        (self.on_epoch)(record);
+        let epoch = trainer.epoch();
+        let stop = self.interrupt.is_set() && epoch < self.epochs;
+        if stop || (epoch % self.every == 0 && epoch < self.epochs) {
+            if let Err(e) = self.checkpoint(trainer) {
+                self.error = Some(e);
+                return Flow::Stop;
+            }
+        }
+        if stop {
+            self.interrupted_at = Some(epoch);
+            return Flow::Stop;
+        }
+        Flow::Continue
+    }
+}
+
+/// Runs (or resumes) seed `seed_index` of `cell` to completion, an interruption or a
+/// failure. `on_epoch` sees every new record (progress display).
+pub fn run_one(
+    store: &Store,
+    cell: &CellSpec,
+    seed_index: u32,
+    opts: &RunOptions,
+    interrupt: &Interrupt,
+    on_epoch: &(dyn Fn(&EpochRecord) + Sync),
+    warn: &(dyn Fn(String) + Sync),
+) -> Result<RunOutcome, RunError> {
+    let mut handle = match store.begin_run(cell, seed_index, &crate::env::mujoco_version()) {
+        Ok(h) => h,
+        Err(StoreError::AlreadyDone { .. }) => return Ok(RunOutcome::Cached),
+        Err(e) => return Err(e.into()),
+    };
+    let resume = handle.load_latest_checkpoint::<crate::ddpg::TrainerSnapshot>()?;
+    for w in &resume.warnings {
+        warn(w.to_string());
+    }
+    let setup = RunSetup { robot: cell.env, arch: cell.arch, cfg: cell.ddpg.clone(), seed: cell.seed_rule.derive(seed_index) };
+    let (mut trainer, records, saved_total, resumed_from) = match resume.checkpoint {
+        Some(loaded) => {
+            if loaded.state.setup != setup {
+                return Err(RunError::Setup(format!("{}: checkpoint is of another run", loaded.path.display())));
+            }
+            let total = loaded.state.replay_total;
+            let t = Trainer::from_snapshot(loaded.state, &replay_log(&loaded.replay))
+                .map_err(|e| RunError::Setup(format!("{}: {e}", loaded.path.display())))?;
+            (t, loaded.records, total, loaded.epoch)
+        }
+        None => (Trainer::new(setup).map_err(|e| RunError::Setup(e.to_string()))?, Vec::new(), 0, 0),
+    };
+    let every = opts.checkpoint_every.max(1);
+    let mut sink = StoreSink {
+        handle: &mut handle,
+        records,
+        every,
+        epochs: cell.epochs,
+        saved_total,
+        interrupt,
+        on_epoch,
+        error: None,
+        interrupted_at: None,
+    };
+    let result = trainer.train(cell.epochs, &mut sink);
+    let (records, error, interrupted_at) = (std::mem::take(&mut sink.records), sink.error.take(), sink.interrupted_at);
+    if let Some(e) = error {
+        return Err(e.into());
+    }
+    match result {
+        Err(TrainError::Diverged { epoch, reason }) => {
+            handle.fail(&reason, epoch)?;
+            Ok(RunOutcome::Failed { reason, epoch })
+        }
+        Err(e) => {
+            let epoch = trainer.epoch() + 1;
+            handle.fail(&e.to_string(), epoch)?;
+            Ok(RunOutcome::Failed { reason: e.to_string(), epoch })
+        }
+        Ok(_) if interrupted_at.is_some() => {
+            handle.suspend()?;
+            Ok(RunOutcome::Interrupted { epoch: trainer.epoch() })
+        }
+        Ok(_) => {
+            handle.finish(&records)?;
+            Ok(RunOutcome::Done { resumed_from })
+        }
+    }
+}
