@@ -6,4 +6,5 @@
 pub mod arch;
 pub mod ddpg;
 pub mod env;
+pub mod nn;
 pub mod cli;

@@ -1,0 +1,134 @@
+//! Adam on a flat parameter vector, exactly as the original's `mpi_adam.py` (§6).
+//!
+//! `t ← t+1; m ← β1·m + (1−β1)·g; v ← β2·v + (1−β2)·g²;
+//! α_t = α·sqrt(1−β2^t)/(1−β1^t); θ ← θ − α_t·m/(sqrt(v) + ε)`, with ε added to the
+//! *uncorrected* sqrt(v). The original computes α_t as a Python float and everything else in
+//! NumPy float32 (m, v, g, θ are float32 arrays and scalars are cast to float32), so we do the
+//! same: α_t in f64, rounded once to f32, the rest in f32.
+
+use serde::{Deserialize, Serialize};
+
+/// Adam state for one network. Serialisable for checkpoints.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Adam {
+    lr: f64,
+    beta1: f64,
+    beta2: f64,
+    eps: f64,
+    t: u64,
+    m: Vec<f32>,
+    v: Vec<f32>,
+}
+
+impl Adam {
+    /// Zero moments, t = 0, β1 = 0.9, β2 = 0.999, ε = 1e-8, for `n` parameters.
+    pub fn new(n: usize, lr: f64) -> Adam {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            t: 0,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+        }
+    }
+
+    /// Restores a checkpointed state (as returned by the accessors).
+    pub fn from_state(lr: f64, t: u64, m: Vec<f32>, v: Vec<f32>) -> Adam {
+        assert_eq!(m.len(), v.len(), "adam moments differ in length");
+        Adam {
+            t,
+            m,
+            v,
+            ..Adam::new(0, lr)
+        }
+    }
+
+    /// One step: `params -= α_t · m / (sqrt(v) + ε)`.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        assert_eq!(params.len(), self.m.len(), "adam: params length");
+        assert_eq!(grads.len(), self.m.len(), "adam: grads length");
+        self.t += 1;
+        let t = self.t as f64;
+        let a = (self.lr * (1.0 - self.beta2.powf(t)).sqrt() / (1.0 - self.beta1.powf(t))) as f32;
+        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
+        let (c1, c2) = ((1.0 - self.beta1) as f32, (1.0 - self.beta2) as f32);
+        let eps = self.eps as f32;
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            *m = b1 * *m + c1 * g;
+            *v = b2 * *v + c2 * (g * g);
+            *p += (-a) * *m / (v.sqrt() + eps);
+        }
+    }
+
+    /// Steps taken so far.
+    pub fn t(&self) -> u64 {
+        self.t
+    }
+    /// First moments.
+    pub fn m(&self) -> &[f32] {
+        &self.m
+    }
+    /// Second moments.
+    pub fn v(&self) -> &[f32] {
+        &self.v
+    }
+    /// Base learning rate α.
+    pub fn lr(&self) -> f64 {
+        self.lr
+    }
+    /// Number of parameters.
+    pub fn len(&self) -> usize {
+        self.m.len()
+    }
+    /// Whether it optimises no parameter.
+    pub fn is_empty(&self) -> bool {
+        self.m.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_steps_match_hand_computation() {
+        let mut adam = Adam::new(2, 1e-3);
+        let mut p = vec![1.0f32, -2.0];
+        adam.step(&mut p, &[0.5, -4.0]);
+        // t=1: m = 0.1g, v = 0.001g², α_1 = 1e-3·sqrt(0.001)/0.1; step = α_1·0.1g/(sqrt(0.001)|g| + 1e-8)
+        for (i, g) in [0.5f64, -4.0].into_iter().enumerate() {
+            let a1 = 1e-3 * 0.001f64.sqrt() / 0.1;
+            let step = a1 * 0.1 * g / (0.001f64.sqrt() * g.abs() + 1e-8);
+            let start = [1.0, -2.0][i];
+            assert!((p[i] as f64 - (start - step)).abs() < 1e-7, "{p:?}");
+        }
+        // second step with g = 0: m decays, v decays
+        let before = p.clone();
+        adam.step(&mut p, &[0.0, 0.0]);
+        assert_eq!(adam.t(), 2);
+        assert!((adam.m()[0] - 0.9 * 0.05).abs() < 1e-8);
+        assert!((adam.v()[1] - 0.999 * 0.016).abs() < 1e-8);
+        let a2 = 1e-3 * (1.0 - 0.999f64.powi(2)).sqrt() / (1.0 - 0.81);
+        let step = a2 * (0.9 * 0.05) / ((0.999f64 * 0.00025).sqrt() + 1e-8);
+        assert!((p[0] as f64 - (before[0] as f64 - step)).abs() < 1e-7);
+    }
+
+    #[test]
+    fn state_round_trips_through_serde() {
+        let mut adam = Adam::new(3, 1e-4);
+        let mut p = vec![0.1f32, 0.2, 0.3];
+        adam.step(&mut p, &[1.0, -1.0, 0.5]);
+        let json = serde_json::to_string(&adam).unwrap();
+        let back: Adam = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, adam);
+        let again = Adam::from_state(adam.lr(), adam.t(), adam.m().to_vec(), adam.v().to_vec());
+        assert_eq!(again, adam);
+    }
+}

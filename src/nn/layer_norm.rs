@@ -1,0 +1,242 @@
+//! The activation stage of a hidden layer, row by row: bias add, layer norm, ReLU, and its
+//! backward pass.
+//!
+//! Layer norm is `tf.contrib.layers.layer_norm(center=True, scale=True)` (§4.1): per sample,
+//! over the feature axis, population variance, ε inside the square root:
+//! `x̂ = (z − mean(z)) / sqrt(var(z) + ε)`, `y = γ·x̂ + β`. Then `h = max(y, 0)`.
+//!
+//! Reductions use eight interleaved partial sums so the compiler can vectorise them (a plain
+//! left-to-right float sum cannot be reordered, so it runs at one add per FP latency).
+
+use super::gemm::{MatMut, MatRef, Real};
+
+/// Σ x, eight lanes.
+#[inline(always)]
+pub(crate) fn sum<T: Real>(x: &[T]) -> T {
+    let mut acc = [T::ZERO; 8];
+    let chunks = x.chunks_exact(8);
+    let rem = chunks.remainder();
+    for c in chunks {
+        for i in 0..8 {
+            acc[i] += c[i];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for &v in rem {
+        s += v;
+    }
+    s
+}
+
+/// Σ (x − m)², eight lanes.
+#[inline(always)]
+fn sum_sq_dev<T: Real>(x: &[T], m: T) -> T {
+    let mut acc = [T::ZERO; 8];
+    let chunks = x.chunks_exact(8);
+    let rem = chunks.remainder();
+    for c in chunks {
+        for i in 0..8 {
+            let d = c[i] - m;
+            acc[i] += d * d;
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for &v in rem {
+        s += (v - m) * (v - m);
+    }
+    s
+}
+
+/// Σ a·b, eight lanes.
+#[inline(always)]
+pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [T::ZERO; 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (&x, &y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// Bias add, optional layer norm and ReLU over `h.rows()` rows of width `n`.
+///
+/// `pre` (rows × n, contiguous) holds `x·W` on entry; on exit it holds x̂ (with LN) or
+/// `z = x·W + b` (without), which the backward pass needs. `rstd[r]` receives
+/// `1/sqrt(var + ε)` (LN only). `ln` is `(γ, β)`. `h` receives the ReLU output.
+pub(crate) fn forward<T: Real>(
+    pre: &mut [T],
+    n: usize,
+    bias: &[T],
+    ln: Option<(&[T], &[T])>,
+    eps: T,
+    rstd: &mut [T],
+    mut h: MatMut<'_, T>,
+) {
+    let rows = h.rows();
+    assert_eq!(h.cols(), n);
+    assert!(pre.len() >= rows * n && bias.len() == n);
+    let inv_n = T::ONE / T::from_f64(n as f64);
+    for r in 0..rows {
+        let z = &mut pre[r * n..(r + 1) * n];
+        for (z, &b) in z.iter_mut().zip(bias) {
+            *z += b;
+        }
+        let out = h.row_mut(r);
+        match ln {
+            Some((gamma, beta)) => {
+                let mean = sum(z) * inv_n;
+                let var = sum_sq_dev(z, mean) * inv_n;
+                let rs = T::ONE / (var + eps).sqrt();
+                rstd[r] = rs;
+                for j in 0..n {
+                    let xh = (z[j] - mean) * rs;
+                    z[j] = xh;
+                    out[j] = (gamma[j] * xh + beta[j]).relu();
+                }
+            }
+            None => {
+                for (o, &z) in out.iter_mut().zip(z.iter()) {
+                    *o = z.relu();
+                }
+            }
+        }
+    }
+}
+
+/// Backward of [`forward`]. `d` (rows × n, contiguous) holds dL/dh on entry and dL/dz on exit
+/// (z = x·W + b, so it is also dL/d(x·W)). `pre`, `rstd`, `h` are what [`forward`] left.
+/// Overwrites `dbias` and, with LN, `dln = (dγ, dβ)` with sums over the rows.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn backward<T: Real>(
+    d: &mut [T],
+    n: usize,
+    pre: &[T],
+    rstd: &[T],
+    h: MatRef<'_, T>,
+    gamma: Option<&[T]>,
+    dbias: &mut [T],
+    dln: Option<(&mut [T], &mut [T])>,
+) {
+    let rows = h.rows();
+    assert_eq!(h.cols(), n);
+    assert!(d.len() >= rows * n && pre.len() >= rows * n && dbias.len() == n);
+    dbias.fill(T::ZERO);
+    let inv_n = T::ONE / T::from_f64(n as f64);
+    match (gamma, dln) {
+        (Some(gamma), Some((dgamma, dbeta))) => {
+            dgamma.fill(T::ZERO);
+            dbeta.fill(T::ZERO);
+            for r in 0..rows {
+                let dr = &mut d[r * n..(r + 1) * n];
+                let xh = &pre[r * n..(r + 1) * n];
+                let hr = h.row(r);
+                // dy = dh·1[y > 0]; dβ += dy; dγ += dy·x̂; dx̂ = dy·γ (stored in dr)
+                for j in 0..n {
+                    let dy = if hr[j] > T::ZERO { dr[j] } else { T::ZERO };
+                    dbeta[j] += dy;
+                    dgamma[j] += dy * xh[j];
+                    dr[j] = dy * gamma[j];
+                }
+                // dz = rstd·(dx̂ − mean(dx̂) − x̂·mean(dx̂·x̂))
+                let m1 = sum(dr) * inv_n;
+                let m2 = dot(dr, xh) * inv_n;
+                let rs = rstd[r];
+                for j in 0..n {
+                    let dz = rs * (dr[j] - m1 - xh[j] * m2);
+                    dr[j] = dz;
+                    dbias[j] += dz;
+                }
+            }
+        }
+        (None, None) => {
+            for r in 0..rows {
+                let dr = &mut d[r * n..(r + 1) * n];
+                let hr = h.row(r);
+                for j in 0..n {
+                    let dz = if hr[j] > T::ZERO { dr[j] } else { T::ZERO };
+                    dr[j] = dz;
+                    dbias[j] += dz;
+                }
+            }
+        }
+        _ => panic!("layer norm: gamma and its gradient must both be given or both absent"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reductions_match_plain_sums() {
+        let x: Vec<f64> = (0..37).map(|i| (i as f64 * 0.7).sin()).collect();
+        let y: Vec<f64> = (0..37).map(|i| (i as f64 * 0.3).cos()).collect();
+        let s: f64 = x.iter().sum();
+        assert!((sum(&x) - s).abs() < 1e-12);
+        let m = s / 37.0;
+        let v: f64 = x.iter().map(|a| (a - m) * (a - m)).sum();
+        assert!((sum_sq_dev(&x, m) - v).abs() < 1e-12);
+        let d: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
+        assert!((dot(&x, &y) - d).abs() < 1e-12);
+    }
+
+    #[test]
+    fn layer_norm_uses_population_variance_and_eps_inside_sqrt() {
+        // one row [1, 2, 3, 6]: mean 3, population var (4+1+0+9)/4 = 3.5
+        let mut pre = vec![1.0f64, 2.0, 3.0, 6.0];
+        let bias = [0.0; 4];
+        let gamma = [1.0, 2.0, 1.0, 1.0];
+        let beta = [0.0, 0.0, 0.5, 0.0];
+        let mut rstd = [0.0];
+        let mut h = vec![0.0; 4];
+        let eps = 0.5;
+        forward(
+            &mut pre,
+            4,
+            &bias,
+            Some((&gamma, &beta)),
+            eps,
+            &mut rstd,
+            MatMut::new(&mut h, 1, 4),
+        );
+        let rs = 1.0 / (3.5f64 + 0.5).sqrt();
+        assert!((rstd[0] - rs).abs() < 1e-15);
+        let want = [0.0, 0.0, 0.5, 3.0 * rs]; // relu(-2rs), relu(2·(-rs)), 0·rs+0.5, 3rs
+        for (a, b) in h.iter().zip(want) {
+            assert!((a - b).abs() < 1e-15, "{h:?}");
+        }
+    }
+
+    #[test]
+    fn two_unit_layer_norm_is_binary_with_tiny_eps() {
+        // §4.6: with ε = 1e-12 a 2-unit LN maps any distinct pair to (±1, ∓1), in f32 too.
+        for (a, b) in [(0.3f32, -2.0f32), (1e-3, 2e-3), (-5.0, 40.0)] {
+            let mut pre = vec![a, b];
+            let mut rstd = [0.0];
+            let mut h = vec![0.0f32; 2];
+            forward(
+                &mut pre,
+                2,
+                &[0.0; 2],
+                Some((&[1.0; 2], &[0.0; 2])),
+                1e-12,
+                &mut rstd,
+                MatMut::new(&mut h, 1, 2),
+            );
+            let s = if a > b { 1.0 } else { -1.0 };
+            assert!(
+                (pre[0] - s).abs() < 1e-4 && (pre[1] + s).abs() < 1e-4,
+                "{pre:?}"
+            );
+        }
+    }
+}

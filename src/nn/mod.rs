@@ -1,0 +1,28 @@
+//! The networks, written by hand on one matrix product ([`gemm`]): the actor (baseline and
+//! commander-controller weight sharing, built from an [`ActorLayout`]), the critic, Adam, soft
+//! target updates, parameter noise and the critic's L2 term (`ddpg-spec.md` §4-§8).
+//!
+//! Every network keeps its parameters in one flat vector described by a [`ParamInfo`] table.
+//! Networks are generic over the scalar ([`Real`]: `f32` for training, `f64` for gradient
+//! checks); [`Actor`] and [`Critic`] are the `f32` instances. Forward and backward passes
+//! allocate nothing of their own: they run in workspaces preallocated for a batch size.
+mod actor;
+mod adam;
+mod critic;
+mod dense;
+pub mod gemm;
+mod init;
+mod layer_norm;
+mod params;
+
+#[cfg(test)]
+mod tests;
+
+pub use actor::{
+    Actor, ActorHead, ActorLayout, ActorOf, ActorWorkspace, ActorWorkspaceOf, ControllerLayout,
+};
+pub use adam::Adam;
+pub use critic::{Critic, CriticOf, CriticWorkspace, CriticWorkspaceOf};
+pub use gemm::Real;
+pub use init::init_params;
+pub use params::{ParamInfo, ParamKind, add_l2_grad, l2_loss, perturb, soft_update};
