@@ -114,7 +114,14 @@ impl Arch {
 
     /// Layer counts; `None` for the baseline, which has no controllers.
     pub fn shape(self) -> Option<ArchShape> {
-        let s = |c, k, b, m| Some(ArchShape { commander_hidden: c, controller_hidden: k, bottleneck: b, mirrored: m });
+        let s = |c, k, b, m| {
+            Some(ArchShape {
+                commander_hidden: c,
+                controller_hidden: k,
+                bottleneck: b,
+                mirrored: m,
+            })
+        };
         match self {
             Arch::Baseline => None,
             Arch::Commander2Controller1 => s(1, 0, None, false),

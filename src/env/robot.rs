@@ -36,7 +36,12 @@ pub struct BodyPart {
 
 impl Robot {
     /// All robots, in the paper's figure order.
-    pub const ALL: [Robot; 4] = [Robot::Walker2d, Robot::HalfCheetah, Robot::Ant, Robot::Humanoid];
+    pub const ALL: [Robot; 4] = [
+        Robot::Walker2d,
+        Robot::HalfCheetah,
+        Robot::Ant,
+        Robot::Humanoid,
+    ];
 
     /// The gym id, e.g. `Ant-v2`.
     pub fn id(self) -> &'static str {
@@ -56,9 +61,9 @@ impl Robot {
     /// Parses `Ant-v2` or `Ant` (case-insensitive).
     pub fn from_id(s: &str) -> Option<Robot> {
         let s = s.trim();
-        Robot::ALL.into_iter().find(|r| {
-            r.id().eq_ignore_ascii_case(s) || r.short_name().eq_ignore_ascii_case(s)
-        })
+        Robot::ALL
+            .into_iter()
+            .find(|r| r.id().eq_ignore_ascii_case(s) || r.short_name().eq_ignore_ascii_case(s))
     }
 
     /// The MJCF file name inside the assets folder.
@@ -157,9 +162,21 @@ impl Robot {
                 width: 32,
             }],
             Robot::Humanoid => &[
-                BodyPart { name: "abdomen", groups: &[&[0, 1, 2]], width: 16 },
-                BodyPart { name: "hip-knee", groups: &[&[3, 4, 5, 6], &[7, 8, 9, 10]], width: 32 },
-                BodyPart { name: "arm", groups: &[&[11, 12, 13], &[14, 15, 16]], width: 24 },
+                BodyPart {
+                    name: "abdomen",
+                    groups: &[&[0, 1, 2]],
+                    width: 16,
+                },
+                BodyPart {
+                    name: "hip-knee",
+                    groups: &[&[3, 4, 5, 6], &[7, 8, 9, 10]],
+                    width: 32,
+                },
+                BodyPart {
+                    name: "arm",
+                    groups: &[&[11, 12, 13], &[14, 15, 16]],
+                    width: 24,
+                },
             ],
         }
     }
@@ -169,7 +186,10 @@ impl Robot {
         match self {
             Robot::Humanoid => Some(&[BodyPart {
                 name: "body-half",
-                groups: &[&[0, 1, 2, 3, 4, 5, 6, 11, 12, 13], &[0, 1, 2, 7, 8, 9, 10, 14, 15, 16]],
+                groups: &[
+                    &[0, 1, 2, 3, 4, 5, 6, 11, 12, 13],
+                    &[0, 1, 2, 7, 8, 9, 10, 14, 15, 16],
+                ],
                 width: 64,
             }]),
             _ => None,
