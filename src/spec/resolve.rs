@@ -1,0 +1,859 @@
+//! Raw spec -> validated, fully resolved cells.
+//!
+//! Layers, lowest to highest precedence, for one cell (robot R, profile P):
+//!
+//! 1. built-in defaults ([`DdpgConfig::default`], [`DEFAULT_EPOCHS`], [`DEFAULT_SEEDS`]);
+//! 2. the file's top level (`epochs`, `seeds`, `[hyperparameters]`);
+//! 3. the file's `[env."R"]`;
+//! 4. the profile P (built-in, then the file's `[profile.P]` on top of it, field by field);
+//! 5. the profile's `[profile.P.env."R"]`;
+//!
+//! then `max_seeds` of P keeps the first N seeds. Every value is validated where it is
+//! written, so an error names the key path the user typed.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::error::{Location, SpecError};
+use super::hash::{CellHash, canonical_json};
+use super::raw::{RawEnvOverride, RawProfile, RawProfileEnv, RawSeeds, RawSpec};
+use crate::arch::Arch;
+use crate::ddpg::DdpgConfig;
+use crate::env::Robot;
+
+/// Version of the resolved cell form; part of every cell's identity. Bump it when the meaning
+/// of a resolved field changes without its value changing (so old runs stop matching).
+pub const CELL_SCHEMA_VERSION: u32 = 1;
+
+/// Epochs of a cell when neither the file nor the profile says (1000 = 1M env steps).
+pub const DEFAULT_EPOCHS: u32 = 1000;
+
+/// Seed indices when neither the file nor the profile says (the paper's 10 seeds).
+pub const DEFAULT_SEEDS: Range<u32> = 0..10;
+
+/// The profile used when neither the command line nor the file names one.
+pub const DEFAULT_PROFILE: &str = "paper";
+
+/// The built-in profiles, in the spec format itself; a file's `[profile.<name>]` with the same
+/// name overrides them field by field.
+pub const BUILTIN_PROFILES: &str = r#"
+[profile.paper]
+description = "the paper's scale: the epochs and seeds the file declares (default 1000 epochs, seeds 0..10)"
+
+[profile.quick]
+description = "100 epochs (100k env steps) and the first 3 seeds: a trend in hours, not days"
+epochs = 100
+max_seeds = 3
+
+[profile.smoke]
+description = "2 epochs and the first 2 seeds: does every cell run end to end (about 1-3 s per epoch)"
+epochs = 2
+max_seeds = 2
+"#;
+
+/// How a run's seed is derived from its seed index (the original `main.py`:
+/// `seed = 72314 + 347 * i`, MPI rank 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeedRule {
+    /// Seed of index 0.
+    pub base: u64,
+    /// Added per index.
+    pub stride: u64,
+}
+
+impl SeedRule {
+    /// The original code's rule.
+    pub const ORIGINAL: SeedRule = SeedRule {
+        base: 72314,
+        stride: 347,
+    };
+
+    /// The seed of run `index`.
+    pub fn derive(&self, index: u32) -> u64 {
+        self.base + self.stride * u64::from(index)
+    }
+}
+
+/// A cell's fully resolved form: everything that determines its results, and nothing else.
+/// Its canonical JSON is the cell's identity ([`CellSpec::hash`]); seeds are not part of it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSpec {
+    /// [`CELL_SCHEMA_VERSION`] when resolved.
+    pub schema: u32,
+    /// The robot.
+    pub env: Robot,
+    /// The actor architecture.
+    pub arch: Arch,
+    /// Training epochs (each `ddpg.steps_per_epoch()` env steps).
+    pub epochs: u32,
+    /// Seed index -> run seed.
+    pub seed_rule: SeedRule,
+    /// Every hyperparameter.
+    pub ddpg: DdpgConfig,
+}
+
+impl CellSpec {
+    /// The canonical JSON this cell's identity is the hash of.
+    pub fn canonical_json(&self) -> String {
+        // A CellSpec only holds validated, finite values, and string keys.
+        canonical_json(self).unwrap_or_else(|e| unreachable!("a resolved CellSpec: {e}"))
+    }
+
+    /// The cell's identity.
+    pub fn hash(&self) -> CellHash {
+        CellHash::of_canonical(&self.canonical_json())
+    }
+
+    /// Env steps of the whole training budget.
+    pub fn total_steps(&self) -> u64 {
+        u64::from(self.epochs) * self.ddpg.steps_per_epoch() as u64
+    }
+}
+
+/// One cell of an experiment: a resolved spec, its hash and the seed indices to run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    /// The identity-bearing resolved form.
+    pub spec: CellSpec,
+    /// `spec.hash()`, computed once.
+    pub hash: CellHash,
+    /// Seed indices, ascending, unique, non-empty.
+    pub seeds: Vec<u32>,
+}
+
+impl Cell {
+    /// `(seed index, derived seed)` of every run of this cell.
+    pub fn runs(&self) -> impl Iterator<Item = (u32, u64)> + '_ {
+        self.seeds
+            .iter()
+            .map(|&i| (i, self.spec.seed_rule.derive(i)))
+    }
+}
+
+/// A resolved experiment file at one profile.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiment {
+    /// The spec file.
+    pub file: PathBuf,
+    /// `name`, or the file stem.
+    pub name: String,
+    /// `description`, or empty.
+    pub description: String,
+    /// The profile the cells are resolved at.
+    pub profile: String,
+    /// That profile's description.
+    pub profile_description: String,
+    /// Every profile the file can be resolved at (built-in and its own), sorted.
+    pub profiles: Vec<String>,
+    /// The cells, robots in `envs` order, architectures in `archs` order.
+    pub cells: Vec<Cell>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Key paths
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Seg {
+    Key(String),
+    Index(usize),
+}
+
+/// A dotted key path like `env.Humanoid-v2.hyperparameters.gamma` or `envs[2]`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+struct KeyPath(Vec<Seg>);
+
+impl KeyPath {
+    fn root() -> KeyPath {
+        KeyPath(Vec::new())
+    }
+    fn key(&self, k: &str) -> KeyPath {
+        let mut p = self.clone();
+        p.0.push(Seg::Key(k.to_string()));
+        p
+    }
+    fn index(&self, i: usize) -> KeyPath {
+        let mut p = self.clone();
+        p.0.push(Seg::Index(i));
+        p
+    }
+    fn keys(&self, dotted: &str) -> KeyPath {
+        dotted.split('.').fold(self.clone(), |p, k| p.key(k))
+    }
+    fn render(&self) -> String {
+        let mut s = String::new();
+        for seg in &self.0 {
+            match seg {
+                Seg::Key(k) => {
+                    if !s.is_empty() {
+                        s.push('.');
+                    }
+                    let bare = !k.is_empty()
+                        && k.chars()
+                            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+                    if bare {
+                        s.push_str(k);
+                    } else {
+                        s.push_str(&serde_json::to_string(k).unwrap_or_default());
+                    }
+                }
+                Seg::Index(i) => s.push_str(&format!("[{i}]")),
+            }
+        }
+        s
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Error construction with locations
+
+struct Ctx<'a> {
+    file: &'a Path,
+    text: &'a str,
+    doc: Option<toml::Spanned<toml::de::DeTable<'a>>>,
+}
+
+impl<'a> Ctx<'a> {
+    fn new(file: &'a Path, text: &'a str) -> Ctx<'a> {
+        Ctx {
+            file,
+            text,
+            doc: toml::de::DeTable::parse(text).ok(),
+        }
+    }
+
+    /// The span of the value at `path`, if it is written in the file.
+    fn span(&self, path: &KeyPath) -> Option<Range<usize>> {
+        let doc = self.doc.as_ref()?;
+        let mut span = doc.span();
+        let mut cur: Option<&toml::de::DeValue<'_>> = None;
+        let mut table: Option<&toml::de::DeTable<'_>> = Some(doc.get_ref());
+        for seg in &path.0 {
+            let next = match (seg, table, cur) {
+                (Seg::Key(k), Some(t), _) => t
+                    .iter()
+                    .find(|(key, _)| key.get_ref().as_ref() == k.as_str())
+                    .map(|(_, v)| v),
+                (Seg::Index(i), _, Some(toml::de::DeValue::Array(a))) => a.get(*i),
+                _ => None,
+            }?;
+            span = next.span();
+            cur = Some(next.get_ref());
+            table = match next.get_ref() {
+                toml::de::DeValue::Table(t) => Some(t),
+                _ => None,
+            };
+        }
+        Some(span)
+    }
+
+    fn invalid(&self, path: &KeyPath, problem: impl Into<String>) -> SpecError {
+        let location = self
+            .span(path)
+            .and_then(|s| Location::of_span(self.text, s));
+        SpecError::Invalid {
+            file: self.file.to_path_buf(),
+            path: path.render(),
+            problem: problem.into(),
+            location,
+        }
+    }
+
+    fn toml_error(&self, path: &KeyPath, e: &toml::de::Error) -> SpecError {
+        let location = e.span().and_then(|s| Location::of_span(self.text, s));
+        SpecError::Syntax {
+            file: self.file.to_path_buf(),
+            path: path.render(),
+            problem: e.message().to_string(),
+            location,
+        }
+    }
+}
+
+fn from_path(p: &serde_path_to_error::Path) -> KeyPath {
+    use serde_path_to_error::Segment;
+    let mut out = KeyPath::root();
+    for seg in p.iter() {
+        out = match seg {
+            Segment::Seq { index } => out.index(*index),
+            Segment::Map { key } | Segment::Enum { variant: key } => out.key(key),
+            Segment::Unknown => out,
+        };
+    }
+    out
+}
+
+/// Deserialises the whole file as `T`, with the key path of the first failure.
+fn parse_as<'de, T: Deserialize<'de>>(ctx: &Ctx<'_>, text: &'de str) -> Result<T, SpecError> {
+    let de =
+        toml::de::Deserializer::parse(text).map_err(|e| ctx.toml_error(&KeyPath::root(), &e))?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = from_path(e.path());
+        ctx.toml_error(&path, e.inner())
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Field checks
+
+/// Checks every field of one layer's config; defaults are valid, so a failure is always a
+/// value the user wrote in that layer. Returns (field path, problem).
+pub(crate) fn check_ddpg(c: &DdpgConfig) -> Result<(), (&'static str, String)> {
+    fn unit(name: &'static str, x: f64) -> Result<(), (&'static str, String)> {
+        if x > 0.0 && x <= 1.0 {
+            Ok(())
+        } else {
+            Err((name, format!("must be in (0, 1], got {x}")))
+        }
+    }
+    fn positive(name: &'static str, x: f64) -> Result<(), (&'static str, String)> {
+        if x > 0.0 && x.is_finite() {
+            Ok(())
+        } else {
+            Err((name, format!("must be a finite number > 0, got {x}")))
+        }
+    }
+    fn non_negative(name: &'static str, x: f64) -> Result<(), (&'static str, String)> {
+        if x >= 0.0 && x.is_finite() {
+            Ok(())
+        } else {
+            Err((name, format!("must be a finite number >= 0, got {x}")))
+        }
+    }
+    fn at_least_one(name: &'static str, n: usize) -> Result<(), (&'static str, String)> {
+        if n >= 1 {
+            Ok(())
+        } else {
+            Err((name, "must be at least 1, got 0".to_string()))
+        }
+    }
+    unit("gamma", c.gamma)?;
+    unit("tau", c.tau)?;
+    at_least_one("batch_size", c.batch_size)?;
+    positive("actor_lr", c.actor_lr)?;
+    positive("critic_lr", c.critic_lr)?;
+    non_negative("critic_l2", c.critic_l2)?;
+    positive("reward_scale", c.reward_scale)?;
+    positive("layer_norm_eps", c.layer_norm_eps)?;
+    at_least_one("actor_width", c.actor_width)?;
+    at_least_one("critic_width", c.critic_width)?;
+    positive("obs_clip", c.obs_clip)?;
+    at_least_one("memory_limit", c.memory_limit)?;
+    at_least_one("rollout_steps", c.rollout_steps)?;
+    at_least_one("cycles_per_epoch", c.cycles_per_epoch)?;
+    at_least_one("train_steps", c.train_steps)?;
+    at_least_one("eval_episodes", c.eval_episodes)?;
+    let p = &c.param_noise;
+    positive("param_noise.initial_sigma", p.initial_sigma)?;
+    positive("param_noise.desired_distance", p.desired_distance)?;
+    if !(p.adoption_coefficient > 1.0 && p.adoption_coefficient.is_finite()) {
+        return Err((
+            "param_noise.adoption_coefficient",
+            format!(
+                "must be a finite number > 1 (sigma is multiplied or divided by it), got {}",
+                p.adoption_coefficient
+            ),
+        ));
+    }
+    at_least_one("param_noise.adaptation_interval", p.adaptation_interval)?;
+    Ok(())
+}
+
+/// Checks between fields, on a cell's merged config. Returns (fields involved, problem).
+fn check_ddpg_cross(c: &DdpgConfig) -> Result<(), (&'static [&'static str], String)> {
+    if c.batch_size > c.memory_limit {
+        return Err((
+            &["batch_size", "memory_limit"],
+            format!(
+                "batch_size {} exceeds memory_limit {}: a batch could never be drawn",
+                c.batch_size, c.memory_limit
+            ),
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Layers
+
+/// One layer of overrides, with where it was written.
+#[derive(Clone, Debug)]
+struct Layer {
+    /// The table path of this layer (`env.Ant-v2`, `profile.quick`); root for the top level.
+    path: KeyPath,
+    epochs: Option<u32>,
+    seeds: Option<Vec<u32>>,
+    hyper: Option<toml::Table>,
+}
+
+#[derive(Clone, Debug)]
+struct Profile {
+    description: String,
+    layers: Vec<Layer>,
+    env: BTreeMap<Robot, Vec<Layer>>,
+    max_seeds: Option<u32>,
+}
+
+fn deep_merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => deep_merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+fn check_epochs(ctx: &Ctx<'_>, at: &KeyPath, epochs: Option<u32>) -> Result<(), SpecError> {
+    match epochs {
+        Some(0) => Err(ctx.invalid(&at.key("epochs"), "must be at least 1, got 0")),
+        _ => Ok(()),
+    }
+}
+
+fn check_seeds(
+    ctx: &Ctx<'_>,
+    at: &KeyPath,
+    seeds: &Option<RawSeeds>,
+) -> Result<Option<Vec<u32>>, SpecError> {
+    let Some(RawSeeds(list)) = seeds else {
+        return Ok(None);
+    };
+    let path = at.key("seeds");
+    if list.is_empty() {
+        return Err(ctx.invalid(&path, "must not be empty"));
+    }
+    let mut seen = BTreeSet::new();
+    for &i in list {
+        if !seen.insert(i) {
+            return Err(ctx.invalid(&path, format!("duplicate seed index {i}")));
+        }
+    }
+    Ok(Some(seen.into_iter().collect()))
+}
+
+fn check_hyper(ctx: &Ctx<'_>, at: &KeyPath, h: &Option<DdpgConfig>) -> Result<(), SpecError> {
+    if let Some(c) = h {
+        check_ddpg(c).map_err(|(field, problem)| {
+            ctx.invalid(&at.key("hyperparameters").keys(field), problem)
+        })?;
+    }
+    Ok(())
+}
+
+fn known_envs() -> String {
+    Robot::ALL
+        .iter()
+        .map(|r| r.id())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn known_archs() -> String {
+    Arch::ALL
+        .iter()
+        .map(|a| a.id())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn parse_robot(ctx: &Ctx<'_>, path: &KeyPath, s: &str) -> Result<Robot, SpecError> {
+    Robot::from_id(s)
+        .ok_or_else(|| ctx.invalid(path, format!("unknown env `{s}` (known: {})", known_envs())))
+}
+
+fn parse_archs(
+    ctx: &Ctx<'_>,
+    path: &KeyPath,
+    names: &[String],
+) -> Result<Vec<(Arch, KeyPath)>, SpecError> {
+    if names.is_empty() {
+        return Err(ctx.invalid(path, "must not be empty"));
+    }
+    let mut out: Vec<(Arch, KeyPath)> = Vec::new();
+    for (i, s) in names.iter().enumerate() {
+        let p = path.index(i);
+        let a = Arch::from_id(s).ok_or_else(|| {
+            ctx.invalid(&p, format!("unknown arch `{s}` (known: {})", known_archs()))
+        })?;
+        if out.iter().any(|(b, _)| *b == a) {
+            return Err(ctx.invalid(&p, format!("duplicate arch `{}`", a.id())));
+        }
+        out.push((a, p));
+    }
+    Ok(out)
+}
+
+/// Maps a `[...env."<robot>"]` table's keys to robots that the experiment has.
+fn env_keys<'m, T>(
+    ctx: &Ctx<'_>,
+    at: &KeyPath,
+    map: &'m BTreeMap<String, T>,
+    envs: &[Robot],
+) -> Result<Vec<(Robot, KeyPath, &'m T)>, SpecError> {
+    let mut out: Vec<(Robot, KeyPath, &T)> = Vec::new();
+    for (k, v) in map {
+        let p = at.key("env").key(k);
+        let r = parse_robot(ctx, &p, k)?;
+        if !envs.contains(&r) {
+            return Err(ctx.invalid(
+                &p,
+                format!(
+                    "`{}` is not in `envs`: add it there or remove this section",
+                    r.id()
+                ),
+            ));
+        }
+        if out.iter().any(|(o, _, _)| *o == r) {
+            return Err(ctx.invalid(&p, format!("a second section for `{}`", r.id())));
+        }
+        out.push((r, p, v));
+    }
+    Ok(out)
+}
+
+/// Everything the untyped pass needs besides the tables.
+struct Checked {
+    envs: Vec<Robot>,
+    archs: Vec<(Arch, KeyPath)>,
+    env_archs: BTreeMap<Robot, Vec<(Arch, KeyPath)>>,
+}
+
+/// Validates the typed pass: every layer's values where they are written.
+fn check_typed(
+    ctx: &Ctx<'_>,
+    raw: &RawSpec<DdpgConfig>,
+    builtin_names: &[String],
+) -> Result<Checked, SpecError> {
+    let root = KeyPath::root();
+    if raw.envs.is_empty() {
+        return Err(ctx.invalid(&root.key("envs"), "must not be empty"));
+    }
+    let mut envs = Vec::new();
+    for (i, s) in raw.envs.iter().enumerate() {
+        let p = root.key("envs").index(i);
+        let r = parse_robot(ctx, &p, s)?;
+        if envs.contains(&r) {
+            return Err(ctx.invalid(&p, format!("duplicate env `{}`", r.id())));
+        }
+        envs.push(r);
+    }
+    let archs = parse_archs(ctx, &root.key("archs"), &raw.archs)?;
+    check_epochs(ctx, &root, raw.epochs)?;
+    check_seeds(ctx, &root, &raw.seeds)?;
+    check_hyper(ctx, &root, &raw.hyperparameters)?;
+
+    let mut env_archs = BTreeMap::new();
+    for (r, p, o) in env_keys(ctx, &root, &raw.env, &envs)? {
+        let RawEnvOverride {
+            archs,
+            epochs,
+            seeds,
+            hyperparameters,
+        } = o;
+        if let Some(a) = archs {
+            env_archs.insert(r, parse_archs(ctx, &p.key("archs"), a)?);
+        }
+        check_epochs(ctx, &p, *epochs)?;
+        check_seeds(ctx, &p, seeds)?;
+        check_hyper(ctx, &p, hyperparameters)?;
+    }
+
+    for (name, prof) in &raw.profile {
+        let p = root.key("profile").key(name);
+        let RawProfile {
+            description: _,
+            epochs,
+            seeds,
+            max_seeds,
+            hyperparameters,
+            env,
+        } = prof;
+        check_epochs(ctx, &p, *epochs)?;
+        check_seeds(ctx, &p, seeds)?;
+        if *max_seeds == Some(0) {
+            return Err(ctx.invalid(&p.key("max_seeds"), "must be at least 1, got 0"));
+        }
+        check_hyper(ctx, &p, hyperparameters)?;
+        for (_, pe, o) in env_keys(ctx, &p, env, &envs)? {
+            let RawProfileEnv {
+                epochs,
+                seeds,
+                hyperparameters,
+            } = o;
+            check_epochs(ctx, &pe, *epochs)?;
+            check_seeds(ctx, &pe, seeds)?;
+            check_hyper(ctx, &pe, hyperparameters)?;
+        }
+    }
+
+    let mut profiles: Vec<String> = builtin_names.to_vec();
+    profiles.extend(raw.profile.keys().cloned());
+    if let Some(d) = &raw.default_profile
+        && !profiles.contains(d)
+    {
+        profiles.sort();
+        profiles.dedup();
+        return Err(ctx.invalid(
+            &root.key("default_profile"),
+            format!("unknown profile `{d}` (known: {})", profiles.join(", ")),
+        ));
+    }
+    Ok(Checked {
+        envs,
+        archs,
+        env_archs,
+    })
+}
+
+/// The built-in profiles, parsed.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Builtins<H> {
+    profile: BTreeMap<String, RawProfile<H>>,
+}
+
+fn builtins() -> Builtins<toml::Table> {
+    toml::from_str(BUILTIN_PROFILES)
+        .unwrap_or_else(|e| unreachable!("the built-in profiles parse (pinned by a test): {e}"))
+}
+
+fn seeds_of(s: &Option<RawSeeds>) -> Option<Vec<u32>> {
+    s.as_ref().map(|RawSeeds(v)| {
+        let set: BTreeSet<u32> = v.iter().copied().collect();
+        set.into_iter().collect()
+    })
+}
+
+fn add_profile(into: &mut Profile, at: &KeyPath, p: &RawProfile<toml::Table>, envs: &[Robot]) {
+    if let Some(d) = &p.description {
+        into.description = d.clone();
+    }
+    if p.max_seeds.is_some() {
+        into.max_seeds = p.max_seeds;
+    }
+    into.layers.push(Layer {
+        path: at.clone(),
+        epochs: p.epochs,
+        seeds: seeds_of(&p.seeds),
+        hyper: p.hyperparameters.clone(),
+    });
+    for (k, e) in &p.env {
+        // Keys were validated by the typed pass.
+        if let Some(r) = Robot::from_id(k).filter(|r| envs.contains(r)) {
+            into.env.entry(r).or_default().push(Layer {
+                path: at.key("env").key(k),
+                epochs: e.epochs,
+                seeds: seeds_of(&e.seeds),
+                hyper: e.hyperparameters.clone(),
+            });
+        }
+    }
+}
+
+/// Parses and resolves a spec `text` read from `file` at `profile` (the file's
+/// `default_profile`, else [`DEFAULT_PROFILE`], when `None`).
+pub fn resolve_str(
+    text: &str,
+    file: &Path,
+    profile: Option<&str>,
+) -> Result<Experiment, SpecError> {
+    let ctx = Ctx::new(file, text);
+    let builtin = builtins();
+    let builtin_names: Vec<String> = builtin.profile.keys().cloned().collect();
+
+    // Pass 1: every key and type against the real config, with toml's line/column.
+    let typed: RawSpec<DdpgConfig> = parse_as(&ctx, text)?;
+    let checked = check_typed(&ctx, &typed, &builtin_names)?;
+    // Pass 2: which keys each layer sets.
+    let raw: RawSpec<toml::Table> = parse_as(&ctx, text)?;
+
+    // Profiles: built-in, then the file's on top, field by field.
+    let mut profiles: BTreeMap<String, Profile> = BTreeMap::new();
+    for (name, p) in &builtin.profile {
+        let entry = profiles.entry(name.clone()).or_insert_with(|| Profile {
+            description: String::new(),
+            layers: Vec::new(),
+            env: BTreeMap::new(),
+            max_seeds: None,
+        });
+        // Built-in layers are never reported (they are valid); give them their own path.
+        add_profile(
+            entry,
+            &KeyPath::root().key("builtin-profile").key(name),
+            p,
+            &checked.envs,
+        );
+    }
+    for (name, p) in &raw.profile {
+        let entry = profiles.entry(name.clone()).or_insert_with(|| Profile {
+            description: String::new(),
+            layers: Vec::new(),
+            env: BTreeMap::new(),
+            max_seeds: None,
+        });
+        add_profile(
+            entry,
+            &KeyPath::root().key("profile").key(name),
+            p,
+            &checked.envs,
+        );
+    }
+    let names: Vec<String> = profiles.keys().cloned().collect();
+    let chosen = match profile {
+        Some(p) => p.to_string(),
+        None => raw
+            .default_profile
+            .clone()
+            .unwrap_or_else(|| DEFAULT_PROFILE.to_string()),
+    };
+    let Some(prof) = profiles.get(&chosen) else {
+        let path = if profile.is_some() {
+            "--profile"
+        } else {
+            "default_profile"
+        };
+        return Err(ctx.invalid(
+            &KeyPath::root().key(path),
+            format!("unknown profile `{chosen}` (known: {})", names.join(", ")),
+        ));
+    };
+
+    let top = Layer {
+        path: KeyPath::root(),
+        epochs: raw.epochs,
+        seeds: seeds_of(&raw.seeds),
+        hyper: raw.hyperparameters.clone(),
+    };
+    let mut file_env: BTreeMap<Robot, Layer> = BTreeMap::new();
+    for (k, e) in &raw.env {
+        if let Some(r) = Robot::from_id(k) {
+            file_env.insert(
+                r,
+                Layer {
+                    path: KeyPath::root().key("env").key(k),
+                    epochs: e.epochs,
+                    seeds: seeds_of(&e.seeds),
+                    hyper: e.hyperparameters.clone(),
+                },
+            );
+        }
+    }
+
+    let defaults = toml::Table::try_from(DdpgConfig::default())
+        .unwrap_or_else(|e| unreachable!("DdpgConfig serialises to TOML: {e}"));
+
+    let mut cells = Vec::new();
+    for &robot in &checked.envs {
+        let mut chain: Vec<&Layer> = vec![&top];
+        chain.extend(file_env.get(&robot));
+        chain.extend(prof.layers.iter());
+        chain.extend(prof.env.get(&robot).into_iter().flatten());
+
+        let epochs = chain
+            .iter()
+            .rev()
+            .find_map(|l| l.epochs)
+            .unwrap_or(DEFAULT_EPOCHS);
+        let mut seeds = chain
+            .iter()
+            .rev()
+            .find_map(|l| l.seeds.clone())
+            .unwrap_or_else(|| DEFAULT_SEEDS.collect());
+        if let Some(n) = prof.max_seeds {
+            seeds.truncate(n as usize);
+        }
+        let mut merged = defaults.clone();
+        for l in &chain {
+            if let Some(h) = &l.hyper {
+                deep_merge(&mut merged, h);
+            }
+        }
+        let ddpg: DdpgConfig = toml::Value::Table(merged).try_into().map_err(|e| {
+            // Each layer deserialised on its own in pass 1, so merging cannot break it.
+            ctx.invalid(
+                &KeyPath::root().key("hyperparameters"),
+                format!("internal: {e}"),
+            )
+        })?;
+        if let Err((fields, problem)) = check_ddpg_cross(&ddpg) {
+            // Blame the highest layer that sets one of the fields.
+            let at = chain
+                .iter()
+                .rev()
+                .find_map(|l| {
+                    let h = l.hyper.as_ref()?;
+                    fields
+                        .iter()
+                        .find(|f| h.contains_key(**f))
+                        .map(|f| l.path.key("hyperparameters").key(f))
+                })
+                .unwrap_or_else(|| KeyPath::root().key("hyperparameters"));
+            return Err(ctx.invalid(&at, format!("{problem} (for {})", robot.id())));
+        }
+
+        let archs = checked.env_archs.get(&robot).unwrap_or(&checked.archs);
+        for (arch, arch_path) in archs {
+            let mirrored = arch.shape().is_some_and(|s| s.mirrored);
+            if mirrored && robot.mirrored_parts().is_none() {
+                let fit: Vec<&str> = Robot::ALL
+                    .iter()
+                    .filter(|r| r.mirrored_parts().is_some())
+                    .map(|r| r.id())
+                    .collect();
+                return Err(ctx.invalid(
+                    arch_path,
+                    format!(
+                        "`{}` does not fit `{}`: it needs mirrored body halves, which only {} has",
+                        arch.id(),
+                        robot.id(),
+                        fit.join(", ")
+                    ),
+                ));
+            }
+            let spec = CellSpec {
+                schema: CELL_SCHEMA_VERSION,
+                env: robot,
+                arch: *arch,
+                epochs,
+                seed_rule: SeedRule::ORIGINAL,
+                ddpg: ddpg.clone(),
+            };
+            let hash = spec.hash();
+            cells.push(Cell {
+                spec,
+                hash,
+                seeds: seeds.clone(),
+            });
+        }
+    }
+
+    let name = raw.name.clone().unwrap_or_else(|| {
+        file.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    });
+    Ok(Experiment {
+        file: file.to_path_buf(),
+        name,
+        description: raw.description.clone().unwrap_or_default(),
+        profile: chosen,
+        profile_description: prof.description.clone(),
+        profiles: names,
+        cells,
+    })
+}
+
+/// Reads and resolves the spec file at `path`.
+pub fn resolve_file(path: &Path, profile: Option<&str>) -> Result<Experiment, SpecError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    resolve_str(&text, path, profile)
+}
