@@ -8,3 +8,4 @@ pub mod cli;
 pub mod ddpg;
 pub mod env;
 pub mod spec;
+pub mod store;

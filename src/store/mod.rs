@@ -1,0 +1,766 @@
+//! The run store: every byte on disk under its root (see [`layout`]). Nothing else opens
+//! files under `runs/`.
+//!
+//! A run's life: [`Store::begin_run`] takes its lock and writes its manifest;
+//! [`RunHandle::load_latest_checkpoint`] resumes it (or says to start fresh);
+//! [`RunHandle::save_checkpoint`] persists state, new replay transitions and the records so
+//! far; [`RunHandle::finish`], [`RunHandle::fail`] or [`RunHandle::suspend`] end the session.
+//! Every file is written atomically ([`atomic`]): a crash at any point leaves the previous
+//! complete state, which the next session detects and resumes from.
+
+pub mod atomic;
+pub mod checkpoint;
+pub mod error;
+pub mod layout;
+pub mod lock;
+pub mod manifest;
+pub mod records;
+
+use std::fmt;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+pub use checkpoint::{ReplayChunk, ReplayColumns};
+pub use error::{StoreError, StoreWarning};
+pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV};
+pub use lock::{LockInfo, RunLock};
+pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};
+
+use crate::ddpg::EpochRecord;
+use crate::spec::{Cell, CellHash, CellSpec};
+use checkpoint::{Body, SegmentRef};
+use error::io;
+
+/// `cell.json`: the resolved cell, for humans and `grid status`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellFile {
+    /// The full hash (the directory name is its 12-character prefix).
+    pub hash: CellHash,
+    /// The resolved cell.
+    pub cell: CellSpec,
+}
+
+/// A store rooted at a directory (created when first written to).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Store {
+    root: PathBuf,
+}
+
+/// Where a run stands, as listings report it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RunState {
+    /// No directory for it.
+    Missing,
+    /// A live process holds its lock (or a process on another host, which cannot be checked).
+    Running {
+        /// Epochs persisted so far.
+        epoch: u32,
+        /// Epochs it will run.
+        of: u32,
+        /// The lock holder's pid.
+        pid: u32,
+        /// The lock holder's host.
+        host: String,
+    },
+    /// Stopped before the end; resumable from `epoch`.
+    Partial {
+        /// Epochs persisted (the latest checkpoint's).
+        epoch: u32,
+        /// Epochs it will run.
+        of: u32,
+        /// The manifest says running but no live process holds the lock (it died).
+        interrupted: bool,
+    },
+    /// All epochs done.
+    Done {
+        /// Epochs run.
+        epochs: u32,
+    },
+    /// Stopped by an error.
+    Failed {
+        /// The error.
+        reason: String,
+        /// The epoch it happened in.
+        epoch: u32,
+    },
+    /// Its manifest cannot be read.
+    Unreadable {
+        /// Why (with the path).
+        problem: String,
+    },
+}
+
+impl fmt::Display for RunState {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RunState::Missing => f.write_str("missing"),
+            RunState::Running {
+                epoch,
+                of,
+                pid,
+                host,
+            } => {
+                write!(f, "running at epoch {epoch} of {of} (pid {pid} on {host})")
+            }
+            RunState::Partial {
+                epoch,
+                of,
+                interrupted,
+            } => {
+                write!(f, "partial at epoch {epoch} of {of}")?;
+                if *interrupted {
+                    f.write_str(" (interrupted)")?;
+                }
+                Ok(())
+            }
+            RunState::Done { epochs } => write!(f, "done ({epochs} epochs)"),
+            RunState::Failed { reason, epoch } => write!(f, "failed at epoch {epoch}: {reason}"),
+            RunState::Unreadable { problem } => write!(f, "unreadable: {problem}"),
+        }
+    }
+}
+
+/// One run in a listing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    /// The cell directory's name (the 12-character hash prefix).
+    pub cell_dir: String,
+    /// The seed index.
+    pub seed_index: u32,
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Where it stands.
+    pub state: RunState,
+    /// Its manifest, when readable.
+    pub manifest: Option<Manifest>,
+}
+
+/// A checkpoint loaded back.
+#[derive(Debug)]
+pub struct Loaded<S> {
+    /// Its epoch: training continues with epoch `epoch + 1`.
+    pub epoch: u32,
+    /// The file it came from.
+    pub path: PathBuf,
+    /// The trainer's state as it was saved.
+    pub state: S,
+    /// Records of epochs `1..=epoch`.
+    pub records: Vec<EpochRecord>,
+    /// The replay memory (the last `memory_limit` transitions, oldest first).
+    pub replay: ReplayColumns,
+}
+
+/// What [`RunHandle::load_latest_checkpoint`] found.
+#[derive(Debug)]
+pub struct Resume<S> {
+    /// The newest valid checkpoint, or `None`: start fresh.
+    pub checkpoint: Option<Loaded<S>>,
+    /// Bad checkpoints or segments that were skipped, with their paths: report them.
+    pub warnings: Vec<StoreWarning>,
+}
+
+impl Store {
+    /// A store rooted at `root`.
+    pub fn open(root: impl Into<PathBuf>) -> Result<Store, StoreError> {
+        let root = root.into();
+        if root.exists() && !root.is_dir() {
+            return Err(StoreError::Invalid {
+                path: root,
+                problem: "store root exists and is not a directory".into(),
+            });
+        }
+        Ok(Store { root })
+    }
+
+    /// The store named by the command line's `--store`, else `$WSRL_STORE`, else `./runs`.
+    pub fn open_default(cli_arg: Option<&Path>) -> Result<Store, StoreError> {
+        Store::open(layout::default_root(cli_arg))
+    }
+
+    /// The root directory.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The directory of a cell.
+    pub fn cell_dir(&self, hash: &CellHash) -> PathBuf {
+        layout::cell_dir(&self.root, hash)
+    }
+
+    /// The directory of a run.
+    pub fn run_dir(&self, hash: &CellHash, seed_index: u32) -> PathBuf {
+        layout::run_dir(&self.root, hash, seed_index)
+    }
+
+    /// Starts a session on run `seed_index` of `cell`: creates its directories, writes
+    /// `cell.json` if new, takes the run's lock and records the session in the manifest.
+    /// `mujoco_version` is what the caller's MuJoCo reports. A done run is refused.
+    pub fn begin_run(
+        &self,
+        cell: &CellSpec,
+        seed_index: u32,
+        mujoco_version: &str,
+    ) -> Result<RunHandle, StoreError> {
+        let hash = cell.hash();
+        let cdir = self.cell_dir(&hash);
+        atomic::ensure_dir(&cdir)?;
+        let cell_path = cdir.join(CELL_FILE);
+        match read_json::<CellFile>(&cell_path)? {
+            Some(existing) if existing.hash != hash => {
+                return Err(StoreError::CellMismatch {
+                    path: cell_path,
+                    expected: hash.to_hex(),
+                    found: existing.hash.to_hex(),
+                });
+            }
+            Some(_) => {}
+            None => atomic::write_json(
+                &cell_path,
+                &CellFile {
+                    hash,
+                    cell: cell.clone(),
+                },
+            )?,
+        }
+        let dir = cdir.join(layout::seed_dir_name(seed_index));
+        atomic::ensure_dir(&dir)?;
+        let lock = RunLock::acquire(&dir)?;
+        atomic::remove_temps(&dir)?;
+
+        let manifest_path = dir.join(MANIFEST_FILE);
+        let now = manifest::now_rfc3339();
+        let session = Session {
+            started: now.clone(),
+            pid: std::process::id(),
+            code: CodeVersion::current(),
+            host: HostInfo::current(),
+            mujoco_version: mujoco_version.to_string(),
+        };
+        let manifest = match read_json::<Manifest>(&manifest_path)? {
+            Some(mut m) => {
+                if m.cell_hash != hash || m.seed_index != seed_index {
+                    return Err(StoreError::Corrupt {
+                        path: manifest_path,
+                        problem: format!(
+                            "is for cell {} seed {}, not {} seed {seed_index}",
+                            m.cell_hash.short(),
+                            m.seed_index,
+                            hash.short()
+                        ),
+                    });
+                }
+                if m.status == RunStatus::Done {
+                    return Err(StoreError::AlreadyDone {
+                        path: dir,
+                        epochs: m.epochs_done,
+                    });
+                }
+                m.status = RunStatus::Running;
+                m.updated = now;
+                m.sessions.push(session);
+                m
+            }
+            None => Manifest {
+                format: MANIFEST_FORMAT,
+                cell_hash: hash,
+                cell: cell.clone(),
+                seed_index,
+                seed: cell.seed_rule.derive(seed_index),
+                status: RunStatus::Running,
+                epochs_done: 0,
+                checkpoint_epoch: None,
+                created: now.clone(),
+                updated: now,
+                sessions: vec![session],
+            },
+        };
+        atomic::write_json(&manifest_path, &manifest)?;
+        Ok(RunHandle {
+            dir,
+            manifest,
+            lock,
+            last: None,
+            replay_total: 0,
+        })
+    }
+
+    /// The resolved cell stored for `hash`, if any.
+    pub fn read_cell(&self, hash: &CellHash) -> Result<Option<CellFile>, StoreError> {
+        read_json(&self.cell_dir(hash).join(CELL_FILE))
+    }
+
+    /// A run's manifest, if the run exists.
+    pub fn read_manifest(
+        &self,
+        hash: &CellHash,
+        seed_index: u32,
+    ) -> Result<Option<Manifest>, StoreError> {
+        read_json(&self.run_dir(hash, seed_index).join(MANIFEST_FILE))
+    }
+
+    /// A run's records (empty if it has none yet).
+    pub fn read_records(
+        &self,
+        hash: &CellHash,
+        seed_index: u32,
+    ) -> Result<Vec<EpochRecord>, StoreError> {
+        let path = self.run_dir(hash, seed_index).join(RECORDS_FILE);
+        if !path.exists() {
+            return Ok(Vec::new());
+        }
+        records::read_records(&path)
+    }
+
+    /// Where one run stands.
+    pub fn run_state(&self, hash: &CellHash, seed_index: u32) -> RunState {
+        run_state_at(&self.run_dir(hash, seed_index)).0
+    }
+
+    /// Every run of `cell`, missing ones included.
+    pub fn cell_runs(&self, cell: &Cell) -> Vec<RunSummary> {
+        cell.seeds
+            .iter()
+            .map(|&i| {
+                let dir = self.run_dir(&cell.hash, i);
+                let (state, manifest) = run_state_at(&dir);
+                RunSummary {
+                    cell_dir: cell.hash.short(),
+                    seed_index: i,
+                    dir,
+                    state,
+                    manifest,
+                }
+            })
+            .collect()
+    }
+
+    /// Every run on disk, by cell directory then seed index.
+    pub fn list(&self) -> Result<Vec<RunSummary>, StoreError> {
+        let mut out = Vec::new();
+        let mut cells = checkpoint::list_dir(&self.root)?;
+        cells.sort();
+        for (cell_dir, cpath) in cells {
+            if !cpath.is_dir() || cell_dir.starts_with('.') {
+                continue;
+            }
+            let mut runs: Vec<(u32, PathBuf)> = checkpoint::list_dir(&cpath)?
+                .into_iter()
+                .filter_map(|(n, p)| layout::parse_seed_dir(&n).map(|i| (i, p)))
+                .filter(|(_, p)| p.is_dir())
+                .collect();
+            runs.sort();
+            for (seed_index, dir) in runs {
+                let (state, manifest) = run_state_at(&dir);
+                out.push(RunSummary {
+                    cell_dir: cell_dir.clone(),
+                    seed_index,
+                    dir,
+                    state,
+                    manifest,
+                });
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn run_state_at(dir: &Path) -> (RunState, Option<Manifest>) {
+    let path = dir.join(MANIFEST_FILE);
+    let m = match read_json::<Manifest>(&path) {
+        Ok(Some(m)) => m,
+        Ok(None) if !dir.exists() => return (RunState::Missing, None),
+        // A directory without manifest: created, then killed before the first write.
+        Ok(None) => {
+            return (
+                RunState::Unreadable {
+                    problem: format!("{}: no manifest", dir.display()),
+                },
+                None,
+            );
+        }
+        Err(e) => {
+            return (
+                RunState::Unreadable {
+                    problem: e.to_string(),
+                },
+                None,
+            );
+        }
+    };
+    let of = m.cell.epochs;
+    let state = match &m.status {
+        RunStatus::Done => RunState::Done {
+            epochs: m.epochs_done,
+        },
+        RunStatus::Failed { reason, epoch } => RunState::Failed {
+            reason: reason.clone(),
+            epoch: *epoch,
+        },
+        RunStatus::Partial => RunState::Partial {
+            epoch: m.epochs_done,
+            of,
+            interrupted: false,
+        },
+        RunStatus::Running => match lock::read_lock(&dir.join(lock::LOCK_FILE)) {
+            Ok(Some(l)) if lock::liveness(&l) != lock::Liveness::Dead => RunState::Running {
+                epoch: m.epochs_done,
+                of,
+                pid: l.pid,
+                host: l.host,
+            },
+            _ => RunState::Partial {
+                epoch: m.epochs_done,
+                of,
+                interrupted: true,
+            },
+        },
+    };
+    (state, Some(m))
+}
+
+fn read_json<T: DeserializeOwned>(path: &Path) -> Result<Option<T>, StoreError> {
+    let bytes = match fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io(path, "read")(e)),
+    };
+    serde_json::from_slice(&bytes)
+        .map(Some)
+        .map_err(|source| StoreError::Json {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+/// A session on one run, holding its lock (released on drop).
+#[derive(Debug)]
+pub struct RunHandle {
+    dir: PathBuf,
+    manifest: Manifest,
+    lock: RunLock,
+    /// The newest checkpoint this session knows to be valid (loaded or saved) and the
+    /// segments it covers.
+    last: Option<(u32, Vec<SegmentRef>)>,
+    /// Transitions covered by `last`.
+    replay_total: u64,
+}
+
+impl RunHandle {
+    /// The run directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The manifest as last written.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// The resolved cell.
+    pub fn cell(&self) -> &CellSpec {
+        &self.manifest.cell
+    }
+
+    /// The seed index.
+    pub fn seed_index(&self) -> u32 {
+        self.manifest.seed_index
+    }
+
+    /// The run seed (derived from the index by the cell's seed rule).
+    pub fn seed(&self) -> u64 {
+        self.manifest.seed
+    }
+
+    /// This session's lock.
+    pub fn lock(&self) -> &LockInfo {
+        self.lock.info()
+    }
+
+    fn dims(&self) -> (usize, usize) {
+        (
+            self.manifest.cell.env.obs_dim(),
+            self.manifest.cell.env.act_dim(),
+        )
+    }
+
+    fn invalid(&self, problem: String) -> StoreError {
+        StoreError::Invalid {
+            path: self.dir.clone(),
+            problem,
+        }
+    }
+
+    fn write_manifest(&mut self) -> Result<(), StoreError> {
+        self.manifest.updated = manifest::now_rfc3339();
+        atomic::write_json(&self.dir.join(MANIFEST_FILE), &self.manifest)
+    }
+
+    fn check_records(&self, records: &[EpochRecord], epoch: u32) -> Result<(), StoreError> {
+        if records.len() != epoch as usize {
+            return Err(self.invalid(format!(
+                "{} records handed for epoch {epoch}: expected one per epoch 1..={epoch}",
+                records.len()
+            )));
+        }
+        if let Some((i, r)) = records
+            .iter()
+            .enumerate()
+            .find(|(i, r)| r.epoch as usize != i + 1)
+        {
+            return Err(self.invalid(format!(
+                "record {i} is of epoch {}, expected {}",
+                r.epoch,
+                i + 1
+            )));
+        }
+        Ok(())
+    }
+
+    /// Saves a checkpoint after `epoch` (so `records` holds epochs `1..=epoch`): writes the
+    /// transitions added since the previous checkpoint as a new replay segment, the state blob,
+    /// the records and the manifest, each atomically and in that order, then prunes what no
+    /// kept checkpoint needs (the newest two are kept).
+    pub fn save_checkpoint<S: Serialize>(
+        &mut self,
+        epoch: u32,
+        state: &S,
+        new_transitions: ReplayChunk<'_>,
+        records: &[EpochRecord],
+    ) -> Result<(), StoreError> {
+        let (obs_dim, act_dim) = self.dims();
+        if let Some((last, _)) = &self.last
+            && epoch <= *last
+        {
+            return Err(self.invalid(format!(
+                "checkpoint epoch {epoch} is not after the latest one, {last}"
+            )));
+        }
+        if epoch > self.manifest.cell.epochs {
+            return Err(self.invalid(format!(
+                "checkpoint epoch {epoch} is past the cell's {} epochs",
+                self.manifest.cell.epochs
+            )));
+        }
+        self.check_records(records, epoch)?;
+        new_transitions
+            .check(obs_dim, act_dim)
+            .map_err(|p| self.invalid(p))?;
+
+        let segment = if new_transitions.is_empty() {
+            None
+        } else {
+            Some(checkpoint::write_segment(
+                &self.dir,
+                self.replay_total,
+                obs_dim,
+                act_dim,
+                &new_transitions,
+            )?)
+        };
+        let total = self.replay_total + new_transitions.len() as u64;
+        let window = self.manifest.cell.ddpg.memory_limit as u64;
+        let prev_segments = self.last.as_ref().map_or(&[][..], |(_, s)| s.as_slice());
+        let segments = checkpoint::live_segments(prev_segments, segment, total, window);
+        let body = Body {
+            cell_hash: self.manifest.cell_hash.to_hex(),
+            seed_index: self.manifest.seed_index,
+            epoch,
+            state_type: std::any::type_name::<S>().to_string(),
+            obs_dim: obs_dim as u32,
+            act_dim: act_dim as u32,
+            replay_total: total,
+            segments: segments.clone(),
+            records: records.to_vec(),
+            state,
+        };
+        checkpoint::write_blob(&self.dir.join(checkpoint::blob_name(epoch)), &body)?;
+        records::write_records(&self.dir.join(RECORDS_FILE), records)?;
+        self.manifest.status = RunStatus::Running;
+        self.manifest.epochs_done = epoch;
+        self.manifest.checkpoint_epoch = Some(epoch);
+        self.write_manifest()?;
+
+        let previous = self.last.replace((epoch, segments));
+        self.replay_total = total;
+        self.prune(previous.as_ref())
+    }
+
+    /// Deletes checkpoint blobs other than the newest and `previous`, and segments neither
+    /// covers.
+    fn prune(&self, previous: Option<&(u32, Vec<SegmentRef>)>) -> Result<(), StoreError> {
+        let mut keep_blobs = Vec::new();
+        let mut keep_segments: Vec<&str> = Vec::new();
+        for (e, segs) in self.last.iter().chain(previous) {
+            keep_blobs.push(*e);
+            keep_segments.extend(segs.iter().map(|s| s.file.as_str()));
+        }
+        for (name, path) in checkpoint::list_dir(&self.dir)? {
+            let stale = match checkpoint::parse_blob_name(&name) {
+                Some(e) => !keep_blobs.contains(&e),
+                None => {
+                    checkpoint::is_segment_name(&name) && !keep_segments.contains(&name.as_str())
+                }
+            };
+            if stale {
+                atomic::remove(&path)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Loads the newest valid checkpoint. A corrupt, truncated or undecodable one is skipped
+    /// with a warning naming its path, and the previous one is tried, down to a fresh start.
+    /// `records.parquet` and the manifest are then made to match what was loaded.
+    pub fn load_latest_checkpoint<S: DeserializeOwned>(&mut self) -> Result<Resume<S>, StoreError> {
+        let mut warnings = Vec::new();
+        let mut found = None;
+        for (epoch, path) in checkpoint::list_blobs(&self.dir)? {
+            match self.try_load::<S>(epoch, &path) {
+                Ok(l) => {
+                    found = Some(l);
+                    break;
+                }
+                Err((bad, problem)) => warnings.push(StoreWarning {
+                    path: bad,
+                    problem,
+                    action: String::new(),
+                }),
+            }
+        }
+        let action = match &found {
+            Some((l, _, _)) => format!("resuming from the older {} instead", l.path.display()),
+            None => "starting the run afresh".to_string(),
+        };
+        for w in &mut warnings {
+            w.action = action.clone();
+        }
+        let records_path = self.dir.join(RECORDS_FILE);
+        match found {
+            Some((loaded, segments, total)) => {
+                records::write_records(&records_path, &loaded.records)?;
+                self.manifest.epochs_done = loaded.epoch;
+                self.manifest.checkpoint_epoch = Some(loaded.epoch);
+                self.write_manifest()?;
+                self.last = Some((loaded.epoch, segments));
+                self.replay_total = total;
+                Ok(Resume {
+                    checkpoint: Some(loaded),
+                    warnings,
+                })
+            }
+            None => {
+                atomic::remove(&records_path)?;
+                self.manifest.epochs_done = 0;
+                self.manifest.checkpoint_epoch = None;
+                self.write_manifest()?;
+                self.last = None;
+                self.replay_total = 0;
+                Ok(Resume {
+                    checkpoint: None,
+                    warnings,
+                })
+            }
+        }
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn try_load<S: DeserializeOwned>(
+        &self,
+        epoch: u32,
+        path: &Path,
+    ) -> Result<(Loaded<S>, Vec<SegmentRef>, u64), (PathBuf, String)> {
+        let bad = |p: String| (path.to_path_buf(), p);
+        let body: Body<S> = checkpoint::read_blob(path).map_err(bad)?;
+        let (obs_dim, act_dim) = self.dims();
+        let m = &self.manifest;
+        if body.cell_hash != m.cell_hash.to_hex() || body.seed_index != m.seed_index {
+            return Err(bad(format!(
+                "belongs to cell {} seed {}, not this run",
+                &body.cell_hash[..body.cell_hash.len().min(12)],
+                body.seed_index
+            )));
+        }
+        if body.epoch != epoch {
+            return Err(bad(format!(
+                "holds epoch {}, its name says {epoch}",
+                body.epoch
+            )));
+        }
+        let want_type = std::any::type_name::<S>();
+        if body.state_type != want_type {
+            return Err(bad(format!(
+                "holds state of type {}, expected {want_type}",
+                body.state_type
+            )));
+        }
+        if (body.obs_dim as usize, body.act_dim as usize) != (obs_dim, act_dim) {
+            return Err(bad(format!(
+                "replay dimensions {}x{} do not fit {}",
+                body.obs_dim, body.act_dim, m.cell.env
+            )));
+        }
+        if body.records.len() != epoch as usize {
+            return Err(bad(format!(
+                "holds {} records for epoch {epoch}",
+                body.records.len()
+            )));
+        }
+        let window = m.cell.ddpg.memory_limit as u64;
+        let replay = checkpoint::load_replay(
+            &self.dir,
+            obs_dim,
+            act_dim,
+            body.replay_total,
+            window,
+            &body.segments,
+        )
+        .map_err(|(p, problem)| (p, format!("{problem} (needed by {})", path.display())))?;
+        Ok((
+            Loaded {
+                epoch,
+                path: path.to_path_buf(),
+                state: body.state,
+                records: body.records,
+                replay,
+            },
+            body.segments,
+            body.replay_total,
+        ))
+    }
+
+    /// Ends the run as done: writes all its records (one per epoch of the cell), marks the
+    /// manifest done, deletes its checkpoints and replay segments, releases the lock.
+    pub fn finish(mut self, records: &[EpochRecord]) -> Result<(), StoreError> {
+        let epochs = self.manifest.cell.epochs;
+        self.check_records(records, epochs)?;
+        records::write_records(&self.dir.join(RECORDS_FILE), records)?;
+        self.manifest.status = RunStatus::Done;
+        self.manifest.epochs_done = epochs;
+        self.manifest.checkpoint_epoch = None;
+        self.write_manifest()?;
+        self.last = None;
+        self.prune(None)
+    }
+
+    /// Ends the session with an error at `epoch`; checkpoints are kept for a later resume.
+    pub fn fail(mut self, reason: &str, epoch: u32) -> Result<(), StoreError> {
+        self.manifest.status = RunStatus::Failed {
+            reason: reason.to_string(),
+            epoch,
+        };
+        self.write_manifest()
+    }
+
+    /// Ends the session cleanly before the end (after a checkpoint, on SIGTERM say).
+    pub fn suspend(mut self) -> Result<(), StoreError> {
+        self.manifest.status = RunStatus::Partial;
+        self.write_manifest()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,347 @@
+//! `records.parquet`: one row per epoch, one column per [`EpochRecord`] field, named exactly
+//! as the field. NaN is stored as NaN (not null); a null read back in a float column becomes
+//! NaN, anywhere else it is an error.
+
+use std::fs::File;
+use std::path::Path;
+
+use polars::prelude::*;
+
+use super::atomic;
+use super::error::{StoreError, io};
+use crate::ddpg::EpochRecord;
+
+/// The columns, in file order; equal to `EpochRecord`'s field names (pinned by a test).
+pub const COLUMNS: [&str; 13] = [
+    "epoch",
+    "step",
+    "eval_return",
+    "eval_returns",
+    "eval_lengths",
+    "rollout_return",
+    "rollout_episodes",
+    "actor_loss",
+    "critic_loss",
+    "q_mean",
+    "param_noise_sigma",
+    "param_noise_distance",
+    "wall_s",
+];
+
+fn f64_col(name: &str, records: &[EpochRecord], f: impl Fn(&EpochRecord) -> f64) -> Column {
+    Column::new(name.into(), records.iter().map(f).collect::<Vec<f64>>())
+}
+
+/// The records as a DataFrame with the [`COLUMNS`] schema.
+pub fn records_frame(records: &[EpochRecord]) -> PolarsResult<DataFrame> {
+    let n = records.len();
+    let mut returns = ListPrimitiveChunkedBuilder::<Float64Type>::new(
+        "eval_returns".into(),
+        n,
+        n * 5,
+        DataType::Float64,
+    );
+    let mut lengths = ListPrimitiveChunkedBuilder::<UInt32Type>::new(
+        "eval_lengths".into(),
+        n,
+        n * 5,
+        DataType::UInt32,
+    );
+    for r in records {
+        returns.append_slice(&r.eval_returns);
+        lengths.append_slice(&r.eval_lengths);
+    }
+    let columns = vec![
+        Column::new(
+            "epoch".into(),
+            records.iter().map(|r| r.epoch).collect::<Vec<u32>>(),
+        ),
+        Column::new(
+            "step".into(),
+            records.iter().map(|r| r.step).collect::<Vec<u64>>(),
+        ),
+        f64_col("eval_return", records, |r| r.eval_return),
+        returns.finish().into_column(),
+        lengths.finish().into_column(),
+        f64_col("rollout_return", records, |r| r.rollout_return),
+        Column::new(
+            "rollout_episodes".into(),
+            records
+                .iter()
+                .map(|r| r.rollout_episodes)
+                .collect::<Vec<u32>>(),
+        ),
+        f64_col("actor_loss", records, |r| r.actor_loss),
+        f64_col("critic_loss", records, |r| r.critic_loss),
+        f64_col("q_mean", records, |r| r.q_mean),
+        f64_col("param_noise_sigma", records, |r| r.param_noise_sigma),
+        f64_col("param_noise_distance", records, |r| r.param_noise_distance),
+        f64_col("wall_s", records, |r| r.wall_s),
+    ];
+    DataFrame::new(n, columns)
+}
+
+/// Writes `records` to `path` atomically.
+pub(crate) fn write_records(path: &Path, records: &[EpochRecord]) -> Result<(), StoreError> {
+    let parquet = |source: PolarsError| StoreError::Parquet {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut df = records_frame(records).map_err(parquet)?;
+    atomic::write_with(path, |w| {
+        ParquetWriter::new(w)
+            .finish(&mut df)
+            .map(|_| ())
+            .map_err(parquet)
+    })
+}
+
+/// Reads a records file back.
+pub(crate) fn read_records(path: &Path) -> Result<Vec<EpochRecord>, StoreError> {
+    let file = File::open(path).map_err(io(path, "open"))?;
+    let df = ParquetReader::new(file)
+        .finish()
+        .map_err(|source| StoreError::Parquet {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    frame_records(&df).map_err(|problem| StoreError::Corrupt {
+        path: path.to_path_buf(),
+        problem,
+    })
+}
+
+fn series<'a>(df: &'a DataFrame, name: &str, dtype: &DataType) -> Result<&'a Series, String> {
+    let c = df.column(name).map_err(|_| format!("no column `{name}`"))?;
+    if c.dtype() != dtype {
+        return Err(format!(
+            "column `{name}` is {}, expected {dtype}",
+            c.dtype()
+        ));
+    }
+    Ok(c.as_materialized_series())
+}
+
+fn f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
+    let s = series(df, name, &DataType::Float64)?;
+    let ca = s.f64().map_err(|e| e.to_string())?;
+    Ok(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+}
+
+fn u32s(df: &DataFrame, name: &str) -> Result<Vec<u32>, String> {
+    let s = series(df, name, &DataType::UInt32)?;
+    let ca = s.u32().map_err(|e| e.to_string())?;
+    ca.iter()
+        .enumerate()
+        .map(|(i, v)| v.ok_or_else(|| format!("null in column `{name}` at row {i}")))
+        .collect()
+}
+
+fn lists<T>(
+    df: &DataFrame,
+    name: &str,
+    inner: DataType,
+    values: impl Fn(&Series) -> Result<Vec<T>, String>,
+) -> Result<Vec<Vec<T>>, String> {
+    let s = series(df, name, &DataType::List(Box::new(inner)))?;
+    let ca = s.list().map_err(|e| e.to_string())?;
+    ca.series_iter()
+        .enumerate()
+        .map(|(i, v)| match v {
+            Some(s) => values(&s),
+            None => Err(format!("null list in column `{name}` at row {i}")),
+        })
+        .collect()
+}
+
+/// The records of a DataFrame with the [`COLUMNS`] schema.
+pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
+    let epoch = u32s(df, "epoch")?;
+    let step = {
+        let s = series(df, "step", &DataType::UInt64)?;
+        let ca = s.u64().map_err(|e| e.to_string())?;
+        ca.iter()
+            .enumerate()
+            .map(|(i, v)| v.ok_or_else(|| format!("null in column `step` at row {i}")))
+            .collect::<Result<Vec<u64>, String>>()?
+    };
+    let eval_returns = lists(df, "eval_returns", DataType::Float64, |s| {
+        Ok(s.f64()
+            .map_err(|e| e.to_string())?
+            .iter()
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect())
+    })?;
+    let eval_lengths = lists(df, "eval_lengths", DataType::UInt32, |s| {
+        s.u32()
+            .map_err(|e| e.to_string())?
+            .iter()
+            .map(|v| v.ok_or_else(|| "null in column `eval_lengths`".to_string()))
+            .collect()
+    })?;
+    let eval_return = f64s(df, "eval_return")?;
+    let rollout_return = f64s(df, "rollout_return")?;
+    let rollout_episodes = u32s(df, "rollout_episodes")?;
+    let actor_loss = f64s(df, "actor_loss")?;
+    let critic_loss = f64s(df, "critic_loss")?;
+    let q_mean = f64s(df, "q_mean")?;
+    let param_noise_sigma = f64s(df, "param_noise_sigma")?;
+    let param_noise_distance = f64s(df, "param_noise_distance")?;
+    let wall_s = f64s(df, "wall_s")?;
+    let mut out = Vec::with_capacity(df.height());
+    let mut returns = eval_returns.into_iter();
+    let mut lengths = eval_lengths.into_iter();
+    for i in 0..df.height() {
+        out.push(EpochRecord {
+            epoch: epoch[i],
+            step: step[i],
+            eval_return: eval_return[i],
+            eval_returns: returns.next().unwrap_or_default(),
+            eval_lengths: lengths.next().unwrap_or_default(),
+            rollout_return: rollout_return[i],
+            rollout_episodes: rollout_episodes[i],
+            actor_loss: actor_loss[i],
+            critic_loss: critic_loss[i],
+            q_mean: q_mean[i],
+            param_noise_sigma: param_noise_sigma[i],
+            param_noise_distance: param_noise_distance[i],
+            wall_s: wall_s[i],
+        });
+    }
+    Ok(out)
+}
+
+/// Equality that treats NaN as equal to NaN (bit for bit), field by field.
+#[cfg(test)]
+pub(crate) fn same_record(a: &EpochRecord, b: &EpochRecord) -> bool {
+    let f = |x: f64, y: f64| x.to_bits() == y.to_bits();
+    let fv = |x: &[f64], y: &[f64]| x.len() == y.len() && x.iter().zip(y).all(|(a, b)| f(*a, *b));
+    a.epoch == b.epoch
+        && a.step == b.step
+        && f(a.eval_return, b.eval_return)
+        && fv(&a.eval_returns, &b.eval_returns)
+        && a.eval_lengths == b.eval_lengths
+        && f(a.rollout_return, b.rollout_return)
+        && a.rollout_episodes == b.rollout_episodes
+        && f(a.actor_loss, b.actor_loss)
+        && f(a.critic_loss, b.critic_loss)
+        && f(a.q_mean, b.q_mean)
+        && f(a.param_noise_sigma, b.param_noise_sigma)
+        && f(a.param_noise_distance, b.param_noise_distance)
+        && f(a.wall_s, b.wall_s)
+}
+
+/// Sample records for tests: NaN where the trainer writes it, odd values elsewhere.
+#[cfg(test)]
+pub(crate) fn sample_records(n: u32) -> Vec<EpochRecord> {
+    (1..=n)
+        .map(|e| EpochRecord {
+            epoch: e,
+            step: 1000 * u64::from(e),
+            eval_return: -991.25 + f64::from(e),
+            eval_returns: (0..5)
+                .map(|i| f64::from(e) * 1.5 + f64::from(i) / 3.0)
+                .collect(),
+            eval_lengths: (0..5).map(|i| 1000 - i * e).collect(),
+            rollout_return: if e == 1 {
+                f64::NAN
+            } else {
+                -79.74 * f64::from(e)
+            },
+            rollout_episodes: e - 1,
+            actor_loss: -0.1 * f64::from(e),
+            critic_loss: 1e-300,
+            q_mean: f64::INFINITY,
+            param_noise_sigma: 0.2 / f64::from(e),
+            param_noise_distance: if e % 2 == 0 { f64::NAN } else { 0.19 },
+            wall_s: 16.77 * f64::from(e),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_are_the_record_fields() {
+        let r = &sample_records(1)[0];
+        let v = serde_json::to_value(r).unwrap();
+        let mut fields: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        let mut cols = COLUMNS.to_vec();
+        fields.sort();
+        cols.sort();
+        assert_eq!(fields, cols);
+        let df = records_frame(&sample_records(2)).unwrap();
+        let names: Vec<&str> = df.get_column_names().iter().map(|s| s.as_str()).collect();
+        assert_eq!(names, COLUMNS);
+    }
+
+    #[test]
+    fn parquet_round_trip_is_exact_including_nan() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("records.parquet");
+        let records = sample_records(7);
+        write_records(&p, &records).unwrap();
+        let back = read_records(&p).unwrap();
+        assert_eq!(back.len(), records.len());
+        for (a, b) in records.iter().zip(&back) {
+            assert!(same_record(a, b), "{a:?}\n{b:?}");
+        }
+        assert!(back[0].rollout_return.is_nan());
+        assert!(back[1].param_noise_distance.is_nan());
+    }
+
+    #[test]
+    fn empty_records_round_trip() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("records.parquet");
+        write_records(&p, &[]).unwrap();
+        assert!(read_records(&p).unwrap().is_empty());
+    }
+
+    #[test]
+    fn empty_eval_lists_round_trip() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("records.parquet");
+        let mut r = sample_records(2);
+        r[0].eval_returns.clear();
+        r[0].eval_lengths.clear();
+        write_records(&p, &r).unwrap();
+        let back = read_records(&p).unwrap();
+        assert!(back[0].eval_returns.is_empty() && back[0].eval_lengths.is_empty());
+        assert!(same_record(&r[1], &back[1]));
+    }
+
+    #[test]
+    fn a_file_that_is_not_parquet_is_an_error_with_its_path() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("records.parquet");
+        std::fs::write(&p, b"PAR1 but not really").unwrap();
+        let e = read_records(&p).unwrap_err();
+        assert!(e.to_string().contains("records.parquet"), "{e}");
+    }
+
+    #[test]
+    fn a_wrong_column_type_is_reported() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("records.parquet");
+        let mut df = polars::df!("epoch" => [1i64, 2]).unwrap();
+        atomic::write_with(&p, |w| {
+            ParquetWriter::new(w)
+                .finish(&mut df)
+                .map(|_| ())
+                .map_err(|source| StoreError::Parquet {
+                    path: p.clone(),
+                    source,
+                })
+        })
+        .unwrap();
+        let e = read_records(&p).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("column `epoch` is i64, expected u32"),
+            "{e}"
+        );
+    }
+}
