@@ -264,7 +264,14 @@ impl<'a> Ctx<'a> {
     }
 
     fn toml_error(&self, path: &KeyPath, e: &toml::de::Error) -> SpecError {
-        let location = e.span().and_then(|s| Location::of_span(self.text, s));
+        // toml gives a missing top-level key the document's span (or an empty one at 0):
+        // that locates nothing.
+        let whole =
+            |s: &Range<usize>| s.start == 0 && (s.end == 0 || s.end >= self.text.trim_end().len());
+        let location = e
+            .span()
+            .filter(|s| !whole(s))
+            .and_then(|s| Location::of_span(self.text, s));
         SpecError::Syntax {
             file: self.file.to_path_buf(),
             path: path.render(),

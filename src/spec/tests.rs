@@ -353,6 +353,13 @@ fn errors_carry_key_paths_and_locations() {
     let e = err(&format!("{BASE}[env.Ant]\nepochs = 0\n"));
     assert_eq!(e.key_path(), "env.Ant.epochs");
 
+    let e = err("archs = [\"baseline\"]\n");
+    assert!(e.problem().contains("missing field `envs`"), "{e}");
+    assert!(
+        matches!(e, SpecError::Syntax { location: None, .. }),
+        "{e:?}"
+    );
+
     let e = err(&format!(
         "{BASE}[profile.mine.hyperparameters]\nbatch_size = 0\n"
     ));
@@ -422,6 +429,9 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
             .iter()
             .all(|c| c.spec.epochs <= 3 && c.seeds.len() == 2)
     );
+    // smoke.toml is figure 3 at another default scale: at paper scale, the same cells.
+    let smoke_at_paper = resolve_file(&shipped("smoke.toml"), Some("paper")).unwrap();
+    assert_eq!(hashes(&smoke_at_paper), hashes(&f3));
     for p in ["paper", "quick", "smoke"] {
         resolve_file(&shipped("paper/figure3.toml"), Some(p)).unwrap();
     }

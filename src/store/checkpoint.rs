@@ -612,3 +612,49 @@ pub(crate) mod tests {
         assert!(e.contains("`obs0` has 12 values, expected 15"), "{e}");
     }
 }
+
+/// `cargo test --release -- --ignored codec_cost --nocapture`: what the state blob codec
+/// costs for a Humanoid-sized state (networks, targets, Adam moments: ~1.2M floats).
+#[cfg(test)]
+mod codec_cost {
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct State {
+        params: Vec<f32>,
+        moments: Vec<f64>,
+        counters: [u64; 8],
+    }
+
+    #[test]
+    #[ignore = "a measurement, not a check"]
+    fn codec_cost() {
+        let s = State {
+            params: (0..400_000).map(|i| (i as f32).sin()).collect(),
+            moments: (0..800_000).map(|i| (i as f64).cos() * 1e-7).collect(),
+            counters: [7; 8],
+        };
+        let t = std::time::Instant::now();
+        let b = bincode::serde::encode_to_vec(&s, bincode::config::standard()).unwrap();
+        let enc = t.elapsed();
+        let t = std::time::Instant::now();
+        let (back, _): (State, usize) =
+            bincode::serde::decode_from_slice(&b, bincode::config::standard()).unwrap();
+        let dec = t.elapsed();
+        assert_eq!(back.params.len(), s.params.len());
+        println!("bincode: {} bytes, encode {enc:?}, decode {dec:?}", b.len());
+        let t = std::time::Instant::now();
+        let j = serde_json::to_vec(&s).unwrap();
+        let enc = t.elapsed();
+        let t = std::time::Instant::now();
+        let back: State = serde_json::from_slice(&j).unwrap();
+        let dec = t.elapsed();
+        let exact = back
+            .moments
+            .iter()
+            .zip(&s.moments)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        println!(
+            "json: {} bytes, encode {enc:?}, decode {dec:?}, f64 exact: {exact}",
+            j.len()
+        );
+    }
+}
