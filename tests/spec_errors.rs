@@ -176,7 +176,10 @@ fn cases() -> Vec<Case> {
             "unknown_noise_refresh",
             format!("{GRID}[hyperparameters.param_noise]\nrefresh = \"sometimes\"\n"),
             "hyperparameters.param_noise.refresh",
-            &["unknown variant `sometimes`", "expected `episode-end` or `cycle`"],
+            &[
+                "unknown variant `sometimes`",
+                "expected `episode-end` or `cycle`",
+            ],
         ),
         case(
             "batch_larger_than_memory",
