@@ -15,7 +15,7 @@
 //!   writes one segment with the transitions added since the previous one.
 
 use std::fs;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
@@ -336,39 +336,60 @@ pub(crate) fn write_segment(
     })
 }
 
-/// Reads and verifies a segment against its reference, appending its transitions.
+/// Reads and verifies a segment against its reference, appending its transitions. The file
+/// is streamed (hashed and decoded block by block), so a large segment costs no second copy
+/// in memory. On error `into` holds a partial segment and must be discarded.
 pub(crate) fn read_segment(
     path: &Path,
     r: &SegmentRef,
     into: &mut ReplayColumns,
 ) -> Result<(), String> {
-    let bytes = fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
-    let payload = unframe(&bytes, SEGMENT_MAGIC, SEGMENT_HEADER, "replay segment")?;
-    let sum = blake3::hash(&bytes[..bytes.len() - CHECKSUM]).to_hex();
-    if sum.as_str() != r.checksum {
-        return Err(
-            "is a valid segment but not the one the checkpoint wrote (checksum differs)".into(),
-        );
+    let cannot = |e: std::io::Error| format!("cannot read: {e}");
+    let file = fs::File::open(path).map_err(cannot)?;
+    let len = file.metadata().map_err(cannot)?.len();
+    if len < (SEGMENT_HEADER + CHECKSUM) as u64 {
+        return Err(format!(
+            "truncated: {len} bytes, shorter than a replay segment header"
+        ));
     }
-    let u32_at = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap_or_default());
-    let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap_or_default());
+    let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut header = [0u8; SEGMENT_HEADER];
+    reader.read_exact(&mut header).map_err(cannot)?;
+    if &header[..8] != SEGMENT_MAGIC {
+        return Err("not a replay segment file (bad magic)".into());
+    }
+    let u32_at =
+        |i: usize| u32::from_le_bytes([header[i], header[i + 1], header[i + 2], header[i + 3]]);
+    let u64_at = |i: usize| {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(&header[i..i + 8]);
+        u64::from_le_bytes(b)
+    };
+    let version = u32_at(8);
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "replay segment format version {version}, this wsrl reads {FORMAT_VERSION}"
+        ));
+    }
     let (obs_dim, act_dim) = (u32_at(12) as usize, u32_at(16) as usize);
     let (start, count) = (u64_at(24), u64_at(32));
     if (obs_dim, act_dim) != (into.obs_dim, into.act_dim) || (start, count) != (r.start, r.count) {
         return Err(format!(
             "header says transitions {start}..{} with obs_dim {obs_dim}, act_dim {act_dim}; \
              expected {}..{} with {}, {}",
-            start + count,
+            start.saturating_add(count),
             r.start,
             r.start + r.count,
             into.obs_dim,
             into.act_dim
         ));
     }
-    if segment_payload_len(count, obs_dim, act_dim) != Some(payload.len() as u64) {
+    let want = segment_payload_len(count, obs_dim, act_dim)
+        .and_then(|p| p.checked_add((SEGMENT_HEADER + CHECKSUM) as u64));
+    if want != Some(len) {
         return Err(format!(
-            "payload of {} bytes does not hold {count} transitions",
-            payload.len()
+            "truncated or padded: {len} bytes, a segment of {count} transitions has {}",
+            want.map_or("more".to_string(), |w| w.to_string())
         ));
     }
     if start != into.first + into.len() as u64 {
@@ -377,21 +398,43 @@ pub(crate) fn read_segment(
             into.first + into.len() as u64
         ));
     }
+    let mut hasher = blake3::Hasher::new();
+    hasher.update(&header);
+    let mut buf = vec![0u8; 1 << 20];
     let n = count as usize;
-    let mut rest = payload;
-    let mut floats = |len: usize, out: &mut Vec<f32>| {
-        let (head, tail) = rest.split_at(len * 4);
-        out.extend(
-            head.chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
-        );
-        rest = tail;
+    let mut floats = |values: usize, out: &mut Vec<f32>| -> Result<(), String> {
+        let mut left = values * 4;
+        while left > 0 {
+            let take = left.min(buf.len());
+            reader.read_exact(&mut buf[..take]).map_err(cannot)?;
+            hasher.update(&buf[..take]);
+            out.extend(
+                buf[..take]
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+            );
+            left -= take;
+        }
+        Ok(())
     };
-    floats(n * obs_dim, &mut into.obs0);
-    floats(n * act_dim, &mut into.actions);
-    floats(n, &mut into.rewards);
-    floats(n * obs_dim, &mut into.obs1);
-    let terminals = rest;
+    floats(n * obs_dim, &mut into.obs0)?;
+    floats(n * act_dim, &mut into.actions)?;
+    floats(n, &mut into.rewards)?;
+    floats(n * obs_dim, &mut into.obs1)?;
+    let mut terminals = vec![0u8; n];
+    reader.read_exact(&mut terminals).map_err(cannot)?;
+    hasher.update(&terminals);
+    let mut footer = [0u8; CHECKSUM];
+    reader.read_exact(&mut footer).map_err(cannot)?;
+    let sum = hasher.finalize();
+    if sum.as_bytes() != &footer {
+        return Err("checksum mismatch (corrupted)".to_string());
+    }
+    if sum.to_hex().as_str() != r.checksum {
+        return Err(
+            "is a valid segment but not the one the checkpoint wrote (checksum differs)".into(),
+        );
+    }
     if let Some(bad) = terminals.iter().find(|&&b| b > 1) {
         return Err(format!("terminal flag {bad} is neither 0 nor 1"));
     }
@@ -566,7 +609,17 @@ pub(crate) mod tests {
         fs::write(&path, &good[..good.len() - 9]).unwrap();
         let (_, problem) =
             load_replay(d.path(), 4, 2, 10, 100, std::slice::from_ref(&r)).unwrap_err();
-        assert!(problem.contains("checksum mismatch"), "{problem}");
+        assert!(problem.contains("truncated"), "{problem}");
+
+        let mut header = good.clone();
+        header[33] ^= 0x01; // count
+        fs::write(&path, &header).unwrap();
+        let (_, problem) =
+            load_replay(d.path(), 4, 2, 10, 100, std::slice::from_ref(&r)).unwrap_err();
+        assert!(
+            problem.contains("header says transitions 0..266"),
+            "{problem}"
+        );
 
         fs::write(&path, &good[..20]).unwrap();
         let (_, problem) =
