@@ -5,10 +5,10 @@
 //! [`RunHandle::load_latest_checkpoint`] resumes it (or says to start fresh);
 //! [`RunHandle::save_checkpoint`] persists state, new replay transitions and the records so
 //! far; [`RunHandle::finish`], [`RunHandle::fail`] or [`RunHandle::suspend`] end the session.
-//! Every file is written atomically ([`atomic`]): a crash at any point leaves the previous
+//! Every file is written atomically (`atomic.rs`): a crash at any point leaves the previous
 //! complete state, which the next session detects and resumes from.
 
-pub mod atomic;
+mod atomic;
 pub mod checkpoint;
 pub mod error;
 pub mod layout;
