@@ -2,8 +2,20 @@
 //!
 //! `env` knows nothing of agents or experiments: it loads a model, resets from a seeded RNG
 //! and steps with an action in the actuators' control range.
+pub mod ant;
+pub mod half_cheetah;
+pub mod humanoid;
+mod mujoco;
 mod robot;
+mod robot_env;
+pub mod walker2d;
+
+#[cfg(test)]
+mod tests;
+
+pub use mujoco::{MUJOCO_VERSION, Sim, TIME_LIMIT, assets_dir, mujoco_version};
 pub use robot::{BodyPart, Robot};
+pub use robot_env::{RobotEnv, make_env};
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -44,7 +56,10 @@ pub struct StepOutcome {
 /// Everything needed to continue an env bit-identically after a checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EnvState {
-    /// MuJoCo's full physics state (`mj_getState` with `mjSTATE_INTEGRATION`, warm-start included).
+    /// MuJoCo's full physics state (`mj_getState` with `mjSTATE_INTEGRATION`, warm-start
+    /// included), followed by one value the task carries between steps (the x position its
+    /// forward reward differentiates: for Ant and Humanoid read from `xpos`/`xipos`, which the
+    /// state does not determine).
     pub physics: Vec<f64>,
     /// Steps since the last reset (for the time limit).
     pub elapsed_steps: usize,

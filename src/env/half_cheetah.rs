@@ -1,0 +1,51 @@
+//! `HalfCheetah-v2` (gym 0.10.5 `half_cheetah.py`): run forward, no termination.
+//!
+//! - obs (17): `qpos[1:]`, `qvel`.
+//! - reward: `forward = (x_after - x_before) / dt` on `qpos[0]`, `ctrl = -0.1 * sum(a^2)`.
+//! - reset: `qpos0 + U(-0.1, 0.1)`, `0.1 * N(0, 1)` velocities; frame skip 5 (dt 0.05).
+//!
+//! gymnasium's `HalfCheetah-v4` defines the same observation and reward.
+use super::mujoco::Sim;
+use super::robot_env::{Task, make_terms, normal, sum_sq, uniform};
+use super::{EnvRng, RewardTerms};
+
+/// Reward term names, in gym's order.
+pub const TERMS: &[&str] = &["forward", "ctrl"];
+
+/// The HalfCheetah rules.
+#[derive(Debug)]
+pub(crate) struct HalfCheetah;
+
+impl Task for HalfCheetah {
+    fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]) {
+        for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
+            *q = q0 + uniform(rng, -0.1, 0.1);
+        }
+        for v in qvel.iter_mut() {
+            *v = normal(rng) * 0.1;
+        }
+    }
+
+    fn x_position(&self, sim: &Sim) -> f64 {
+        sim.data().qpos()[0]
+    }
+
+    fn reward(
+        &self,
+        sim: &Sim,
+        action: &[f64],
+        x_before: f64,
+        x_after: f64,
+    ) -> (RewardTerms, bool) {
+        let forward = (x_after - x_before) / sim.dt();
+        let ctrl = -0.1 * sum_sq(action.iter().copied());
+        (make_terms(TERMS, &[forward, ctrl]), false)
+    }
+
+    fn observe(&self, sim: &Sim, obs: &mut [f64]) {
+        let d = sim.data();
+        let (pos, vel) = obs.split_at_mut(d.qpos().len() - 1);
+        pos.copy_from_slice(&d.qpos()[1..]);
+        vel.copy_from_slice(d.qvel());
+    }
+}

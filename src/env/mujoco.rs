@@ -1,0 +1,246 @@
+//! The MuJoCo machinery every robot shares: loading and checking a model, stepping it the way
+//! gym's `MujocoEnv.do_simulation` did, and saving/restoring its physics state.
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use mujoco_rs::prelude::{
+    MjData, MjModel, MjtObjBase, MjtState, MjtTrn, log_config, set_log_config,
+};
+
+use super::{EnvError, Robot};
+
+/// The MuJoCo release this crate is written and tested against; any other is refused.
+pub const MUJOCO_VERSION: &str = "3.17.0";
+
+/// Episode length limit of the v2 tasks (gym's `TimeLimit`, `max_episode_steps=1000`).
+pub const TIME_LIMIT: usize = 1000;
+
+/// The state components saved in checkpoints: everything `mj_step` integrates, including the
+/// solver's warm start, so a restored simulation continues bit-identically.
+const STATE_SPEC: u32 = MjtState::mjSTATE_INTEGRATION as u32;
+
+/// The version string of the linked MuJoCo library (`mj_versionString`), e.g. `3.17.0`.
+pub fn mujoco_version() -> String {
+    mujoco_rs::mujoco_version().to_string()
+}
+
+/// The folder holding the robot models: `$WSRL_ASSETS` if set, else the one baked in at build
+/// time (`.deps/assets` of the checkout that built the binary).
+pub fn assets_dir() -> PathBuf {
+    std::env::var_os("WSRL_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("WSRL_DEFAULT_ASSETS")))
+}
+
+/// Keeps MuJoCo's messages on the console but stops its default handler from appending them to
+/// `MUJOCO_LOG.TXT` in the working directory (the 2018 half_cheetah.xml draws a deprecation
+/// warning at every load).
+fn no_log_file() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let mut config = log_config();
+        config.set_logto_file(false);
+        // SAFETY: runs once, at the start of the process's first model load, before any MuJoCo
+        // object of this crate exists (every `Sim` comes from `Sim::load`, which waits here),
+        // so no other thread of ours can be using MuJoCo or reading its log configuration.
+        unsafe { set_log_config(config) };
+    });
+}
+
+/// A loaded model and its simulation data, checked against a [`Robot`].
+#[derive(Debug)]
+pub struct Sim {
+    data: MjData<Box<MjModel>>,
+    robot: Robot,
+    path: PathBuf,
+    dt: f64,
+}
+
+impl Sim {
+    /// Loads the MJCF at `path` for `robot`. Fails if the linked MuJoCo is not
+    /// [`MUJOCO_VERSION`], if MuJoCo rejects the file, or if the model's actuators (the joints
+    /// they drive, in order) or dimensions differ from the robot's table.
+    pub fn load(robot: Robot, path: &Path) -> Result<Sim, EnvError> {
+        let version = mujoco_version();
+        if version != MUJOCO_VERSION {
+            return Err(EnvError::Model {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "the linked MuJoCo library is version {version}, this build needs exactly \
+                     {MUJOCO_VERSION} (check MUJOCO_DYNAMIC_LINK_DIR / `just setup`)"
+                ),
+            });
+        }
+        no_log_file();
+        if !path.is_file() {
+            return Err(EnvError::Model {
+                path: path.to_path_buf(),
+                reason: "no such file".into(),
+            });
+        }
+        let model = MjModel::from_xml(path).map_err(|e| EnvError::Model {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        check_model(robot, &model).map_err(|reason| EnvError::Mismatch {
+            path: path.to_path_buf(),
+            robot,
+            reason,
+        })?;
+        let dt = model.opt().timestep * robot.frame_skip() as f64;
+        let mut data = MjData::new(Box::new(model));
+        data.forward();
+        Ok(Sim {
+            data,
+            robot,
+            path: path.to_path_buf(),
+            dt,
+        })
+    }
+
+    /// The robot this model was checked against.
+    pub fn robot(&self) -> Robot {
+        self.robot
+    }
+
+    /// The model file it was loaded from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The compiled model.
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
+    /// The simulation data (read-only; mutate through the methods here).
+    pub fn data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+
+    /// MuJoCo's integration step (`model.opt.timestep`).
+    pub fn timestep(&self) -> f64 {
+        self.model().opt().timestep
+    }
+
+    /// The env step's duration, gym's `dt = timestep * frame_skip`.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Id of the body called `name`, if any.
+    pub fn body_id(&self, name: &str) -> Option<usize> {
+        self.model().name_to_id(MjtObjBase::mjOBJ_BODY, name)
+    }
+
+    /// Clears the simulation to the model's defaults (`mj_resetData`: time 0, `qpos0`, zero
+    /// velocities, controls and warm start), like gym's `sim.reset()`.
+    pub fn reset_data(&mut self) {
+        self.data.reset();
+    }
+
+    /// Sets `qpos` and `qvel` and recomputes everything derived from them (`mj_forward`), like
+    /// gym's `set_state`. Lengths must be `nq` and `nv`.
+    pub fn set_qpos_qvel(&mut self, qpos: &[f64], qvel: &[f64]) {
+        self.data.qpos_mut().copy_from_slice(qpos);
+        self.data.qvel_mut().copy_from_slice(qvel);
+        self.data.forward();
+    }
+
+    /// gym's `do_simulation`: writes `ctrl` to `data.ctrl` unclamped (MuJoCo clamps only the
+    /// force it derives from it), runs `frame_skip` `mj_step`s, then `mj_rnePostConstraint`.
+    ///
+    /// MuJoCo 1.5 (gym v2's engine) computed `cacc`, `cfrc_int` and `cfrc_ext` inside every
+    /// step; MuJoCo >= 2 only does so when a sensor needs them, which left gym's contact
+    /// forces all zero. The explicit call restores them, as gymnasium does.
+    pub fn do_simulation(&mut self, ctrl: &[f64]) {
+        self.data.ctrl_mut().copy_from_slice(ctrl);
+        for _ in 0..self.robot.frame_skip() {
+            self.data.step();
+        }
+        self.data.rne_post_constraint();
+    }
+
+    /// Length of [`Sim::save_physics`]' output.
+    pub fn physics_len(&self) -> usize {
+        self.model().state_size(STATE_SPEC)
+    }
+
+    /// Appends the integration state (`mj_getState` with `mjSTATE_INTEGRATION`) to `out`.
+    pub fn save_physics(&self, out: &mut Vec<f64>) {
+        let start = out.len();
+        out.resize(start + self.physics_len(), 0.0);
+        self.data.read_state_into(STATE_SPEC, &mut out[start..]);
+    }
+
+    /// Restores a state written by [`Sim::save_physics`] (`mj_setState`); `state` must have
+    /// exactly [`Sim::physics_len`] entries. Derived quantities (`xpos`, `cfrc_ext`, ...) are
+    /// not part of it and keep whatever they held: the robots carry what they need of them.
+    pub fn restore_physics(&mut self, state: &[f64]) -> Result<(), EnvError> {
+        if state.len() != self.physics_len() {
+            return Err(EnvError::State {
+                robot: self.robot,
+                reason: format!(
+                    "physics state has {} values, the model needs {}",
+                    state.len(),
+                    self.physics_len()
+                ),
+            });
+        }
+        self.data
+            .set_state(state, STATE_SPEC)
+            .map_err(|e| EnvError::State {
+                robot: self.robot,
+                reason: e.to_string(),
+            })
+    }
+}
+
+/// Observation length the v2 rules give for this model's sizes.
+fn obs_dim_of(robot: Robot, model: &MjModel) -> usize {
+    let (nq, nv, nbody) = (
+        model.ffi().nq as usize,
+        model.ffi().nv as usize,
+        model.ffi().nbody as usize,
+    );
+    match robot {
+        Robot::Walker2d | Robot::HalfCheetah => nq - 1 + nv,
+        Robot::Ant => nq - 2 + nv + 6 * nbody,
+        Robot::Humanoid => nq - 2 + nv + 10 * nbody + 6 * nbody + nv + 6 * nbody,
+    }
+}
+
+/// Checks actuators (joint transmissions on the robot's joints, in order) and dimensions.
+fn check_model(robot: Robot, model: &MjModel) -> Result<(), String> {
+    let expected = robot.actuator_names();
+    let nu = model.ffi().nu as usize;
+    if nu != expected.len() {
+        return Err(format!("{nu} actuators, {} expected", expected.len()));
+    }
+    let trntype = model.actuator_trntype();
+    let trnid = model.actuator_trnid();
+    for (i, want) in expected.iter().enumerate() {
+        if trntype[i] != MjtTrn::mjTRN_JOINT {
+            return Err(format!(
+                "actuator {i} does not drive a joint ({:?})",
+                trntype[i]
+            ));
+        }
+        let joint = usize::try_from(trnid[i][0]).ok();
+        let got = joint.and_then(|j| model.id_to_name(MjtObjBase::mjOBJ_JOINT, j));
+        if got != Some(*want) {
+            return Err(format!(
+                "actuator {i} drives joint {}, expected '{want}'",
+                got.map_or("<unnamed>".to_string(), |g| format!("'{g}'"))
+            ));
+        }
+    }
+    let obs = obs_dim_of(robot, model);
+    if obs != robot.obs_dim() {
+        return Err(format!(
+            "observation would have {obs} entries, {} expected",
+            robot.obs_dim()
+        ));
+    }
+    Ok(())
+}

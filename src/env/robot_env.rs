@@ -1,0 +1,220 @@
+//! [`RobotEnv`]: one robot's gym v2 task ([`Task`]) over the shared [`Sim`], with the time
+//! limit and checkpoints.
+use std::path::Path;
+
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+use super::mujoco::{Sim, TIME_LIMIT, assets_dir};
+use super::{Env, EnvError, EnvRng, EnvState, RewardTerms, Robot, StepOutcome};
+use super::{ant::Ant, half_cheetah::HalfCheetah, humanoid::Humanoid, walker2d::Walker2d};
+
+/// The rules of one v2 task (gym 0.10.5's `step`, `_get_obs`, `reset_model`), given the
+/// shared simulation. Implemented once per robot file.
+pub(crate) trait Task: Send + std::fmt::Debug {
+    /// Draws the reset state: `qpos0` / zero velocity plus the task's noise, into the buffers.
+    fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]);
+    /// The x coordinate the forward reward differentiates, read from the current data.
+    fn x_position(&self, sim: &Sim) -> f64;
+    /// Reward terms and termination after `do_simulation(action)`; `x_before` is
+    /// [`Task::x_position`] before the step, `x_after` after it.
+    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64)
+    -> (RewardTerms, bool);
+    /// Writes the observation (length `robot.obs_dim()`).
+    fn observe(&self, sim: &Sim, obs: &mut [f64]);
+}
+
+/// numpy's `uniform(low, high)`: `low + (high - low) * U[0, 1)`.
+pub(crate) fn uniform(rng: &mut EnvRng, low: f64, high: f64) -> f64 {
+    low + (high - low) * rng.random::<f64>()
+}
+
+/// A standard normal draw (numpy's `randn`).
+pub(crate) fn normal(rng: &mut EnvRng) -> f64 {
+    rng.sample(StandardNormal)
+}
+
+/// `sum(x^2)`, summed in index order.
+pub(crate) fn sum_sq(x: impl IntoIterator<Item = f64>) -> f64 {
+    x.into_iter().fold(0.0, |s, v| s + v * v)
+}
+
+/// Terms with their sum folded left to right, the order gym's reward expression adds them.
+pub(crate) fn make_terms(names: &'static [&'static str], values: &[f64]) -> RewardTerms {
+    let mut t = RewardTerms {
+        names,
+        values: [0.0; 4],
+    };
+    t.values[..values.len()].copy_from_slice(values);
+    t
+}
+
+/// A robot's v2 environment on a MuJoCo model.
+#[derive(Debug)]
+pub struct RobotEnv {
+    sim: Sim,
+    task: Box<dyn Task>,
+    /// [`Task::x_position`] after the last reset or step. For Ant and Humanoid it is read from
+    /// `xpos`/`xipos`, which `mj_step` leaves at an intermediate stage of its last step and which
+    /// cannot be recomputed from the state, so it is carried and checkpointed.
+    x_before: f64,
+    elapsed: usize,
+    qpos: Vec<f64>,
+    qvel: Vec<f64>,
+}
+
+/// Builds `robot`'s env on `model` (default `assets_dir()/robot.model_file()`).
+pub fn make_env(robot: Robot, model: Option<&Path>) -> Result<RobotEnv, EnvError> {
+    let path = model.map_or_else(|| assets_dir().join(robot.model_file()), Path::to_path_buf);
+    let sim = Sim::load(robot, &path)?;
+    let mismatch = |reason: String| EnvError::Mismatch {
+        path: path.clone(),
+        robot,
+        reason,
+    };
+    let task: Box<dyn Task> = match robot {
+        Robot::Walker2d => Box::new(Walker2d),
+        Robot::HalfCheetah => Box::new(HalfCheetah),
+        Robot::Ant => Box::new(Ant::new(&sim).map_err(mismatch)?),
+        Robot::Humanoid => Box::new(Humanoid::new(&sim)),
+    };
+    let (nq, nv) = (sim.data().qpos().len(), sim.data().qvel().len());
+    let x_before = task.x_position(&sim);
+    Ok(RobotEnv {
+        sim,
+        task,
+        x_before,
+        elapsed: 0,
+        qpos: vec![0.0; nq],
+        qvel: vec![0.0; nv],
+    })
+}
+
+impl RobotEnv {
+    /// The simulation (model and data) underneath.
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+
+    /// Current joint positions.
+    pub fn qpos(&self) -> &[f64] {
+        self.sim.data().qpos()
+    }
+
+    /// Current joint velocities.
+    pub fn qvel(&self) -> &[f64] {
+        self.sim.data().qvel()
+    }
+
+    /// Fills `action` with uniform draws from each actuator's control range.
+    pub fn random_action(&self, rng: &mut impl Rng, action: &mut [f64]) {
+        for (a, [lo, hi]) in action.iter_mut().zip(self.sim.model().actuator_ctrlrange()) {
+            *a = lo + (hi - lo) * rng.random::<f64>();
+        }
+    }
+
+    /// Steps since the last reset.
+    pub fn elapsed_steps(&self) -> usize {
+        self.elapsed
+    }
+
+    /// Resets to exactly `qpos`/`qvel` instead of the reset noise (`mj_resetData`, then gym's
+    /// `set_state`), and writes the first observation.
+    pub fn reset_to(
+        &mut self,
+        qpos: &[f64],
+        qvel: &[f64],
+        obs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        let (nq, nv) = (self.qpos.len(), self.qvel.len());
+        if qpos.len() != nq || qvel.len() != nv {
+            return Err(EnvError::State {
+                robot: self.sim.robot(),
+                reason: format!(
+                    "initial state has {} qpos and {} qvel values, the model needs {nq} and {nv}",
+                    qpos.len(),
+                    qvel.len()
+                ),
+            });
+        }
+        self.sim.reset_data();
+        self.sim.set_qpos_qvel(qpos, qvel);
+        self.start(obs);
+        Ok(())
+    }
+
+    fn start(&mut self, obs: &mut [f64]) {
+        self.x_before = self.task.x_position(&self.sim);
+        self.elapsed = 0;
+        self.task.observe(&self.sim, obs);
+    }
+}
+
+impl Env for RobotEnv {
+    fn robot(&self) -> Robot {
+        self.sim.robot()
+    }
+
+    fn obs_dim(&self) -> usize {
+        self.sim.robot().obs_dim()
+    }
+
+    fn act_dim(&self) -> usize {
+        self.sim.robot().act_dim()
+    }
+
+    fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f64]) {
+        self.sim.reset_data();
+        self.task
+            .reset_noise(&self.sim, rng, &mut self.qpos, &mut self.qvel);
+        self.sim.set_qpos_qvel(&self.qpos, &self.qvel);
+        self.start(obs);
+    }
+
+    fn step(&mut self, action: &[f64], obs: &mut [f64]) -> StepOutcome {
+        self.sim.do_simulation(action);
+        let x_after = self.task.x_position(&self.sim);
+        let (terms, terminated) = self.task.reward(&self.sim, action, self.x_before, x_after);
+        self.x_before = x_after;
+        self.task.observe(&self.sim, obs);
+        self.elapsed += 1;
+        let n = terms.names.len();
+        let reward = terms.values[1..n]
+            .iter()
+            .fold(terms.values[0], |s, v| s + v);
+        StepOutcome {
+            reward,
+            terms,
+            terminated,
+            truncated: !terminated && self.elapsed >= TIME_LIMIT,
+        }
+    }
+
+    fn save_state(&self) -> EnvState {
+        let mut physics = Vec::with_capacity(self.sim.physics_len() + 1);
+        self.sim.save_physics(&mut physics);
+        physics.push(self.x_before);
+        EnvState {
+            physics,
+            elapsed_steps: self.elapsed,
+        }
+    }
+
+    fn restore_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let want = self.sim.physics_len() + 1;
+        if state.physics.len() != want {
+            return Err(EnvError::State {
+                robot: self.sim.robot(),
+                reason: format!(
+                    "physics state has {} values, {want} expected",
+                    state.physics.len()
+                ),
+            });
+        }
+        let (physics, x_before) = state.physics.split_at(want - 1);
+        self.sim.restore_physics(physics)?;
+        self.x_before = x_before[0];
+        self.elapsed = state.elapsed_steps;
+        Ok(())
+    }
+}

@@ -1,0 +1,59 @@
+//! `Walker2d-v2` (gym 0.10.5 `walker2d.py`): planar biped.
+//!
+//! - obs (17): `qpos[1:]`, `clip(qvel, -10, 10)`.
+//! - reward: `forward = (x_after - x_before) / dt` on `qpos[0]`, `survive = 1`,
+//!   `ctrl = -1e-3 * sum(a^2)`, summed in that order as gym does.
+//! - terminated unless `0.8 < qpos[1] < 2` and `-1 < qpos[2] < 1`.
+//! - reset: `qpos0 + U(-0.005, 0.005)`, velocities `U(-0.005, 0.005)`; frame skip 4 (dt 0.008).
+//!
+//! The model is gymnasium's local-coordinate conversion of the 2018 file (MuJoCo 3 dropped
+//! global coordinates); gymnasium's `Walker2d-v4` defines the same observation and reward.
+use super::mujoco::Sim;
+use super::robot_env::{Task, make_terms, sum_sq, uniform};
+use super::{EnvRng, RewardTerms};
+
+/// Reward term names, in gym's order.
+pub const TERMS: &[&str] = &["forward", "survive", "ctrl"];
+
+/// The Walker2d rules.
+#[derive(Debug)]
+pub(crate) struct Walker2d;
+
+impl Task for Walker2d {
+    fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]) {
+        for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
+            *q = q0 + uniform(rng, -0.005, 0.005);
+        }
+        for v in qvel.iter_mut() {
+            *v = uniform(rng, -0.005, 0.005);
+        }
+    }
+
+    fn x_position(&self, sim: &Sim) -> f64 {
+        sim.data().qpos()[0]
+    }
+
+    fn reward(
+        &self,
+        sim: &Sim,
+        action: &[f64],
+        x_before: f64,
+        x_after: f64,
+    ) -> (RewardTerms, bool) {
+        let forward = (x_after - x_before) / sim.dt();
+        let ctrl = -(1e-3 * sum_sq(action.iter().copied()));
+        let q = sim.data().qpos();
+        let (height, ang) = (q[1], q[2]);
+        let healthy = height > 0.8 && height < 2.0 && ang > -1.0 && ang < 1.0;
+        (make_terms(TERMS, &[forward, 1.0, ctrl]), !healthy)
+    }
+
+    fn observe(&self, sim: &Sim, obs: &mut [f64]) {
+        let d = sim.data();
+        let (pos, vel) = obs.split_at_mut(d.qpos().len() - 1);
+        pos.copy_from_slice(&d.qpos()[1..]);
+        for (o, v) in vel.iter_mut().zip(d.qvel()) {
+            *o = v.clamp(-10.0, 10.0);
+        }
+    }
+}
