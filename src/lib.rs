@@ -3,10 +3,13 @@
 //!
 //! Data flows one way: [`spec`] -> [`grid`] (plan, run) -> [`store`] -> [`analysis`] ->
 //! [`report`]. [`env`] and [`nn`] know nothing of experiments; [`ddpg`] knows nothing of files.
+pub mod analysis;
 pub mod arch;
 pub mod cli;
 pub mod ddpg;
 pub mod env;
+pub mod grid;
 pub mod nn;
+pub mod report;
 pub mod spec;
 pub mod store;

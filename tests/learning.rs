@@ -22,13 +22,29 @@ fn reference_csv() -> Option<PathBuf> {
 fn original_window_means(csv: &PathBuf, robot: Robot, arch: Arch) -> BTreeMap<u32, f64> {
     let mut rdr = csv::Reader::from_path(csv).expect("reference csv opens");
     let headers = rdr.headers().expect("header").clone();
-    let col = |name: &str| headers.iter().position(|h| h == name).expect("column present");
-    let (env, a, budget, ts, seed, epoch, ret) =
-        (col("env"), col("arch"), col("timesteps_budget"), col("train_steps"), col("seed"), col("epoch"), col("eval_return"));
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .expect("column present")
+    };
+    let (env, a, budget, ts, seed, epoch, ret) = (
+        col("env"),
+        col("arch"),
+        col("timesteps_budget"),
+        col("train_steps"),
+        col("seed"),
+        col("epoch"),
+        col("eval_return"),
+    );
     let mut sums: BTreeMap<u32, (f64, u32)> = BTreeMap::new();
     for row in rdr.records() {
         let row = row.expect("row parses");
-        if &row[env] != robot.short_name() || &row[a] != arch.id() || &row[budget] != "1000000" || &row[ts] != "25" {
+        if &row[env] != robot.short_name()
+            || &row[a] != arch.id()
+            || &row[budget] != "1000000"
+            || &row[ts] != "25"
+        {
             continue;
         }
         let e: u32 = row[epoch].parse().expect("epoch");
@@ -38,7 +54,9 @@ fn original_window_means(csv: &PathBuf, robot: Robot, arch: Arch) -> BTreeMap<u3
             s.1 += 1;
         }
     }
-    sums.into_iter().map(|(k, (s, n))| (k, s / f64::from(n))).collect()
+    sums.into_iter()
+        .map(|(k, (s, n))| (k, s / f64::from(n)))
+        .collect()
 }
 
 fn ours(robot: Robot, arch: Arch) -> Vec<f64> {
@@ -66,12 +84,16 @@ fn ours(robot: Robot, arch: Arch) -> Vec<f64> {
 
 fn check(robot: Robot, arch: Arch) {
     let Some(csv) = reference_csv() else {
-        eprintln!("skipped: ../shared/reference/original-runs.csv is absent, nothing to compare with");
+        eprintln!(
+            "skipped: ../shared/reference/original-runs.csv is absent, nothing to compare with"
+        );
         return;
     };
     let orig = original_window_means(&csv, robot, arch);
     let orig_mean = orig.values().sum::<f64>() / orig.len() as f64;
-    let (lo, hi) = orig.values().fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+    let (lo, hi) = orig
+        .values()
+        .fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
     let ours = ours(robot, arch);
     let mean = ours.iter().sum::<f64>() / ours.len() as f64;
     eprintln!(
@@ -80,7 +102,10 @@ fn check(robot: Robot, arch: Arch) {
         orig.len(),
         0.4 * orig_mean
     );
-    assert!(mean >= 0.4 * orig_mean, "{robot} {arch}: {mean:.1} < 40% of the original's {orig_mean:.1}");
+    assert!(
+        mean >= 0.4 * orig_mean,
+        "{robot} {arch}: {mean:.1} < 40% of the original's {orig_mean:.1}"
+    );
 }
 
 #[test]
@@ -114,7 +139,10 @@ fn ant_baseline_and_commander2_controller2_side_by_side() {
         if let Some(csv) = &csv {
             let orig = original_window_means(csv, Robot::Ant, arch);
             let m = orig.values().sum::<f64>() / orig.len() as f64;
-            eprintln!("Ant {arch}: ours {ours:.0?} vs original mean {m:.0}, per seed {:.0?}", orig.values().collect::<Vec<_>>());
+            eprintln!(
+                "Ant {arch}: ours {ours:.0?} vs original mean {m:.0}, per seed {:.0?}",
+                orig.values().collect::<Vec<_>>()
+            );
         }
     }
 }

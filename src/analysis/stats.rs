@@ -74,7 +74,11 @@ pub fn iqm_ci(x: &[f64]) -> Interval {
         })
         .collect();
     stats.sort_by(f64::total_cmp);
-    Interval { point: iqm(x), lo: percentile_sorted(&stats, 2.5), hi: percentile_sorted(&stats, 97.5) }
+    Interval {
+        point: iqm(x),
+        lo: percentile_sorted(&stats, 2.5),
+        hi: percentile_sorted(&stats, 97.5),
+    }
 }
 
 /// P(X > Y) + 0.5 P(X = Y) over all pairs: the probability that a run of X beats a run of Y.
@@ -134,17 +138,26 @@ pub struct TwoSample {
 pub fn welch(x: &[f64], y: &[f64]) -> TwoSample {
     let diff = mean(x) - mean(y);
     if x.len() < 2 || y.len() < 2 {
-        return TwoSample { diff, statistic: f64::NAN, p: f64::NAN };
+        return TwoSample {
+            diff,
+            statistic: f64::NAN,
+            p: f64::NAN,
+        };
     }
     let (vx, vy) = (variance(x) / x.len() as f64, variance(y) / y.len() as f64);
     let se = (vx + vy).sqrt();
     let t = diff / se;
-    let df = (vx + vy).powi(2) / (vx.powi(2) / (x.len() as f64 - 1.0) + vy.powi(2) / (y.len() as f64 - 1.0));
+    let df = (vx + vy).powi(2)
+        / (vx.powi(2) / (x.len() as f64 - 1.0) + vy.powi(2) / (y.len() as f64 - 1.0));
     let p = match StudentsT::new(0.0, 1.0, df) {
         Ok(dist) if t.is_finite() => 2.0 * dist.cdf(-t.abs()),
         _ => f64::NAN,
     };
-    TwoSample { diff, statistic: t, p }
+    TwoSample {
+        diff,
+        statistic: t,
+        p,
+    }
 }
 
 /// Two-sided permutation test of the difference of means: exact over all splits when there are
@@ -179,7 +192,11 @@ pub fn permutation_test(x: &[f64], y: &[f64]) -> TwoSample {
             count += 1;
         }
     }
-    TwoSample { diff, statistic: diff, p: hits as f64 / count as f64 }
+    TwoSample {
+        diff,
+        statistic: diff,
+        p: hits as f64 / count as f64,
+    }
 }
 
 fn binomial(n: usize, k: usize) -> f64 {
@@ -245,11 +262,17 @@ mod tests {
 
     #[test]
     fn rolling_mean_has_min_periods_one() {
-        assert_eq!(rolling_mean(&[2.0, 4.0, 6.0, 8.0], 2), vec![2.0, 3.0, 5.0, 7.0]);
+        assert_eq!(
+            rolling_mean(&[2.0, 4.0, 6.0, 8.0], 2),
+            vec![2.0, 3.0, 5.0, 7.0]
+        );
     }
 
     #[test]
     fn probability_of_improvement_counts_ties_half() {
-        assert_eq!(probability_of_improvement(&[1.0, 3.0], &[1.0, 2.0]), (0.5 + 0.0 + 1.0 + 1.0) / 4.0);
+        assert_eq!(
+            probability_of_improvement(&[1.0, 3.0], &[1.0, 2.0]),
+            (0.5 + 0.0 + 1.0 + 1.0) / 4.0
+        );
     }
 }

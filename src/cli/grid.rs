@@ -68,7 +68,9 @@ pub struct StatusArgs {
 fn load(target: &Target) -> Result<(Vec<Experiment>, Store, Plan), super::CliError> {
     let mut exps = Vec::new();
     for f in &target.files {
-        exps.push(spec::resolve_file(f, target.profile.as_deref()).map_err(super::CliError::bad_input)?);
+        exps.push(
+            spec::resolve_file(f, target.profile.as_deref()).map_err(super::CliError::bad_input)?,
+        );
     }
     let store = Store::open_default(target.store.as_deref()).map_err(super::CliError::bad_input)?;
     let plan = grid::plan(&exps, &target.only, &store);
@@ -84,7 +86,11 @@ fn print_plan(plan: &Plan, store: &Store, jobs: usize) {
         store.root().display()
     );
     for c in &plan.cells {
-        let runs: Vec<_> = plan.runs.iter().filter(|r| std::ptr::eq(&plan.cells[r.cell], c)).collect();
+        let runs: Vec<_> = plan
+            .runs
+            .iter()
+            .filter(|r| std::ptr::eq(&plan.cells[r.cell], c))
+            .collect();
         let left = runs.iter().filter(|r| !r.is_done()).count();
         eprintln!(
             "  {} {:<15} {:<36} {:>5} epochs  seeds {:?}  {} to run",
@@ -102,7 +108,11 @@ fn print_plan(plan: &Plan, store: &Store, jobs: usize) {
         e.steps as f64 / 1e6,
         format_hours(e.cpu_hours),
         format_hours(e.wall_hours),
-        if e.uses_reference { " (rates partly from the reference machine table: no runs of these cells in this store yet)" } else { "" }
+        if e.uses_reference {
+            " (rates partly from the reference machine table: no runs of these cells in this store yet)"
+        } else {
+            ""
+        }
     );
 }
 
@@ -111,21 +121,35 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
     match cmd {
         GridCmd::Run(args) => {
             let (_, store, plan) = load(&args.target)?;
-            let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+            let jobs = args
+                .jobs
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+                .max(1);
             print_plan(&plan, &store, jobs);
             if args.dry_run {
                 return Ok(0);
             }
-            let interrupt = Interrupt::install().map_err(|e| super::CliError::other(format!("cannot install signal handlers: {e}")))?;
-            let total: u64 = plan.runs.iter().map(|r| plan.cells[r.cell].spec.total_steps()).sum();
+            let interrupt = Interrupt::install().map_err(|e| {
+                super::CliError::other(format!("cannot install signal handlers: {e}"))
+            })?;
+            let total: u64 = plan
+                .runs
+                .iter()
+                .map(|r| plan.cells[r.cell].spec.total_steps())
+                .sum();
             let done: u64 = plan
                 .runs
                 .iter()
-                .map(|r| u64::from(r.epochs_done()) * plan.cells[r.cell].spec.ddpg.steps_per_epoch() as u64)
+                .map(|r| {
+                    u64::from(r.epochs_done())
+                        * plan.cells[r.cell].spec.ddpg.steps_per_epoch() as u64
+                })
                 .sum();
             let visible = !args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr());
             let progress = GridProgress::new(total, done, visible);
-            let opts = RunOptions { checkpoint_every: args.checkpoint_every };
+            let opts = RunOptions {
+                checkpoint_every: args.checkpoint_every,
+            };
             let summary = grid::run_plan(&plan, &store, jobs, &opts, &interrupt, &progress)
                 .map_err(|e| super::CliError::other(format!("cannot start {jobs} workers: {e}")))?;
             progress.finish();
@@ -144,7 +168,11 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 eprintln!("interrupted: run the same command again to resume from the checkpoints");
                 return Ok(130);
             }
-            Ok(if summary.errors.is_empty() && summary.failed.is_empty() { 0 } else { 1 })
+            Ok(if summary.errors.is_empty() && summary.failed.is_empty() {
+                0
+            } else {
+                1
+            })
         }
         GridCmd::Status(args) => {
             let (_, _store, plan) = load(&args.target)?;
@@ -161,17 +189,33 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                         })
                     })
                     .collect();
-                println!("{}", serde_json::to_string_pretty(&rows).unwrap_or_default());
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&rows).unwrap_or_default()
+                );
                 return Ok(0);
             }
             for c in &plan.cells {
-                println!("{} {} {} ({} epochs)", c.hash.short(), c.spec.env.id(), c.spec.arch.id(), c.spec.epochs);
-                for r in plan.runs.iter().filter(|r| plan.cells[r.cell].hash == c.hash) {
+                println!(
+                    "{} {} {} ({} epochs)",
+                    c.hash.short(),
+                    c.spec.env.id(),
+                    c.spec.arch.id(),
+                    c.spec.epochs
+                );
+                for r in plan
+                    .runs
+                    .iter()
+                    .filter(|r| plan.cells[r.cell].hash == c.hash)
+                {
                     println!("    seed {:>2}: {}", r.seed_index, r.state);
                 }
             }
             let (done, partial, failed, missing) = plan.counts();
-            println!("total: {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing", plan.runs.len());
+            println!(
+                "total: {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing",
+                plan.runs.len()
+            );
             let _ = RunState::Missing;
             Ok(0)
         }

@@ -2,7 +2,9 @@
 //! Each subcommand family lives in its own file; errors become exit codes here.
 use clap::{Parser, Subcommand};
 
+pub mod grid;
 pub mod spec;
+pub mod train;
 
 /// wsrl: reproduce "Weight Sharing in Deep RL for Continuous Control".
 #[derive(Debug, Parser)]
@@ -18,14 +20,66 @@ pub struct Cli {
 pub enum Command {
     /// Experiment specs: resolve, validate, hash.
     Spec(spec::SpecCmd),
+    /// Train one run outside any grid and write its per-epoch record.
+    Train(train::TrainArgs),
+    /// Plan, run and inspect grids of cells x seeds against the store.
+    #[command(subcommand)]
+    Grid(grid::GridCmd),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
 pub const EXIT_BAD_INPUT: i32 = 2;
 
+/// An error at the CLI edge, with the exit code it maps to.
+#[derive(Debug)]
+pub struct CliError {
+    /// Process exit code.
+    pub code: i32,
+    /// The message for stderr.
+    pub message: String,
+}
+
+impl CliError {
+    /// Bad input: a file, field or argument (exit 2).
+    pub fn bad_input(e: impl std::fmt::Display) -> Self {
+        CliError {
+            code: EXIT_BAD_INPUT,
+            message: e.to_string(),
+        }
+    }
+
+    /// Anything else (exit 1).
+    pub fn other(e: impl std::fmt::Display) -> Self {
+        CliError {
+            code: 1,
+            message: e.to_string(),
+        }
+    }
+}
+
+fn report(result: Result<i32, CliError>) -> i32 {
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {}", e.message);
+            e.code
+        }
+    }
+}
+
 /// Runs the parsed command line and returns the process exit code.
 pub fn run(cli: Cli) -> i32 {
+    let linked = crate::env::mujoco_version();
+    if linked != crate::env::MUJOCO_VERSION {
+        eprintln!(
+            "error: linked MuJoCo is {linked}, but mujoco-rs binds {}: run `just setup` and rebuild (MUJOCO_DYNAMIC_LINK_DIR must point at the 3.17.0 wheel's library)",
+            crate::env::MUJOCO_VERSION
+        );
+        return 1;
+    }
     match cli.command {
         Command::Spec(cmd) => spec::run(cmd),
+        Command::Train(args) => report(train::run(args).map(|()| 0).map_err(CliError::other)),
+        Command::Grid(cmd) => report(grid::run(cmd)),
     }
 }

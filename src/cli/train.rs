@@ -43,9 +43,14 @@ impl RunSink for CliSink {
     fn on_epoch(&mut self, _: &Trainer, r: &EpochRecord) -> Flow {
         self.records.push(r.clone());
         self.bar.set_position(u64::from(r.epoch));
-        self.bar.set_message(format!("eval {:.1}  sigma {:.4}  q {:.1}", r.eval_return, r.param_noise_sigma, r.q_mean));
+        self.bar.set_message(format!(
+            "eval {:.1}  sigma {:.4}  q {:.1}",
+            r.eval_return, r.param_noise_sigma, r.q_mean
+        ));
         if let Some(dir) = &self.out {
-            if let Err(e) = crate::store::write_records(&dir.join("records.parquet"), &self.records) {
+            if let Err(e) =
+                crate::store::records::write_records(&dir.join("records.parquet"), &self.records)
+            {
                 self.error = Some(e.to_string());
                 return Flow::Stop;
             }
@@ -56,18 +61,30 @@ impl RunSink for CliSink {
 
 /// Runs `wsrl train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
-    let setup = RunSetup { robot: args.env, arch: args.arch, cfg: DdpgConfig::default(), seed: original_seed(args.seed) };
+    let setup = RunSetup {
+        robot: args.env,
+        arch: args.arch,
+        cfg: DdpgConfig::default(),
+        seed: original_seed(args.seed),
+    };
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     }
     let mut trainer = Trainer::new(setup)?;
     let bar = ProgressBar::new(u64::from(args.epochs));
     bar.set_style(
-        ProgressStyle::with_template("{prefix} [{elapsed_precise}] {bar:30} {pos}/{len} ETA {eta} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{prefix} [{elapsed_precise}] {bar:30} {pos}/{len} ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_prefix(format!("{} {} seed {}", args.env, args.arch, args.seed));
-    let mut sink = CliSink { bar, records: Vec::new(), out: args.out.clone(), error: None };
+    let mut sink = CliSink {
+        bar,
+        records: Vec::new(),
+        out: args.out.clone(),
+        error: None,
+    };
     trainer.train(args.epochs, &mut sink)?;
     sink.bar.finish_and_clear();
     if let Some(e) = sink.error {
@@ -79,7 +96,13 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         for r in &sink.records {
             println!(
                 "epoch {:>4} step {:>8} eval_return {:>9.2} rollout_return {:>9.2} sigma {:.5} q_mean {:>8.2} critic_loss {:.4}",
-                r.epoch, r.step, r.eval_return, r.rollout_return, r.param_noise_sigma, r.q_mean, r.critic_loss
+                r.epoch,
+                r.step,
+                r.eval_return,
+                r.rollout_return,
+                r.param_noise_sigma,
+                r.q_mean,
+                r.critic_loss
             );
         }
     }

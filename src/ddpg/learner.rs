@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::DdpgConfig;
 use super::memory::Batch;
-use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, ParamKind, soft_update};
+use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, soft_update};
 
 /// Parameters and optimiser state: everything of the learner a checkpoint must hold.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -45,8 +45,8 @@ pub struct Learner {
     pub state: LearnerState,
     gamma: f32,
     tau: f32,
-    l2: f32,
-    l2_kernels: Vec<(usize, usize)>,
+    l2: f64,
+    l2_output: bool,
     actor_ws: ActorWorkspace,
     target_actor_ws: ActorWorkspace,
     critic_ws: CriticWorkspace,
@@ -56,12 +56,17 @@ pub struct Learner {
     d_q: Vec<f32>,
     d_actions: Vec<f32>,
     target_y: Vec<f32>,
-    scratch_grads: Vec<f32>,
 }
 
 impl Learner {
     /// Builds the learner around initial parameters (targets start equal to the online nets).
-    pub fn new(actor: Actor, critic: Critic, actor_params: Vec<f32>, critic_params: Vec<f32>, cfg: &DdpgConfig) -> Self {
+    pub fn new(
+        actor: Actor,
+        critic: Critic,
+        actor_params: Vec<f32>,
+        critic_params: Vec<f32>,
+        cfg: &DdpgConfig,
+    ) -> Self {
         let state = LearnerState {
             actor_target: actor_params.clone(),
             critic_target: critic_params.clone(),
@@ -76,12 +81,6 @@ impl Learner {
     /// Rebuilds the learner from checkpointed state.
     pub fn from_state(actor: Actor, critic: Critic, state: LearnerState, cfg: &DdpgConfig) -> Self {
         let b = cfg.batch_size;
-        let l2_kernels = critic
-            .params_info()
-            .iter()
-            .filter(|p| p.kind == ParamKind::Kernel && (cfg.critic_l2_output || !p.output_layer))
-            .map(|p| (p.offset, p.len))
-            .collect();
         Learner {
             actor_ws: actor.workspace(b),
             target_actor_ws: actor.workspace(b),
@@ -89,14 +88,13 @@ impl Learner {
             target_critic_ws: critic.workspace(b),
             actor_grads: vec![0.0; actor.num_params()],
             critic_grads: vec![0.0; critic.num_params()],
-            scratch_grads: vec![0.0; critic.num_params()],
             d_q: vec![0.0; b],
             d_actions: vec![0.0; b * actor.act_dim()],
             target_y: vec![0.0; b],
             gamma: cfg.gamma as f32,
             tau: cfg.tau as f32,
-            l2: cfg.critic_l2 as f32,
-            l2_kernels,
+            l2: cfg.critic_l2,
+            l2_output: cfg.critic_l2_output,
             actor,
             critic,
             state,
@@ -111,14 +109,28 @@ impl Learner {
         let s = &mut self.state;
 
         // (2) y = r + (1 - d) * gamma * Q'(s', mu'(s')), a constant for the gradients.
-        let a1 = self.actor.forward(&s.actor_target, &batch.obs1, n, &mut self.target_actor_ws);
-        let q1 = self.critic.forward(&s.critic_target, &batch.obs1, a1, n, &mut self.target_critic_ws);
+        let a1 = self
+            .actor
+            .forward(&s.actor_target, &batch.obs1, n, &mut self.target_actor_ws);
+        let q1 = self.critic.forward(
+            &s.critic_target,
+            &batch.obs1,
+            a1,
+            n,
+            &mut self.target_critic_ws,
+        );
         for i in 0..n {
             self.target_y[i] = batch.rewards[i] + (1.0 - batch.terminals[i]) * self.gamma * q1[i];
         }
 
         // (3a) Critic gradient at (s, a): d/dQ of mean (Q - y)^2 is 2 (Q - y) / n.
-        let q = self.critic.forward(&s.critic, &batch.obs0, &batch.actions, n, &mut self.critic_ws);
+        let q = self.critic.forward(
+            &s.critic,
+            &batch.obs0,
+            &batch.actions,
+            n,
+            &mut self.critic_ws,
+        );
         let mut td = 0.0f64;
         let mut q_sum = 0.0f64;
         for i in 0..n {
@@ -127,29 +139,46 @@ impl Learner {
             q_sum += f64::from(q[i]);
             self.d_q[i] = 2.0 * e / n as f32;
         }
-        self.critic.backward(&s.critic, &mut self.critic_ws, &self.d_q[..n], &mut self.critic_grads, None);
-        // L2 = l2 * sum 0.5 ||W||^2 over the regularised kernels: gradient l2 * W.
-        let mut l2_sum = 0.0f64;
-        for &(off, len) in &self.l2_kernels {
-            for (g, w) in self.critic_grads[off..off + len].iter_mut().zip(&s.critic[off..off + len]) {
-                *g += self.l2 * w;
-                l2_sum += f64::from(w * w);
-            }
-        }
-
-        // (3b) Actor gradient: loss -mean Q(s, mu(s)) through the pre-update critic.
-        let mu = self.actor.forward(&s.actor, &batch.obs0, n, &mut self.actor_ws);
-        let q_mu = self.critic.forward(&s.critic, &batch.obs0, mu, n, &mut self.critic_ws);
-        let actor_loss = -q_mu.iter().map(|&x| f64::from(x)).sum::<f64>() / n as f64;
-        self.d_q[..n].fill(-1.0 / n as f32);
         self.critic.backward(
             &s.critic,
             &mut self.critic_ws,
             &self.d_q[..n],
-            &mut self.scratch_grads,
-            Some(&mut self.d_actions[..n * self.actor.act_dim()]),
+            &mut self.critic_grads,
+            None,
         );
-        self.actor.backward(&s.actor, &mut self.actor_ws, &self.d_actions[..n * self.actor.act_dim()], &mut self.actor_grads);
+        // L2 = l2 * sum 0.5 ||W||^2 over the regularised kernels (output kernel included in
+        // the original, by a name-filter bug: `critic_l2_output`).
+        let infos = self.critic.params_info();
+        let l2_loss = crate::nn::l2_loss(infos, &s.critic, self.l2, self.l2_output);
+        crate::nn::add_l2_grad(
+            infos,
+            &s.critic,
+            &mut self.critic_grads,
+            self.l2 as f32,
+            self.l2_output,
+        );
+
+        // (3b) Actor gradient: loss -mean Q(s, mu(s)) through the pre-update critic.
+        let mu = self
+            .actor
+            .forward(&s.actor, &batch.obs0, n, &mut self.actor_ws);
+        let q_mu = self
+            .critic
+            .forward(&s.critic, &batch.obs0, mu, n, &mut self.critic_ws);
+        let actor_loss = -q_mu.iter().map(|&x| f64::from(x)).sum::<f64>() / n as f64;
+        self.d_q[..n].fill(-1.0 / n as f32);
+        self.critic.backward_actions(
+            &s.critic,
+            &mut self.critic_ws,
+            &self.d_q[..n],
+            &mut self.d_actions[..n * self.actor.act_dim()],
+        );
+        self.actor.backward(
+            &s.actor,
+            &mut self.actor_ws,
+            &self.d_actions[..n * self.actor.act_dim()],
+            &mut self.actor_grads,
+        );
 
         // (4) Adam steps, (5) soft target updates.
         s.actor_adam.step(&mut s.actor, &self.actor_grads);
@@ -159,13 +188,19 @@ impl Learner {
 
         UpdateStats {
             actor_loss,
-            critic_loss: td / n as f64 + 0.5 * f64::from(self.l2) * l2_sum,
+            critic_loss: td / n as f64 + l2_loss,
             q_mean: q_sum / n as f64,
         }
     }
 
     /// The online actor's tanh outputs for `n` normalised observations.
-    pub fn act<'w>(&self, params: &[f32], obs: &[f32], n: usize, ws: &'w mut ActorWorkspace) -> &'w [f32] {
+    pub fn act<'w>(
+        &self,
+        params: &[f32],
+        obs: &[f32],
+        n: usize,
+        ws: &'w mut ActorWorkspace,
+    ) -> &'w [f32] {
         self.actor.forward(params, obs, n, ws)
     }
 }

@@ -69,7 +69,14 @@ impl ReplayMemory {
     }
 
     /// Appends one transition, overwriting the oldest when full.
-    pub fn push(&mut self, obs0: &[f32], action: &[f32], reward: f32, obs1: &[f32], terminal: bool) {
+    pub fn push(
+        &mut self,
+        obs0: &[f32],
+        action: &[f32],
+        reward: f32,
+        obs1: &[f32],
+        terminal: bool,
+    ) {
         let (d, a) = (self.obs_dim, self.act_dim);
         let t = if terminal { 1.0 } else { 0.0 };
         if self.len < self.capacity {
@@ -107,7 +114,13 @@ impl ReplayMemory {
     }
 
     /// Fills only `obs0` with `n` sampled observations (the sigma-adaptation batch).
-    pub fn sample_obs(&self, rng: &mut impl Rng, n: usize, idx: &mut Vec<usize>, out: &mut Vec<f32>) {
+    pub fn sample_obs(
+        &self,
+        rng: &mut impl Rng,
+        n: usize,
+        idx: &mut Vec<usize>,
+        out: &mut Vec<f32>,
+    ) {
         self.sample_indices(rng, n, idx);
         let d = self.obs_dim;
         out.clear();
@@ -125,7 +138,8 @@ impl ReplayMemory {
         b.terminals.clear();
         for &i in idx {
             b.obs0.extend_from_slice(&self.obs0[i * d..(i + 1) * d]);
-            b.actions.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            b.actions
+                .extend_from_slice(&self.actions[i * a..(i + 1) * a]);
             b.rewards.push(self.rewards[i]);
             b.obs1.extend_from_slice(&self.obs1[i * d..(i + 1) * d]);
             b.terminals.push(self.terminals[i]);
@@ -137,7 +151,9 @@ impl ReplayMemory {
     pub fn appended_since(&self, since: u64) -> Batch {
         let new = (self.total_added - since).min(self.len as u64) as usize;
         let first = self.len - new;
-        let idx: Vec<usize> = (first..self.len).map(|k| (self.start + k) % self.capacity).collect();
+        let idx: Vec<usize> = (first..self.len)
+            .map(|k| (self.start + k) % self.capacity)
+            .collect();
         let mut b = Batch::default();
         self.gather(&idx, &mut b);
         b
@@ -145,7 +161,13 @@ impl ReplayMemory {
 
     /// Rebuilds a memory from its log: every transition ever appended, oldest first, as
     /// columns (only the last `capacity` matter).
-    pub fn from_log(capacity: usize, obs_dim: usize, act_dim: usize, log: &Batch, total_added: u64) -> Self {
+    pub fn from_log(
+        capacity: usize,
+        obs_dim: usize,
+        act_dim: usize,
+        log: &Batch,
+        total_added: u64,
+    ) -> Self {
         let mut m = ReplayMemory::new(capacity, obs_dim, act_dim);
         let n = log.rewards.len();
         for k in 0..n {
@@ -202,7 +224,11 @@ mod tests {
         let mut idx = Vec::new();
         for _ in 0..50 {
             m.sample(&mut rng, 64, &mut idx, &mut b);
-            assert!(b.obs0.iter().all(|&x| (16.0..=23.0).contains(&x)), "{:?}", b.obs0);
+            assert!(
+                b.obs0.iter().all(|&x| (16.0..=23.0).contains(&x)),
+                "{:?}",
+                b.obs0
+            );
         }
     }
 
@@ -213,10 +239,23 @@ mod tests {
         let r = ReplayMemory::from_log(10, 1, 1, &log, 25);
         let (mut a, mut b) = (Batch::default(), Batch::default());
         let mut idx = Vec::new();
-        m.sample(&mut rand_chacha::ChaCha8Rng::seed_from_u64(3), 32, &mut idx, &mut a);
-        r.sample(&mut rand_chacha::ChaCha8Rng::seed_from_u64(3), 32, &mut idx, &mut b);
+        m.sample(
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(3),
+            32,
+            &mut idx,
+            &mut a,
+        );
+        r.sample(
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(3),
+            32,
+            &mut idx,
+            &mut b,
+        );
         assert_eq!(a.obs0, b.obs0);
         assert_eq!(a.obs1, b.obs1);
-        assert_eq!(m.appended_since(20).rewards, vec![20.0, 21.0, 22.0, 23.0, 24.0]);
+        assert_eq!(
+            m.appended_since(20).rewards,
+            vec![20.0, 21.0, 22.0, 23.0, 24.0]
+        );
     }
 }

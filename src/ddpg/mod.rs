@@ -14,4 +14,4 @@ pub mod trainer;
 
 pub use config::{DdpgConfig, NoiseRefresh, ParamNoiseConfig};
 pub use record::EpochRecord;
-pub use trainer::{Flow, MemorySink, RunSetup, RunSink, Trainer, TrainerSnapshot, TrainError};
+pub use trainer::{Flow, MemorySink, RunSetup, RunSink, TrainError, Trainer, TrainerSnapshot};

@@ -1,9 +1,8 @@
 //! Adaptive parameter-space noise (`noise.py`, ddpg-spec §8): a perturbed copy of the actor
 //! drives exploration, and sigma adapts so the perturbation moves actions by about delta.
 
-use crate::nn::{ParamInfo, ParamKind};
+use crate::nn::ParamInfo;
 use rand::Rng;
-use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use super::ParamNoiseConfig;
@@ -41,19 +40,7 @@ impl AdaptiveParamNoise {
     /// gain and offset are copied unperturbed. A shared variable appears once in the table, so
     /// every limb sees the same perturbed shared weights.
     pub fn perturb(&self, actor: &[f32], infos: &[ParamInfo], out: &mut [f32], rng: &mut impl Rng) {
-        out.copy_from_slice(actor);
-        // sigma is finite and non-negative by construction, so Normal::new cannot fail; a
-        // zero sigma (never reached in practice) falls back to a plain copy.
-        let Ok(normal) = Normal::new(0.0f32, self.sigma as f32) else {
-            return;
-        };
-        for info in infos {
-            if matches!(info.kind, ParamKind::Kernel | ParamKind::Bias) {
-                for p in &mut out[info.offset..info.offset + info.len] {
-                    *p += normal.sample(rng);
-                }
-            }
-        }
+        crate::nn::perturb(infos, actor, out, self.sigma, rng);
     }
 }
 

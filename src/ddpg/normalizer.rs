@@ -66,7 +66,8 @@ impl ObsNormalizer {
         let d = self.mean.len();
         for (row_in, row_out) in obs.chunks_exact(d).zip(out.chunks_exact_mut(d)) {
             for i in 0..d {
-                row_out[i] = ((row_in[i] - self.mean[i]) / self.std[i]).clamp(-self.clip, self.clip);
+                row_out[i] =
+                    ((row_in[i] - self.mean[i]) / self.std[i]).clamp(-self.clip, self.clip);
             }
         }
     }

@@ -45,7 +45,10 @@ pub struct StreamPos {
 /// Saves a stream's position.
 pub fn save(rng: &ChaCha8Rng) -> StreamPos {
     let w = rng.get_word_pos();
-    StreamPos { word_pos_hi: (w >> 64) as u64, word_pos_lo: w as u64 }
+    StreamPos {
+        word_pos_hi: (w >> 64) as u64,
+        word_pos_lo: w as u64,
+    }
 }
 
 /// Recreates a stream of `purpose` at a saved position.

@@ -148,10 +148,17 @@ struct Buffers {
 
 fn networks(setup: &RunSetup) -> Result<(Actor, Critic), TrainError> {
     let cfg = &setup.cfg;
-    let layout = crate::arch::layout(setup.arch, setup.robot, cfg).map_err(|e| TrainError::Layout(e.to_string()))?;
+    let layout = crate::arch::layout(setup.arch, setup.robot, cfg)
+        .map_err(|e| TrainError::Layout(e.to_string()))?;
     let eps = cfg.layer_norm_eps as f32;
     let actor = Actor::new(layout, cfg.layer_norm, eps);
-    let critic = Critic::new(setup.robot.obs_dim(), setup.robot.act_dim(), cfg.critic_width, cfg.layer_norm, eps);
+    let critic = Critic::new(
+        setup.robot.obs_dim(),
+        setup.robot.act_dim(),
+        cfg.critic_width,
+        cfg.layer_norm,
+        eps,
+    );
     Ok((actor, critic))
 }
 
@@ -176,8 +183,12 @@ impl Trainer {
     pub fn from_snapshot(snap: TrainerSnapshot, replay_log: &Batch) -> Result<Self, TrainError> {
         let setup = snap.setup.clone();
         let (actor, critic) = networks(&setup)?;
-        if snap.learner.actor.len() != actor.num_params() || snap.learner.critic.len() != critic.num_params() {
-            return Err(TrainError::Snapshot("parameter counts differ from the architecture".into()));
+        if snap.learner.actor.len() != actor.num_params()
+            || snap.learner.critic.len() != critic.num_params()
+        {
+            return Err(TrainError::Snapshot(
+                "parameter counts differ from the architecture".into(),
+            ));
         }
         if replay_log.rewards.len() as u64 != snap.replay_total.min(setup.cfg.memory_limit as u64) {
             return Err(TrainError::Snapshot(format!(
@@ -320,7 +331,12 @@ impl Trainer {
 
     fn refresh_perturbed(&mut self) {
         let infos = self.learner.actor.params_info();
-        self.noise.perturb(&self.learner.state.actor, infos, &mut self.perturbed, &mut self.noise_rng);
+        self.noise.perturb(
+            &self.learner.state.actor,
+            infos,
+            &mut self.perturbed,
+            &mut self.noise_rng,
+        );
     }
 
     /// One rollout step of the perturbed actor; stores the transition.
@@ -331,7 +347,10 @@ impl Trainer {
             *o = x as f32;
         }
         self.normalizer.normalize(&b.obs32, &mut b.norm1);
-        let mu = self.learner.actor.forward(&self.perturbed, &b.norm1, 1, &mut b.act_ws);
+        let mu = self
+            .learner
+            .actor
+            .forward(&self.perturbed, &b.norm1, 1, &mut b.act_ws);
         for ((a, e), &m) in b.action.iter_mut().zip(&mut b.env_action).zip(mu) {
             *a = m.clamp(-1.0, 1.0);
             *e = f64::from(*a) * high;
@@ -346,7 +365,8 @@ impl Trainer {
         let done = step.terminated || step.truncated;
         let terminal = step.terminated || (step.truncated && self.setup.cfg.timeout_terminal);
         let reward = (step.reward * self.setup.cfg.reward_scale) as f32;
-        self.memory.push(&b.obs32, &b.action, reward, &b.next32, terminal);
+        self.memory
+            .push(&b.obs32, &b.action, reward, &b.next32, terminal);
         self.normalizer.update(&b.obs32);
         std::mem::swap(&mut self.obs, &mut b.next_obs);
         self.episode.0 += step.reward;
@@ -369,13 +389,27 @@ impl Trainer {
     fn adapt_noise(&mut self) -> f64 {
         let n = self.setup.cfg.batch_size;
         let b = &mut self.buf;
-        self.memory.sample_obs(&mut self.replay_rng, n, &mut b.idx, &mut b.adapt_obs);
+        self.memory
+            .sample_obs(&mut self.replay_rng, n, &mut b.idx, &mut b.adapt_obs);
         self.normalizer.normalize(&b.adapt_obs, &mut b.adapt_norm);
         let infos = self.learner.actor.params_info();
-        self.noise.perturb(&self.learner.state.actor, infos, &mut self.adaptive, &mut self.noise_rng);
-        let mu = self.learner.actor.forward(&self.learner.state.actor, &b.adapt_norm, n, &mut b.adapt_ws);
+        self.noise.perturb(
+            &self.learner.state.actor,
+            infos,
+            &mut self.adaptive,
+            &mut self.noise_rng,
+        );
+        let mu = self.learner.actor.forward(
+            &self.learner.state.actor,
+            &b.adapt_norm,
+            n,
+            &mut b.adapt_ws,
+        );
         b.adapt_mu.copy_from_slice(mu);
-        let mu_tilde = self.learner.actor.forward(&self.adaptive, &b.adapt_norm, n, &mut b.adapt_ws);
+        let mu_tilde =
+            self.learner
+                .actor
+                .forward(&self.adaptive, &b.adapt_norm, n, &mut b.adapt_ws);
         let distance = action_distance(&b.adapt_mu, mu_tilde);
         self.noise.adapt(distance);
         distance
@@ -384,7 +418,8 @@ impl Trainer {
     fn train_step(&mut self) -> UpdateStats {
         let n = self.setup.cfg.batch_size;
         let b = &mut self.buf;
-        self.memory.sample(&mut self.replay_rng, n, &mut b.idx, &mut b.batch);
+        self.memory
+            .sample(&mut self.replay_rng, n, &mut b.idx, &mut b.batch);
         // Raw observations are stored; they are normalised with the current statistics.
         self.normalizer.normalize_in_place(&mut b.batch.obs0);
         self.normalizer.normalize_in_place(&mut b.batch.obs1);
@@ -392,7 +427,10 @@ impl Trainer {
     }
 
     fn diverged(&self, reason: &str) -> TrainError {
-        TrainError::Diverged { epoch: self.epoch + 1, reason: reason.to_string() }
+        TrainError::Diverged {
+            epoch: self.epoch + 1,
+            reason: reason.to_string(),
+        }
     }
 
     /// Runs one epoch (cycles of rollout and training) and its evaluation.
@@ -409,7 +447,9 @@ impl Trainer {
             }
             last_cycle_distances.clear();
             for i in 0..cfg.train_steps {
-                if self.memory.len() >= cfg.batch_size && i % cfg.param_noise.adaptation_interval == 0 {
+                if self.memory.len() >= cfg.batch_size
+                    && i % cfg.param_noise.adaptation_interval == 0
+                {
                     last_cycle_distances.push(self.adapt_noise());
                 }
                 // The sampling rule needs three entries; the original never trains on fewer.
@@ -426,7 +466,14 @@ impl Trainer {
                 updates += 1;
             }
         }
-        if self.learner.state.actor.iter().chain(&self.learner.state.critic).any(|p| !p.is_finite()) {
+        if self
+            .learner
+            .state
+            .actor
+            .iter()
+            .chain(&self.learner.state.critic)
+            .any(|p| !p.is_finite())
+        {
             return Err(self.diverged("network parameter not finite"));
         }
         let eval = evaluate(
@@ -448,7 +495,11 @@ impl Trainer {
             eval_return: eval.mean_return(),
             eval_returns: eval.returns.clone(),
             eval_lengths: eval.lengths.clone(),
-            rollout_return: if episodes == 0 { f64::NAN } else { return_sum / f64::from(episodes) },
+            rollout_return: if episodes == 0 {
+                f64::NAN
+            } else {
+                return_sum / f64::from(episodes)
+            },
             rollout_episodes: episodes,
             actor_loss: sum.actor_loss / k,
             critic_loss: sum.critic_loss / k,

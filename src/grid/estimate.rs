@@ -48,7 +48,10 @@ impl Throughput {
             Robot::Humanoid => 450.0,
         };
         // Training dominates: scale by the gradient steps per env step.
-        (base * 25.0 / train_steps.max(1) as f64, RateSource::Reference)
+        (
+            base * 25.0 / train_steps.max(1) as f64,
+            RateSource::Reference,
+        )
     }
 }
 
@@ -80,7 +83,12 @@ pub fn estimate(tp: &Throughput, runs: &[(Robot, Arch, usize, u64)], jobs: usize
         steps += remaining;
     }
     let jobs = jobs.max(1) as f64;
-    Estimate { steps, cpu_hours: cpu_s / 3600.0, wall_hours: (cpu_s / jobs).max(longest) / 3600.0, uses_reference }
+    Estimate {
+        steps,
+        cpu_hours: cpu_s / 3600.0,
+        wall_hours: (cpu_s / jobs).max(longest) / 3600.0,
+        uses_reference,
+    }
 }
 
 /// "3.2 h" or "12 min" or "40 s".
@@ -107,6 +115,9 @@ mod tests {
         assert_eq!((r, src), (1000.0, RateSource::Measured));
         let e = estimate(&tp, &[(Robot::Ant, Arch::Baseline, 25, 3_600_000)], 8);
         assert!((e.cpu_hours - 1.0).abs() < 1e-12);
-        assert!((e.wall_hours - 1.0).abs() < 1e-12, "one run cannot be split over workers");
+        assert!(
+            (e.wall_hours - 1.0).abs() < 1e-12,
+            "one run cannot be split over workers"
+        );
     }
 }

@@ -65,12 +65,19 @@ pub struct Only {
 impl std::str::FromStr for Only {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let (k, v) = s.split_once('=').ok_or_else(|| format!("--only {s}: expected KEY=VALUE"))?;
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| format!("--only {s}: expected KEY=VALUE"))?;
         let key = k.trim().to_ascii_lowercase();
         if !["env", "arch", "seed", "cell"].contains(&key.as_str()) {
-            return Err(format!("--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"));
+            return Err(format!(
+                "--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"
+            ));
         }
-        Ok(Only { key, value: v.trim().to_string() })
+        Ok(Only {
+            key,
+            value: v.trim().to_string(),
+        })
     }
 }
 
@@ -80,7 +87,10 @@ impl Only {
             "env" => crate::env::Robot::from_id(&self.value) == Some(cell.spec.env),
             "arch" => crate::arch::Arch::from_id(&self.value) == Some(cell.spec.arch),
             "seed" => self.value.parse() == Ok(seed),
-            _ => cell.hash.to_hex().starts_with(&self.value.to_ascii_lowercase()),
+            _ => cell
+                .hash
+                .to_hex()
+                .starts_with(&self.value.to_ascii_lowercase()),
         }
     }
 }
@@ -100,11 +110,18 @@ pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
                 }
             };
             for &seed in &cell.seeds {
-                if runs.iter().any(|r: &PlannedRun| r.cell == idx && r.seed_index == seed) {
+                if runs
+                    .iter()
+                    .any(|r: &PlannedRun| r.cell == idx && r.seed_index == seed)
+                {
                     continue;
                 }
                 if only.iter().all(|o| o.matches(cell, seed)) {
-                    runs.push(PlannedRun { cell: idx, seed_index: seed, state: store.run_state(&cell.hash, seed) });
+                    runs.push(PlannedRun {
+                        cell: idx,
+                        seed_index: seed,
+                        state: store.run_state(&cell.hash, seed),
+                    });
                 }
             }
         }
@@ -137,7 +154,9 @@ impl Plan {
         let mut tp = Throughput::default();
         if let Ok(all) = store.list() {
             for s in all {
-                if let (Some(m), RunState::Done { .. } | RunState::Partial { .. }) = (&s.manifest, &s.state) {
+                if let (Some(m), RunState::Done { .. } | RunState::Partial { .. }) =
+                    (&s.manifest, &s.state)
+                {
                     if let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index) {
                         if let Some(last) = recs.last() {
                             tp.observe(m.cell.env, m.cell.arch, last.step, last.wall_s);
@@ -150,7 +169,8 @@ impl Plan {
             .todo()
             .map(|r| {
                 let c = &self.cells[r.cell].spec;
-                let left = u64::from(c.epochs.saturating_sub(r.epochs_done())) * c.ddpg.steps_per_epoch() as u64;
+                let left = u64::from(c.epochs.saturating_sub(r.epochs_done()))
+                    * c.ddpg.steps_per_epoch() as u64;
                 (c.env, c.arch, c.ddpg.train_steps, left)
             })
             .collect();
@@ -182,8 +202,13 @@ pub fn run_plan(
     interrupt: &Interrupt,
     progress: &GridProgress,
 ) -> Result<GridSummary, rayon::ThreadPoolBuildError> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build()?;
-    let summary = Mutex::new(GridSummary { cached: plan.runs.len() - plan.todo().count(), ..Default::default() });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()?;
+    let summary = Mutex::new(GridSummary {
+        cached: plan.runs.len() - plan.todo().count(),
+        ..Default::default()
+    });
     let todo: Vec<&PlannedRun> = plan.todo().collect();
     pool.install(|| {
         todo.par_iter().with_max_len(1).for_each(|r| {
@@ -199,7 +224,15 @@ pub fn run_plan(
                 progress.advance(steps_per_epoch);
             };
             let warn = |w: String| progress.println(&format!("warning: {label}: {w}"));
-            let outcome = run_one(store, &cell.spec, r.seed_index, opts, interrupt, &on_epoch, &warn);
+            let outcome = run_one(
+                store,
+                &cell.spec,
+                r.seed_index,
+                opts,
+                interrupt,
+                &on_epoch,
+                &warn,
+            );
             line.finish();
             let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
             match outcome {
@@ -215,7 +248,11 @@ pub fn run_plan(
                     s.errors.push(format!("{label}: {e}"));
                 }
             }
-            progress.message(format!("{} done, {} failed", s.completed + s.cached, s.failed.len()));
+            progress.message(format!(
+                "{} done, {} failed",
+                s.completed + s.cached,
+                s.failed.len()
+            ));
         });
     });
     Ok(summary.into_inner().unwrap_or_else(|p| p.into_inner()))

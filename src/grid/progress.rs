@@ -17,12 +17,18 @@ pub struct RunLine {
 impl GridProgress {
     /// An overall bar over `total_steps` env steps, of which `done_steps` are already done.
     pub fn new(total_steps: u64, done_steps: u64, visible: bool) -> Self {
-        let target = if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() };
+        let target = if visible {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        };
         let multi = MultiProgress::with_draw_target(target);
         let overall = multi.add(ProgressBar::new(total_steps));
         overall.set_style(
-            ProgressStyle::with_template("{prefix:>8} [{elapsed_precise}] {wide_bar} {percent:>3}% ETA {eta_precise} {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{prefix:>8} [{elapsed_precise}] {wide_bar} {percent:>3}% ETA {eta_precise} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         overall.set_prefix("grid");
         overall.set_position(done_steps);
@@ -33,7 +39,8 @@ impl GridProgress {
     pub fn start_run(&self, label: String, epochs: u32, done: u32) -> RunLine {
         let bar = self.multi.add(ProgressBar::new(u64::from(epochs)));
         bar.set_style(
-            ProgressStyle::with_template("  {prefix} epoch {pos}/{len} {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template("  {prefix} epoch {pos}/{len} {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         bar.set_prefix(label.clone());
         bar.set_position(u64::from(done));
@@ -68,7 +75,8 @@ impl RunLine {
     /// Updates the line after an epoch.
     pub fn epoch(&self, epoch: u32, eval_return: f64) {
         self.bar.set_position(u64::from(epoch));
-        self.bar.set_message(format!("eval return {eval_return:.1}"));
+        self.bar
+            .set_message(format!("eval return {eval_return:.1}"));
     }
 
     /// The run's label (env arch seed).

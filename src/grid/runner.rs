@@ -53,7 +53,9 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { checkpoint_every: 10 }
+        RunOptions {
+            checkpoint_every: 10,
+        }
     }
 }
 
@@ -64,7 +66,11 @@ fn replay_log(cols: &ReplayColumns) -> Batch {
         actions: cols.actions.clone(),
         rewards: cols.rewards.clone(),
         obs1: cols.obs1.clone(),
-        terminals: cols.terminals.iter().map(|&t| if t { 1.0 } else { 0.0 }).collect(),
+        terminals: cols
+            .terminals
+            .iter()
+            .map(|&t| if t { 1.0 } else { 0.0 })
+            .collect(),
     }
 }
 
@@ -92,7 +98,8 @@ impl StoreSink<'_> {
             obs1: &new.obs1,
             terminals: &terminals,
         };
-        self.handle.save_checkpoint(trainer.epoch(), &snap, chunk, &self.records)?;
+        self.handle
+            .save_checkpoint(trainer.epoch(), &snap, chunk, &self.records)?;
         self.saved_total = snap.replay_total;
         Ok(())
     }
@@ -138,18 +145,31 @@ pub fn run_one(
     for w in &resume.warnings {
         warn(w.to_string());
     }
-    let setup = RunSetup { robot: cell.env, arch: cell.arch, cfg: cell.ddpg.clone(), seed: cell.seed_rule.derive(seed_index) };
+    let setup = RunSetup {
+        robot: cell.env,
+        arch: cell.arch,
+        cfg: cell.ddpg.clone(),
+        seed: cell.seed_rule.derive(seed_index),
+    };
     let (mut trainer, records, saved_total, resumed_from) = match resume.checkpoint {
         Some(loaded) => {
             if loaded.state.setup != setup {
-                return Err(RunError::Setup(format!("{}: checkpoint is of another run", loaded.path.display())));
+                return Err(RunError::Setup(format!(
+                    "{}: checkpoint is of another run",
+                    loaded.path.display()
+                )));
             }
             let total = loaded.state.replay_total;
             let t = Trainer::from_snapshot(loaded.state, &replay_log(&loaded.replay))
                 .map_err(|e| RunError::Setup(format!("{}: {e}", loaded.path.display())))?;
             (t, loaded.records, total, loaded.epoch)
         }
-        None => (Trainer::new(setup).map_err(|e| RunError::Setup(e.to_string()))?, Vec::new(), 0, 0),
+        None => (
+            Trainer::new(setup).map_err(|e| RunError::Setup(e.to_string()))?,
+            Vec::new(),
+            0,
+            0,
+        ),
     };
     let every = opts.checkpoint_every.max(1);
     let mut sink = StoreSink {
@@ -164,7 +184,11 @@ pub fn run_one(
         interrupted_at: None,
     };
     let result = trainer.train(cell.epochs, &mut sink);
-    let (records, error, interrupted_at) = (std::mem::take(&mut sink.records), sink.error.take(), sink.interrupted_at);
+    let (records, error, interrupted_at) = (
+        std::mem::take(&mut sink.records),
+        sink.error.take(),
+        sink.interrupted_at,
+    );
     if let Some(e) = error {
         return Err(e.into());
     }
@@ -176,11 +200,16 @@ pub fn run_one(
         Err(e) => {
             let epoch = trainer.epoch() + 1;
             handle.fail(&e.to_string(), epoch)?;
-            Ok(RunOutcome::Failed { reason: e.to_string(), epoch })
+            Ok(RunOutcome::Failed {
+                reason: e.to_string(),
+                epoch,
+            })
         }
         Ok(_) if interrupted_at.is_some() => {
             handle.suspend()?;
-            Ok(RunOutcome::Interrupted { epoch: trainer.epoch() })
+            Ok(RunOutcome::Interrupted {
+                epoch: trainer.epoch(),
+            })
         }
         Ok(_) => {
             handle.finish(&records)?;

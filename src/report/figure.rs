@@ -83,15 +83,29 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
             let c = RGBColor(s.color.0, s.color.1, s.color.2);
             if let Some((lo, hi)) = &s.band {
                 let mut poly: Vec<(f64, f64)> =
-                    s.x.iter().zip(hi).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(&x, &y)| (x, y)).collect();
+                    s.x.iter()
+                        .zip(hi)
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(|(&x, &y)| (x, y))
+                        .collect();
                 poly.extend(
-                    s.x.iter().zip(lo).rev().filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(&x, &y)| (x, y)),
+                    s.x.iter()
+                        .zip(lo)
+                        .rev()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(|(&x, &y)| (x, y)),
                 );
                 let alpha = if s.dashed { 0.10 } else { 0.18 };
-                chart.draw_series(std::iter::once(Polygon::new(poly, c.mix(alpha).filled()))).map_err(|e| e.to_string())?;
+                chart
+                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(alpha).filled())))
+                    .map_err(|e| e.to_string())?;
             }
             let pts: Vec<(f64, f64)> =
-                s.x.iter().zip(&s.y).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(&x, &y)| (x, y)).collect();
+                s.x.iter()
+                    .zip(&s.y)
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .map(|(&x, &y)| (x, y))
+                    .collect();
             let style = c.stroke_width(s.width);
             let drawn = if s.dashed {
                 chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
@@ -100,7 +114,9 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
             }
             .map_err(|e| e.to_string())?;
             if spec.legend && !s.label.is_empty() {
-                drawn.label(s.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+                drawn.label(s.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
+                });
             }
         }
         if spec.legend {
@@ -123,7 +139,11 @@ pub fn format_steps(v: f64) -> String {
     let a = v.abs();
     if a >= 1e6 {
         let m = v / 1e6;
-        if (m - m.round()).abs() < 1e-9 { format!("{}M", m.round()) } else { format!("{m:.1}M") }
+        if (m - m.round()).abs() < 1e-9 {
+            format!("{}M", m.round())
+        } else {
+            format!("{m:.1}M")
+        }
     } else if a >= 1e3 {
         format!("{}k", (v / 1e3).round())
     } else {
@@ -146,7 +166,13 @@ mod tests {
             dashed: false,
             width: 2,
         };
-        let spec = ChartSpec { title: "Ant-v2".into(), x_label: "steps".into(), y_label: "return".into(), size: (400, 300), legend: true };
+        let spec = ChartSpec {
+            title: "Ant-v2".into(),
+            x_label: "steps".into(),
+            y_label: "return".into(),
+            size: (400, 300),
+            legend: true,
+        };
         let svg = line_chart(&spec, &[s]).expect("chart draws");
         assert!(svg.starts_with("<svg"));
         assert!(svg.contains("Baseline") && svg.contains("Ant-v2") && svg.contains("polygon"));
