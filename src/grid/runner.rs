@@ -212,7 +212,17 @@ pub fn run_one(
             })
         }
         Ok(_) => {
-            handle.finish(&records)?;
+            let st = trainer.learner_state();
+            let digest = [
+                ("actor", &st.actor),
+                ("actor_target", &st.actor_target),
+                ("critic", &st.critic),
+                ("critic_target", &st.critic_target),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), crate::store::manifest::param_digest(v)))
+            .collect();
+            handle.finish_with_params(&records, digest)?;
             Ok(RunOutcome::Done { resumed_from })
         }
     }

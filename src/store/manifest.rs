@@ -219,6 +219,20 @@ pub struct Manifest {
     pub updated: String,
     /// Every session that ran it, the first one first.
     pub sessions: Vec<Session>,
+    /// BLAKE3 digests of the final network parameters (little-endian f32 bytes) by name
+    /// (`actor`, `actor_target`, `critic`, `critic_target`), once done: bit-identity checks
+    /// compare these.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub final_params: std::collections::BTreeMap<String, String>,
+}
+
+/// BLAKE3 hex digest of an f32 vector's little-endian bytes.
+pub fn param_digest(params: &[f32]) -> String {
+    let mut h = blake3::Hasher::new();
+    for p in params {
+        h.update(&p.to_le_bytes());
+    }
+    h.finalize().to_hex().to_string()
 }
 
 /// Now as RFC 3339 UTC with milliseconds, e.g. `2026-05-01T12:34:56.789Z`.

@@ -276,6 +276,7 @@ impl Store {
                 created: now.clone(),
                 updated: now,
                 sessions: vec![session],
+                final_params: Default::default(),
             },
         };
         atomic::write_json(&manifest_path, &manifest)?;
@@ -734,7 +735,17 @@ impl RunHandle {
 
     /// Ends the run as done: writes all its records (one per epoch of the cell), marks the
     /// manifest done, deletes its checkpoints and replay segments, releases the lock.
-    pub fn finish(mut self, records: &[EpochRecord]) -> Result<(), StoreError> {
+    pub fn finish(self, records: &[EpochRecord]) -> Result<(), StoreError> {
+        self.finish_with_params(records, Default::default())
+    }
+
+    /// [`RunHandle::finish`], recording digests of the final parameters in the manifest.
+    pub fn finish_with_params(
+        mut self,
+        records: &[EpochRecord],
+        final_params: std::collections::BTreeMap<String, String>,
+    ) -> Result<(), StoreError> {
+        self.manifest.final_params = final_params;
         let epochs = self.manifest.cell.epochs;
         self.check_records(records, epochs)?;
         records::write_records(&self.dir.join(RECORDS_FILE), records)?;

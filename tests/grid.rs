@@ -1,0 +1,292 @@
+//! Grid behaviour end to end through the real binary: results do not depend on `--jobs`,
+//! survive `kill -9` and Ctrl-C with bit-identical results after resuming, fall back past a
+//! corrupt checkpoint, and a diverging seed is marked failed while the grid goes on.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use wsrl::spec::resolve_file;
+use wsrl::store::{RunState, Store};
+
+const BIN: &str = env!("CARGO_BIN_EXE_wsrl");
+
+fn spec(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, body).expect("write spec");
+    p
+}
+
+fn grid(spec: &Path, store: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(spec)
+        .arg("--store")
+        .arg(store)
+        .args(["--quiet"])
+        .args(extra)
+        .output()
+        .expect("wsrl runs")
+}
+
+/// Every run of `spec` in `store`: (env, arch, seed) -> (records without wall time, digests).
+fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, String)> {
+    let exp = resolve_file(spec, None).expect("spec resolves");
+    let store = Store::open(store).expect("store");
+    let mut out = Vec::new();
+    for cell in &exp.cells {
+        for &seed in &cell.seeds {
+            assert!(
+                matches!(store.run_state(&cell.hash, seed), RunState::Done { .. }),
+                "{} seed {seed}: {}",
+                cell.spec.arch,
+                store.run_state(&cell.hash, seed)
+            );
+            let mut recs = store.read_records(&cell.hash, seed).expect("records");
+            for r in &mut recs {
+                r.wall_s = 0.0;
+            }
+            let m = store.read_manifest(&cell.hash, seed).expect("manifest").expect("present");
+            assert_eq!(m.final_params.len(), 4, "final parameter digests recorded");
+            out.push((
+                cell.spec.env.to_string(),
+                cell.spec.arch.to_string(),
+                seed,
+                format!("{recs:?}"),
+                format!("{:?}", m.final_params),
+            ));
+        }
+    }
+    out
+}
+
+const SMALL: &str = r#"
+envs = ["HalfCheetah-v2", "Walker2d-v2"]
+archs = ["baseline", "commander2-controller2"]
+epochs = 2
+seeds = [0, 1]
+"#;
+
+const ONE: &str = r#"
+envs = ["HalfCheetah-v2"]
+archs = ["commander2-controller1"]
+epochs = 5
+seeds = [3]
+"#;
+
+#[test]
+fn results_are_bit_identical_whatever_the_number_of_jobs() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "small", SMALL);
+    let t0 = Instant::now();
+    let a = grid(&s, &tmp.path().join("a"), &["--jobs", "1"]);
+    let t1 = t0.elapsed();
+    let b = grid(&s, &tmp.path().join("b"), &["--jobs", "2"]);
+    let t2 = t0.elapsed() - t1;
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    eprintln!("8 runs: --jobs 1 {:.1} s, --jobs 2 {:.1} s, ratio {:.2}", t1.as_secs_f64(), t2.as_secs_f64(), t1.as_secs_f64() / t2.as_secs_f64());
+    let (ra, rb) = (results(&s, &tmp.path().join("a")), results(&s, &tmp.path().join("b")));
+    assert_eq!(ra.len(), 8);
+    assert_eq!(ra, rb);
+    // A second invocation is a cache hit: nothing runs.
+    let again = grid(&s, &tmp.path().join("a"), &["--jobs", "2"]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("0 completed, 8 already complete"), "{err}");
+}
+
+fn wait_for_checkpoint(store: &Path, deadline: Duration) -> bool {
+    let t = Instant::now();
+    while t.elapsed() < deadline {
+        let found = walk(store).iter().any(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-")));
+        if found {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(walk(&p));
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+/// A pseudo-random delay from the clock: the kill lands at a different point each time.
+fn random_delay(max_ms: u64) -> Duration {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.subsec_nanos());
+    Duration::from_millis(u64::from(nanos) % max_ms)
+}
+
+#[test]
+fn kill_9_then_resume_gives_the_same_bits_as_an_uninterrupted_run() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "one", ONE);
+    let clean = tmp.path().join("clean");
+    assert!(grid(&s, &clean, &[]).status.success());
+
+    let killed = tmp.path().join("killed");
+    let mut child = Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(&s)
+        .arg("--store")
+        .arg(&killed)
+        .args(["--quiet", "--checkpoint-every", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    assert!(wait_for_checkpoint(&killed, Duration::from_secs(120)), "a first checkpoint appears");
+    let delay = random_delay(1500);
+    std::thread::sleep(delay);
+    let _ = child.kill(); // SIGKILL
+    let _ = child.wait();
+    eprintln!("killed {} ms after the first checkpoint", delay.as_millis());
+    let resumed = grid(&s, &killed, &["--checkpoint-every", "1"]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert_eq!(results(&s, &clean), results(&s, &killed));
+}
+
+#[test]
+fn sigint_checkpoints_exits_nonzero_and_resumes_identically() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "one", ONE);
+    let clean = tmp.path().join("clean");
+    assert!(grid(&s, &clean, &[]).status.success());
+
+    let store = tmp.path().join("int");
+    let child = Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(&s)
+        .arg("--store")
+        .arg(&store)
+        .args(["--quiet", "--checkpoint-every", "100"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // Let it get into training, then Ctrl-C.
+    let t = Instant::now();
+    while !walk(&store).iter().any(|p| p.ends_with("manifest.json")) && t.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: plain kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.code() == Some(0) {
+        eprintln!("the run finished before the interrupt landed; resume check is trivial");
+    } else {
+        assert_eq!(out.status.code(), Some(130), "{err}");
+        assert!(err.contains("interrupted"), "{err}");
+        assert!(walk(&store).iter().any(|p| p.to_string_lossy().contains("checkpoint-")), "checkpointed on interrupt");
+    }
+    assert!(grid(&s, &store, &[]).status.success());
+    assert_eq!(results(&s, &clean), results(&s, &store));
+}
+
+#[test]
+fn a_corrupt_checkpoint_is_reported_and_skipped_and_results_stay_identical() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "one", ONE);
+    let clean = tmp.path().join("clean");
+    assert!(grid(&s, &clean, &[]).status.success());
+
+    let store = tmp.path().join("corrupt");
+    let mut child = Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(&s)
+        .arg("--store")
+        .arg(&store)
+        .args(["--quiet", "--checkpoint-every", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    // Wait for two checkpoints, then kill and flip a byte in the newest.
+    let t = Instant::now();
+    let checkpoints = |store: &Path| {
+        let mut v: Vec<PathBuf> = walk(store)
+            .into_iter()
+            .filter(|p| {
+                let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                n.starts_with("checkpoint-") && n.ends_with(".bin")
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    while checkpoints(&store).len() < 2 && t.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let cps = checkpoints(&store);
+    assert!(cps.len() >= 2, "two checkpoints before the kill: {cps:?}");
+    let newest = cps.iter().max_by_key(|p| {
+        p.file_name().and_then(|n| n.to_string_lossy().trim_start_matches("checkpoint-").trim_end_matches(".bin").parse::<u32>().ok())
+    });
+    let newest = newest.expect("newest").clone();
+    let mut bytes = std::fs::read(&newest).expect("read");
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    std::fs::write(&newest, &bytes).expect("write");
+
+    let resumed = grid(&s, &store, &[]);
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{err}");
+    assert!(err.contains("warning") && err.contains(&*newest.file_name().expect("name").to_string_lossy()), "{err}");
+    assert_eq!(results(&s, &clean), results(&s, &store));
+}
+
+#[test]
+fn a_diverging_seed_is_marked_failed_and_the_grid_goes_on() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    // An absurd critic learning rate makes the critic's loss overflow within the first epoch.
+    let s = spec(
+        tmp.path(),
+        "diverge",
+        r#"
+envs = ["HalfCheetah-v2"]
+archs = ["baseline"]
+epochs = 2
+seeds = [0]
+[hyperparameters]
+critic_lr = 1e30
+"#,
+    );
+    let ok = spec(tmp.path(), "ok", "envs = [\"HalfCheetah-v2\"]\narchs = [\"baseline\"]\nepochs = 1\nseeds = [0]\n");
+    let store = tmp.path().join("store");
+    let out = Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(&s)
+        .arg(&ok)
+        .arg("--store")
+        .arg(&store)
+        .arg("--quiet")
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 completed") && err.contains("1 failed"), "{err}");
+    let exp = resolve_file(&s, None).expect("spec");
+    let st = Store::open(&store).expect("store").run_state(&exp.cells[0].hash, 0);
+    match st {
+        RunState::Failed { reason, epoch } => {
+            assert_eq!(epoch, 1);
+            assert!(reason.contains("not finite"), "{reason}");
+        }
+        other => panic!("expected failed, got {other}"),
+    }
+}
