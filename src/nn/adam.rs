@@ -55,16 +55,21 @@ impl Adam {
         let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
         let (c1, c2) = ((1.0 - self.beta1) as f32, (1.0 - self.beta2) as f32);
         let eps = self.eps as f32;
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-        {
-            *m = b1 * *m + c1 * g;
-            *v = b2 * *v + c2 * (g * g);
-            *p += (-a) * *m / (v.sqrt() + eps);
+        let k = StepConsts {
+            a,
+            b1,
+            b2,
+            c1,
+            c2,
+            eps,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, the only requirement of `step_avx2`.
+            unsafe { step_avx2(params, grads, &mut self.m, &mut self.v, k) };
+            return;
         }
+        step_impl(params, grads, &mut self.m, &mut self.v, k);
     }
 
     /// Steps taken so far.
@@ -91,6 +96,46 @@ impl Adam {
     pub fn is_empty(&self) -> bool {
         self.m.is_empty()
     }
+}
+
+#[derive(Clone, Copy)]
+struct StepConsts {
+    a: f32,
+    b1: f32,
+    b2: f32,
+    c1: f32,
+    c2: f32,
+    eps: f32,
+}
+
+/// The element-wise update; its AVX2 build is bit-identical (no contraction).
+#[inline(always)]
+fn step_impl(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
+    let StepConsts {
+        a,
+        b1,
+        b2,
+        c1,
+        c2,
+        eps,
+    } = k;
+    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+        *m = b1 * *m + c1 * g;
+        *v = b2 * *v + c2 * (g * g);
+        *p += (-a) * *m / (v.sqrt() + eps);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn step_avx2(
+    params: &mut [f32],
+    grads: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    k: StepConsts,
+) {
+    step_impl(params, grads, m, v, k)
 }
 
 #[cfg(test)]

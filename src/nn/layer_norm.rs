@@ -9,6 +9,7 @@
 //! left-to-right float sum cannot be reordered, so it runs at one add per FP latency).
 
 use super::gemm::{MatMut, MatRef, Real};
+use super::simd::avx2_dispatch;
 
 /// Σ x, eight lanes.
 #[inline(always)]
@@ -67,12 +68,41 @@ pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     s
 }
 
+avx2_dispatch!(
 /// Bias add, optional layer norm and ReLU over `h.rows()` rows of width `n`.
 ///
 /// `pre` (rows × n, contiguous) holds `x·W` on entry; on exit it holds x̂ (with LN) or
 /// `z = x·W + b` (without), which the backward pass needs. `rstd[r]` receives
 /// `1/sqrt(var + ε)` (LN only). `ln` is `(γ, β)`. `h` receives the ReLU output.
-pub(crate) fn forward<T: Real>(
+pub(crate) fn forward<T>(
+    pre: &mut [T],
+    n: usize,
+    bias: &[T],
+    ln: Option<(&[T], &[T])>,
+    eps: T,
+    rstd: &mut [T],
+    h: MatMut<'_, T>,
+) => forward_impl);
+
+avx2_dispatch!(
+/// Backward of [`forward`]. `d` (rows × n, contiguous) holds dL/dh on entry and dL/dz on exit
+/// (z = x·W + b, so it is also dL/d(x·W)). `pre`, `rstd`, `h` are what [`forward`] left.
+/// Overwrites `dbias` and, with LN, `dln = (dγ, dβ)` with sums over the rows.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn backward<T>(
+        d: &mut [T],
+        n: usize,
+        pre: &[T],
+        rstd: &[T],
+        h: MatRef<'_, T>,
+        gamma: Option<&[T]>,
+        dbias: &mut [T],
+        dln: Option<(&mut [T], &mut [T])>,
+    ) => backward_impl
+);
+
+#[inline(always)]
+fn forward_impl<T: Real>(
     pre: &mut [T],
     n: usize,
     bias: &[T],
@@ -85,7 +115,9 @@ pub(crate) fn forward<T: Real>(
     assert_eq!(h.cols(), n);
     assert!(pre.len() >= rows * n && bias.len() == n);
     let inv_n = T::ONE / T::from_f64(n as f64);
+    let ln = ln.map(|(gamma, beta)| (&gamma[..n], &beta[..n]));
     for r in 0..rows {
+        // Iterator zips over slices of length exactly n let the loops vectorise.
         let z = &mut pre[r * n..(r + 1) * n];
         for (z, &b) in z.iter_mut().zip(bias) {
             *z += b;
@@ -97,10 +129,10 @@ pub(crate) fn forward<T: Real>(
                 let var = sum_sq_dev(z, mean) * inv_n;
                 let rs = T::ONE / (var + eps).sqrt();
                 rstd[r] = rs;
-                for j in 0..n {
-                    let xh = (z[j] - mean) * rs;
-                    z[j] = xh;
-                    out[j] = (gamma[j] * xh + beta[j]).relu();
+                for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
+                    let xh = (*z - mean) * rs;
+                    *z = xh;
+                    *o = (g * xh + b).relu();
                 }
             }
             None => {
@@ -112,11 +144,9 @@ pub(crate) fn forward<T: Real>(
     }
 }
 
-/// Backward of [`forward`]. `d` (rows × n, contiguous) holds dL/dh on entry and dL/dz on exit
-/// (z = x·W + b, so it is also dL/d(x·W)). `pre`, `rstd`, `h` are what [`forward`] left.
-/// Overwrites `dbias` and, with LN, `dln = (dγ, dβ)` with sums over the rows.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn backward<T: Real>(
+fn backward_impl<T: Real>(
     d: &mut [T],
     n: usize,
     pre: &[T],
@@ -131,8 +161,10 @@ pub(crate) fn backward<T: Real>(
     assert!(d.len() >= rows * n && pre.len() >= rows * n && dbias.len() == n);
     dbias.fill(T::ZERO);
     let inv_n = T::ONE / T::from_f64(n as f64);
+    let dbias = &mut dbias[..n];
     match (gamma, dln) {
         (Some(gamma), Some((dgamma, dbeta))) => {
+            let (gamma, dgamma, dbeta) = (&gamma[..n], &mut dgamma[..n], &mut dbeta[..n]);
             dgamma.fill(T::ZERO);
             dbeta.fill(T::ZERO);
             for r in 0..rows {
@@ -140,20 +172,27 @@ pub(crate) fn backward<T: Real>(
                 let xh = &pre[r * n..(r + 1) * n];
                 let hr = h.row(r);
                 // dy = dh·1[y > 0]; dβ += dy; dγ += dy·x̂; dx̂ = dy·γ (stored in dr)
-                for j in 0..n {
-                    let dy = if hr[j] > T::ZERO { dr[j] } else { T::ZERO };
-                    dbeta[j] += dy;
-                    dgamma[j] += dy * xh[j];
-                    dr[j] = dy * gamma[j];
+                for (((((dr, &hv), &x), &g), dg), db) in dr
+                    .iter_mut()
+                    .zip(hr)
+                    .zip(xh)
+                    .zip(gamma)
+                    .zip(dgamma.iter_mut())
+                    .zip(dbeta.iter_mut())
+                {
+                    let dy = if hv > T::ZERO { *dr } else { T::ZERO };
+                    *db += dy;
+                    *dg += dy * x;
+                    *dr = dy * g;
                 }
                 // dz = rstd·(dx̂ − mean(dx̂) − x̂·mean(dx̂·x̂))
                 let m1 = sum(dr) * inv_n;
                 let m2 = dot(dr, xh) * inv_n;
                 let rs = rstd[r];
-                for j in 0..n {
-                    let dz = rs * (dr[j] - m1 - xh[j] * m2);
-                    dr[j] = dz;
-                    dbias[j] += dz;
+                for ((dr, &x), db) in dr.iter_mut().zip(xh).zip(dbias.iter_mut()) {
+                    let dz = rs * (*dr - m1 - x * m2);
+                    *dr = dz;
+                    *db += dz;
                 }
             }
         }
@@ -161,10 +200,10 @@ pub(crate) fn backward<T: Real>(
             for r in 0..rows {
                 let dr = &mut d[r * n..(r + 1) * n];
                 let hr = h.row(r);
-                for j in 0..n {
-                    let dz = if hr[j] > T::ZERO { dr[j] } else { T::ZERO };
-                    dr[j] = dz;
-                    dbias[j] += dz;
+                for ((dr, &hv), db) in dr.iter_mut().zip(hr).zip(dbias.iter_mut()) {
+                    let dz = if hv > T::ZERO { *dr } else { T::ZERO };
+                    *dr = dz;
+                    *db += dz;
                 }
             }
         }
@@ -175,6 +214,55 @@ pub(crate) fn backward<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dispatched_and_baseline_builds_agree_bit_for_bit() {
+        let (rows, n) = (5, 37);
+        let z: Vec<f32> = (0..rows * n)
+            .map(|i| ((i * 7919) % 1013) as f32 / 97.0 - 5.0)
+            .collect();
+        let bias: Vec<f32> = (0..n).map(|i| i as f32 * 0.01).collect();
+        let gamma: Vec<f32> = (0..n).map(|i| 1.0 + (i % 3) as f32 * 0.1).collect();
+        let beta: Vec<f32> = (0..n).map(|i| (i % 5) as f32 * 0.05 - 0.1).collect();
+        let run = |dispatch: bool| {
+            let (mut pre, mut rstd, mut h) = (z.clone(), vec![0.0; rows], vec![0.0; rows * n]);
+            let ln = Some((&gamma[..], &beta[..]));
+            let hv = MatMut::new(&mut h, rows, n);
+            if dispatch {
+                forward(&mut pre, n, &bias, ln, 1e-12, &mut rstd, hv);
+            } else {
+                forward_impl(&mut pre, n, &bias, ln, 1e-12, &mut rstd, hv);
+            }
+            let mut d: Vec<f32> = z.iter().map(|x| x * 0.3).collect();
+            let (mut db, mut dg, mut dbeta) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let hr = MatRef::new(&h, rows, n);
+            if dispatch {
+                backward(
+                    &mut d,
+                    n,
+                    &pre,
+                    &rstd,
+                    hr,
+                    Some(&gamma),
+                    &mut db,
+                    Some((&mut dg, &mut dbeta)),
+                );
+            } else {
+                backward_impl(
+                    &mut d,
+                    n,
+                    &pre,
+                    &rstd,
+                    hr,
+                    Some(&gamma),
+                    &mut db,
+                    Some((&mut dg, &mut dbeta)),
+                );
+            }
+            (pre, h, d, db, dg, dbeta)
+        };
+        assert_eq!(run(true), run(false));
+    }
 
     #[test]
     fn reductions_match_plain_sums() {

@@ -14,6 +14,7 @@ pub mod gemm;
 mod init;
 mod layer_norm;
 mod params;
+mod simd;
 
 #[cfg(test)]
 mod tests;
