@@ -112,7 +112,6 @@ pub fn render(d: &ArchDescription) -> String {
 }
 
 #[cfg(test)]
-#[allow(irrefutable_let_patterns)] // while `arch` is the only command
 mod tests {
     use super::*;
     use clap::Parser;

@@ -4,15 +4,17 @@
 //! # Why `matrixmultiply` and not nalgebra
 //!
 //! nalgebra's `gemm` for `f32`/`f64` forwards to `matrixmultiply::sgemm`/`dgemm` itself, but
-//! only when every dimension exceeds its `SMALL_DIM`; below that (our output layers: 1 to 17
-//! columns) it falls back to a column-by-column `gemv` loop. It also wants column-major
+//! only when every dimension exceeds its `SMALL_DIM` (5); otherwise (the critic's 1-column
+//! output, the 2- to 4-wide controller outputs) it falls back to a column-by-column `gemv` loop. It also wants column-major
 //! storage, so our row-major TF-layout kernels (`[fan_in, fan_out]`) would need views built
 //! per call. Calling `matrixmultiply` directly gives the same micro-kernels (AVX-512/AVX2+FMA,
 //! detected at run time) for every shape, arbitrary row/column strides (so transposes and
 //! concatenation columns cost nothing), and no view set-up. `wsrl bench update
-//! --compare-backends` measures both on the layer shapes of a DDPG update; on the development
-//! machine (Xeon, AVX-512) `matrixmultiply` was at least as fast on every shape and clearly
-//! faster on the narrow output layers (figures in the `nn` branch's report).
+//! --compare-backends` measures both on the layer shapes of a DDPG update. On the development
+//! machine (2-core Xeon with AVX-512, shared) they were within run-to-run noise wherever every
+//! dimension is at least 8 (same kernels underneath, 50-77 GMAC/s), and `matrixmultiply` was
+//! 3-5x faster on the 1- and 2-column products of the critic and controller outputs
+//! (`128x64x1`: 2.3 vs 0.6 GMAC/s; `512x32x2`: 4.4-5.1 vs 0.7-1.2 GMAC/s).
 //!
 //! `matrixmultiply` allocates its packing buffers inside each call; that is the only
 //! allocation on the forward/backward path, and it is outside our control.
