@@ -1,7 +1,7 @@
 //! The architecture catalogue: the study's actor architectures by id, as data.
 //!
-//! An [`Arch`] plus a robot's [`BodyPart`](crate::env::BodyPart) table resolves into an
-//! [`ActorLayout`](crate::nn::ActorLayout) (see [`Arch::layout`]); a new architecture is a new
+//! An [`Arch`] plus a robot's [`BodyPart`] table resolves into an
+//! [`ActorLayout`] (see [`Arch::layout`]); a new architecture is a new
 //! row here, not a new code path in the networks.
 
 use serde::{Deserialize, Serialize};
