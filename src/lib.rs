@@ -5,6 +5,7 @@
 //! [`report`]. [`env`] and [`nn`] know nothing of experiments; [`ddpg`] knows nothing of files.
 pub mod analysis;
 pub mod arch;
+pub mod bench;
 pub mod cli;
 pub mod ddpg;
 pub mod env;

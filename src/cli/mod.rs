@@ -1,6 +1,9 @@
 //! The command line: parses arguments into a [`Cli`] and dispatches to the stages.
 //! Each subcommand family lives in its own file; errors become exit codes here.
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+
+pub mod arch;
+pub mod bench_update;
 
 pub mod grid;
 pub mod spec;
@@ -25,6 +28,25 @@ pub enum Command {
     /// Plan, run and inspect grids of cells x seeds against the store.
     #[command(subcommand)]
     Grid(grid::GridCmd),
+    /// Architectures: layers, variables and parameter counts.
+    Arch(arch::ArchCmd),
+    /// Throughput measurements.
+    Bench(BenchCmd),
+}
+
+/// `wsrl bench ...`
+#[derive(Debug, Args)]
+pub struct BenchCmd {
+    /// What to measure.
+    #[command(subcommand)]
+    pub what: BenchWhat,
+}
+
+/// The `bench` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum BenchWhat {
+    /// One DDPG update at batch 128: time, multiply-adds, efficiency against plain sgemm.
+    Update(bench_update::BenchUpdateArgs),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -81,5 +103,9 @@ pub fn run(cli: Cli) -> i32 {
         Command::Spec(cmd) => spec::run(cmd),
         Command::Train(args) => report(train::run(args).map(|()| 0).map_err(CliError::other)),
         Command::Grid(cmd) => report(grid::run(cmd)),
+        Command::Arch(cmd) => arch::run(cmd),
+        Command::Bench(BenchCmd {
+            what: BenchWhat::Update(args),
+        }) => bench_update::run(args),
     }
 }
