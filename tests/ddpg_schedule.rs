@@ -1,38 +1,86 @@
-//! Pins the original's exact noise schedule: in every original run sigma after epoch 1 is
-//! 0.2 / 1.01^18 and after epoch 2 is 0.2 / 1.01^38 (the first two cycles have too little
-//! memory to adapt, and every early action distance is above delta = 0.2).
+//! Pins the original's noise-adaptation schedule. With 25 train steps per cycle sigma adapts
+//! once per cycle, but not in the first two cycles (memory holds 50 and 100 < 128
+//! transitions): 18 adaptations in epoch 1, 20 in epoch 2. So after epoch 1 sigma is
+//! 0.2 * 1.01^k with k even and |k| <= 18, after epoch 2 k changes by an even amount of at
+//! most 20; when every early distance is above delta = 0.2, sigma is exactly 0.2 / 1.01^18 =
+//! 0.16720346 and 0.2 / 1.01^38 = 0.13703067.
+//!
+//! What the original runs show (`original-runs.csv`, 25 train steps): Humanoid is at exactly
+//! those two values in all 73 runs; the other robots are there in most runs but not all (Ant
+//! epoch 2: 35 of 69 at 0.137, the rest a few increases above it), because once the actor's
+//! tanh saturates, some distances fall below delta. So the exact values are pinned for
+//! Humanoid, and for every robot our sigma must be one the original runs reached.
+
+use std::collections::BTreeSet;
+use std::path::PathBuf;
 
 use wsrl::arch::Arch;
 use wsrl::ddpg::{DdpgConfig, MemorySink, RunSetup, Trainer, rng::original_seed};
 use wsrl::env::Robot;
 
+/// sigma = 0.2 * 1.01^k: returns k, asserting it is an integer.
+fn exponent(sigma: f64) -> i32 {
+    let k = (sigma / 0.2).ln() / 1.01f64.ln();
+    assert!((k - k.round()).abs() < 1e-6, "sigma {sigma} is not 0.2 * 1.01^k");
+    k.round() as i32
+}
+
+/// The sigma values (4 significant digits, as the CSV rounds them) the original 25-train-step
+/// runs of `robot` had after `epoch`.
+fn original_sigmas(robot: Robot, epoch: u32) -> Option<BTreeSet<String>> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/original-runs.csv");
+    let mut rdr = csv::Reader::from_path(&p).ok()?;
+    let h = rdr.headers().ok()?.clone();
+    let col = |n: &str| h.iter().position(|x| x == n);
+    let (e, ts, ep, sg) = (col("env")?, col("train_steps")?, col("epoch")?, col("param_noise_stddev")?);
+    let epoch = epoch.to_string();
+    Some(
+        rdr.records()
+            .flatten()
+            .filter(|r| &r[e] == robot.short_name() && &r[ts] == "25" && r[ep] == epoch)
+            .map(|r| r[sg].to_string())
+            .collect(),
+    )
+}
+
+/// 4 significant digits in plain notation, as the reference CSV writes floats.
+fn four_digits(x: f64) -> String {
+    let digits = 3 - x.abs().log10().floor() as i32;
+    let s = format!("{:.*}", digits.max(0) as usize, x);
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
 #[test]
-fn sigma_after_two_epochs_matches_the_original_logs_on_every_robot() {
+fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
     for robot in Robot::ALL {
-        let setup = RunSetup {
-            robot,
-            arch: Arch::Baseline,
-            cfg: DdpgConfig::default(),
-            seed: original_seed(0),
-        };
+        let setup = RunSetup { robot, arch: Arch::Baseline, cfg: DdpgConfig::default(), seed: original_seed(0) };
         let mut trainer = Trainer::new(setup).expect("trainer builds");
         let mut sink = MemorySink::default();
         trainer.train(2, &mut sink).expect("two epochs train");
-        let sigma: Vec<f64> = sink.records.iter().map(|r| r.param_noise_sigma).collect();
-        eprintln!("{robot}: sigma after epochs 1, 2 = {sigma:?}");
-        assert!(
-            (sigma[0] - 0.2 / 1.01f64.powi(18)).abs() < 1e-9,
-            "{robot} epoch 1: {}",
-            sigma[0]
-        );
-        assert!(
-            (sigma[1] - 0.2 / 1.01f64.powi(38)).abs() < 1e-9,
-            "{robot} epoch 2: {}",
-            sigma[1]
-        );
-        assert!((sigma[0] - 0.16720346).abs() < 1e-8);
-        assert!((sigma[1] - 0.13703067).abs() < 1e-8);
+        let (s1, s2) = (sink.records[0].param_noise_sigma, sink.records[1].param_noise_sigma);
+        let (k1, k2) = (exponent(s1), exponent(s2));
+        eprintln!("{robot}: sigma after epochs 1, 2 = {s1:.8}, {s2:.8} (0.2 * 1.01^{k1}, ^{k2})");
+        assert!(k1 % 2 == 0 && k1.abs() <= 18, "{robot}: 18 adaptations in epoch 1, got k = {k1}");
+        assert!((k2 - k1) % 2 == 0 && (k2 - k1).abs() <= 20, "{robot}: 20 adaptations in epoch 2");
         assert_eq!(sink.records[1].step, 2000);
         assert_eq!(sink.records[1].eval_returns.len(), 5);
+        if robot == Robot::Humanoid {
+            assert!((s1 - 0.16720346).abs() < 1e-8, "Humanoid epoch 1: {s1}");
+            assert!((s2 - 0.13703067).abs() < 1e-8, "Humanoid epoch 2: {s2}");
+        }
+        match (original_sigmas(robot, 1), original_sigmas(robot, 2)) {
+            (Some(o1), Some(o2)) => {
+                assert!(o1.contains(&four_digits(s1)), "{robot} epoch 1: {} not among the original's {o1:?}", four_digits(s1));
+                assert!(o2.contains(&four_digits(s2)), "{robot} epoch 2: {} not among the original's {o2:?}", four_digits(s2));
+            }
+            _ => eprintln!("skipped the comparison with the original runs: ../shared/reference/original-runs.csv is absent"),
+        }
     }
+}
+
+#[test]
+fn four_digit_rounding_matches_the_csv() {
+    assert_eq!(four_digits(0.16720346), "0.1672");
+    assert_eq!(four_digits(0.13703067), "0.137");
+    assert_eq!(four_digits(0.09389), "0.09389");
 }

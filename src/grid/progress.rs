@@ -6,6 +6,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 pub struct GridProgress {
     multi: MultiProgress,
     overall: ProgressBar,
+    visible: bool,
 }
 
 /// The line of one active run.
@@ -32,7 +33,7 @@ impl GridProgress {
         );
         overall.set_prefix("grid");
         overall.set_position(done_steps);
-        GridProgress { multi, overall }
+        GridProgress { multi, overall, visible }
     }
 
     /// Adds a line for a run that starts now.
@@ -59,7 +60,8 @@ impl GridProgress {
 
     /// Prints a line above the bars.
     pub fn println(&self, line: &str) {
-        if self.multi.println(line).is_err() {
+        // Hidden bars swallow println: warnings must still reach stderr.
+        if !self.visible || self.multi.println(line).is_err() {
             eprintln!("{line}");
         }
     }
