@@ -2,6 +2,7 @@
 //! Each subcommand family lives in its own file; errors become exit codes here.
 use clap::{Parser, Subcommand};
 
+pub mod bench;
 pub mod env;
 
 /// wsrl: reproduce "Weight Sharing in Deep RL for Continuous Control".
@@ -18,6 +19,8 @@ pub struct Cli {
 pub enum Command {
     /// The robots: list, describe, roll out.
     Env(env::EnvCmd),
+    /// Throughput measurements.
+    Bench(bench::BenchCmd),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -27,5 +30,6 @@ pub const EXIT_BAD_INPUT: i32 = 2;
 pub fn run(cli: Cli) -> i32 {
     match cli.command {
         Command::Env(cmd) => env::run(cmd),
+        Command::Bench(cmd) => bench::run(cmd),
     }
 }

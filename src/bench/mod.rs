@@ -1,0 +1,2 @@
+//! Throughput measurements of the harness's hot paths.
+pub mod env;

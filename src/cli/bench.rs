@@ -1,0 +1,84 @@
+//! `wsrl bench`: throughput measurements.
+use clap::{Args, Subcommand};
+
+use super::EXIT_BAD_INPUT;
+use crate::bench::env::{EnvBench, bench_env};
+use crate::env::Robot;
+
+/// `wsrl bench ...`
+#[derive(Debug, Args)]
+pub struct BenchCmd {
+    /// What to measure.
+    #[command(subcommand)]
+    pub what: BenchWhat,
+}
+
+/// The `bench` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum BenchWhat {
+    /// Env steps/s per robot under random actions, next to a bare `mj_step` loop.
+    Env(BenchEnvArgs),
+}
+
+/// Arguments of `wsrl bench env`.
+#[derive(Debug, Args)]
+pub struct BenchEnvArgs {
+    /// Only this robot (default: all four).
+    #[arg(long)]
+    pub robot: Option<Robot>,
+    /// Env steps per repetition.
+    #[arg(long, default_value_t = 20_000)]
+    pub steps: usize,
+    /// Interleaved repetitions (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+    /// Seed of the actions and reset noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs a `bench` subcommand and returns the exit code.
+pub fn run(cmd: BenchCmd) -> i32 {
+    let BenchWhat::Env(args) = cmd.what;
+    let robots: Vec<Robot> = args.robot.map_or(Robot::ALL.to_vec(), |r| vec![r]);
+    let mut results: Vec<EnvBench> = Vec::new();
+    if !args.json {
+        println!(
+            "{:<16} {:>12} {:>12} {:>9}",
+            "env", "env steps/s", "bare steps/s", "overhead"
+        );
+    }
+    for robot in robots {
+        match bench_env(robot, args.steps, args.reps, args.seed) {
+            Ok(b) => {
+                if !args.json {
+                    println!(
+                        "{:<16} {:>12.0} {:>12.0} {:>8.1}%",
+                        robot.id(),
+                        b.env_steps_per_s,
+                        b.bare_steps_per_s,
+                        100.0 * b.overhead
+                    );
+                }
+                results.push(b);
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return EXIT_BAD_INPUT;
+            }
+        }
+    }
+    if args.json {
+        match serde_json::to_string_pretty(&results) {
+            Ok(s) => println!("{s}"),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 1;
+            }
+        }
+    }
+    0
+}
