@@ -147,7 +147,7 @@ impl<'a> BareSide<'a> {
 }
 
 /// Measures `robot` on its default model: `reps` repetitions of `steps` steps, each side
-/// timed over alternating blocks of [`BLOCK`] steps.
+/// timed over alternating blocks of 250 steps.
 pub fn bench_env(robot: Robot, steps: usize, reps: usize, seed: u64) -> Result<EnvBench, EnvError> {
     let mut env = make_env(robot, None)?;
     let path = env.sim().path().to_path_buf();

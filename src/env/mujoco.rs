@@ -1,5 +1,15 @@
 //! The MuJoCo machinery every robot shares: loading and checking a model, stepping it the way
 //! gym's `MujocoEnv.do_simulation` did, and saving/restoring its physics state.
+//!
+//! What MuJoCo 3.17 cannot reproduce of gym v2 on MuJoCo 1.5 (2018): the rules (observation,
+//! reward, termination, reset noise) are v2's exactly, but the physics is not 1.5's. The
+//! constraint solver, contact model and collision code changed across 2.x and 3.x, so
+//! trajectories, contact forces (Ant's contact cost, Humanoid's impact cost) and returns differ
+//! from 2018 runs; Walker2d's 2018 file used global coordinates, which MuJoCo 3 no longer
+//! compiles, so gymnasium's local-coordinate conversion is used. `cfrc_ext` comes from an explicit
+//! `mj_rnePostConstraint` after the last substep (as gymnasium does); which RK4 stage MuJoCo 1.5
+//! left it at is not reproducible. What is checked is parity with gymnasium's v4 envs on the
+//! same MuJoCo and model files (`tests/parity.rs`).
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
