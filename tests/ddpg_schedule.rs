@@ -21,7 +21,10 @@ use wsrl::env::Robot;
 /// sigma = 0.2 * 1.01^k: returns k, asserting it is an integer.
 fn exponent(sigma: f64) -> i32 {
     let k = (sigma / 0.2).ln() / 1.01f64.ln();
-    assert!((k - k.round()).abs() < 1e-6, "sigma {sigma} is not 0.2 * 1.01^k");
+    assert!(
+        (k - k.round()).abs() < 1e-6,
+        "sigma {sigma} is not 0.2 * 1.01^k"
+    );
     k.round() as i32
 }
 
@@ -32,7 +35,12 @@ fn original_sigmas(robot: Robot, epoch: u32) -> Option<BTreeSet<String>> {
     let mut rdr = csv::Reader::from_path(&p).ok()?;
     let h = rdr.headers().ok()?.clone();
     let col = |n: &str| h.iter().position(|x| x == n);
-    let (e, ts, ep, sg) = (col("env")?, col("train_steps")?, col("epoch")?, col("param_noise_stddev")?);
+    let (e, ts, ep, sg) = (
+        col("env")?,
+        col("train_steps")?,
+        col("epoch")?,
+        col("param_noise_stddev")?,
+    );
     let epoch = epoch.to_string();
     Some(
         rdr.records()
@@ -47,21 +55,39 @@ fn original_sigmas(robot: Robot, epoch: u32) -> Option<BTreeSet<String>> {
 fn four_digits(x: f64) -> String {
     let digits = 3 - x.abs().log10().floor() as i32;
     let s = format!("{:.*}", digits.max(0) as usize, x);
-    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 #[test]
 fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
     for robot in Robot::ALL {
-        let setup = RunSetup { robot, arch: Arch::Baseline, cfg: DdpgConfig::default(), seed: original_seed(0) };
+        let setup = RunSetup {
+            robot,
+            arch: Arch::Baseline,
+            cfg: DdpgConfig::default(),
+            seed: original_seed(0),
+        };
         let mut trainer = Trainer::new(setup).expect("trainer builds");
         let mut sink = MemorySink::default();
         trainer.train(2, &mut sink).expect("two epochs train");
-        let (s1, s2) = (sink.records[0].param_noise_sigma, sink.records[1].param_noise_sigma);
+        let (s1, s2) = (
+            sink.records[0].param_noise_sigma,
+            sink.records[1].param_noise_sigma,
+        );
         let (k1, k2) = (exponent(s1), exponent(s2));
         eprintln!("{robot}: sigma after epochs 1, 2 = {s1:.8}, {s2:.8} (0.2 * 1.01^{k1}, ^{k2})");
-        assert!(k1 % 2 == 0 && k1.abs() <= 18, "{robot}: 18 adaptations in epoch 1, got k = {k1}");
-        assert!((k2 - k1) % 2 == 0 && (k2 - k1).abs() <= 20, "{robot}: 20 adaptations in epoch 2");
+        assert!(
+            k1 % 2 == 0 && k1.abs() <= 18,
+            "{robot}: 18 adaptations in epoch 1, got k = {k1}"
+        );
+        assert!(
+            (k2 - k1) % 2 == 0 && (k2 - k1).abs() <= 20,
+            "{robot}: 20 adaptations in epoch 2"
+        );
         assert_eq!(sink.records[1].step, 2000);
         assert_eq!(sink.records[1].eval_returns.len(), 5);
         if robot == Robot::Humanoid {
@@ -70,10 +96,20 @@ fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
         }
         match (original_sigmas(robot, 1), original_sigmas(robot, 2)) {
             (Some(o1), Some(o2)) => {
-                assert!(o1.contains(&four_digits(s1)), "{robot} epoch 1: {} not among the original's {o1:?}", four_digits(s1));
-                assert!(o2.contains(&four_digits(s2)), "{robot} epoch 2: {} not among the original's {o2:?}", four_digits(s2));
+                assert!(
+                    o1.contains(&four_digits(s1)),
+                    "{robot} epoch 1: {} not among the original's {o1:?}",
+                    four_digits(s1)
+                );
+                assert!(
+                    o2.contains(&four_digits(s2)),
+                    "{robot} epoch 2: {} not among the original's {o2:?}",
+                    four_digits(s2)
+                );
             }
-            _ => eprintln!("skipped the comparison with the original runs: ../shared/reference/original-runs.csv is absent"),
+            _ => eprintln!(
+                "skipped the comparison with the original runs: ../shared/reference/original-runs.csv is absent"
+            ),
         }
     }
 }

@@ -46,7 +46,10 @@ fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, Strin
             for r in &mut recs {
                 r.wall_s = 0.0;
             }
-            let m = store.read_manifest(&cell.hash, seed).expect("manifest").expect("present");
+            let m = store
+                .read_manifest(&cell.hash, seed)
+                .expect("manifest")
+                .expect("present");
             assert_eq!(m.final_params.len(), 4, "final parameter digests recorded");
             out.push((
                 cell.spec.env.to_string(),
@@ -85,8 +88,16 @@ fn results_are_bit_identical_whatever_the_number_of_jobs() {
     let t2 = t0.elapsed() - t1;
     assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
     assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
-    eprintln!("8 runs: --jobs 1 {:.1} s, --jobs 2 {:.1} s, ratio {:.2}", t1.as_secs_f64(), t2.as_secs_f64(), t1.as_secs_f64() / t2.as_secs_f64());
-    let (ra, rb) = (results(&s, &tmp.path().join("a")), results(&s, &tmp.path().join("b")));
+    eprintln!(
+        "8 runs: --jobs 1 {:.1} s, --jobs 2 {:.1} s, ratio {:.2}",
+        t1.as_secs_f64(),
+        t2.as_secs_f64(),
+        t1.as_secs_f64() / t2.as_secs_f64()
+    );
+    let (ra, rb) = (
+        results(&s, &tmp.path().join("a")),
+        results(&s, &tmp.path().join("b")),
+    );
     assert_eq!(ra.len(), 8);
     assert_eq!(ra, rb);
     // A second invocation is a cache hit: nothing runs.
@@ -98,7 +109,10 @@ fn results_are_bit_identical_whatever_the_number_of_jobs() {
 fn wait_for_checkpoint(store: &Path, deadline: Duration) -> bool {
     let t = Instant::now();
     while t.elapsed() < deadline {
-        let found = walk(store).iter().any(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-")));
+        let found = walk(store).iter().any(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-"))
+        });
         if found {
             return true;
         }
@@ -124,7 +138,9 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 
 /// A pseudo-random delay from the clock: the kill lands at a different point each time.
 fn random_delay(max_ms: u64) -> Duration {
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.subsec_nanos());
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
     Duration::from_millis(u64::from(nanos) % max_ms)
 }
 
@@ -146,14 +162,21 @@ fn kill_9_then_resume_gives_the_same_bits_as_an_uninterrupted_run() {
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn");
-    assert!(wait_for_checkpoint(&killed, Duration::from_secs(120)), "a first checkpoint appears");
+    assert!(
+        wait_for_checkpoint(&killed, Duration::from_secs(120)),
+        "a first checkpoint appears"
+    );
     let delay = random_delay(1500);
     std::thread::sleep(delay);
     let _ = child.kill(); // SIGKILL
     let _ = child.wait();
     eprintln!("killed {} ms after the first checkpoint", delay.as_millis());
     let resumed = grid(&s, &killed, &["--checkpoint-every", "1"]);
-    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
     assert_eq!(results(&s, &clean), results(&s, &killed));
 }
 
@@ -177,7 +200,9 @@ fn sigint_checkpoints_exits_nonzero_and_resumes_identically() {
         .expect("spawn");
     // Let it get into training, then Ctrl-C.
     let t = Instant::now();
-    while !walk(&store).iter().any(|p| p.ends_with("manifest.json")) && t.elapsed() < Duration::from_secs(60) {
+    while !walk(&store).iter().any(|p| p.ends_with("manifest.json"))
+        && t.elapsed() < Duration::from_secs(60)
+    {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(300));
@@ -190,7 +215,12 @@ fn sigint_checkpoints_exits_nonzero_and_resumes_identically() {
     } else {
         assert_eq!(out.status.code(), Some(130), "{err}");
         assert!(err.contains("interrupted"), "{err}");
-        assert!(walk(&store).iter().any(|p| p.to_string_lossy().contains("checkpoint-")), "checkpointed on interrupt");
+        assert!(
+            walk(&store)
+                .iter()
+                .any(|p| p.to_string_lossy().contains("checkpoint-")),
+            "checkpointed on interrupt"
+        );
     }
     assert!(grid(&s, &store, &[]).status.success());
     assert_eq!(results(&s, &clean), results(&s, &store));
@@ -220,7 +250,10 @@ fn a_corrupt_checkpoint_is_reported_and_skipped_and_results_stay_identical() {
         let mut v: Vec<PathBuf> = walk(store)
             .into_iter()
             .filter(|p| {
-                let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                let n = p
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
                 n.starts_with("checkpoint-") && n.ends_with(".bin")
             })
             .collect();
@@ -235,7 +268,13 @@ fn a_corrupt_checkpoint_is_reported_and_skipped_and_results_stay_identical() {
     let cps = checkpoints(&store);
     assert!(cps.len() >= 2, "two checkpoints before the kill: {cps:?}");
     let newest = cps.iter().max_by_key(|p| {
-        p.file_name().and_then(|n| n.to_string_lossy().trim_start_matches("checkpoint-").trim_end_matches(".bin").parse::<u32>().ok())
+        p.file_name().and_then(|n| {
+            n.to_string_lossy()
+                .trim_start_matches("checkpoint-")
+                .trim_end_matches(".bin")
+                .parse::<u32>()
+                .ok()
+        })
     });
     let newest = newest.expect("newest").clone();
     let mut bytes = std::fs::read(&newest).expect("read");
@@ -246,7 +285,11 @@ fn a_corrupt_checkpoint_is_reported_and_skipped_and_results_stay_identical() {
     let resumed = grid(&s, &store, &[]);
     let err = String::from_utf8_lossy(&resumed.stderr);
     assert!(resumed.status.success(), "{err}");
-    assert!(err.contains("warning") && err.contains(&*newest.file_name().expect("name").to_string_lossy()), "{err}");
+    assert!(
+        err.contains("warning")
+            && err.contains(&*newest.file_name().expect("name").to_string_lossy()),
+        "{err}"
+    );
     assert_eq!(results(&s, &clean), results(&s, &store));
 }
 
@@ -266,7 +309,11 @@ seeds = [0]
 critic_lr = 1e30
 "#,
     );
-    let ok = spec(tmp.path(), "ok", "envs = [\"HalfCheetah-v2\"]\narchs = [\"baseline\"]\nepochs = 1\nseeds = [0]\n");
+    let ok = spec(
+        tmp.path(),
+        "ok",
+        "envs = [\"HalfCheetah-v2\"]\narchs = [\"baseline\"]\nepochs = 1\nseeds = [0]\n",
+    );
     let store = tmp.path().join("store");
     let out = Command::new(BIN)
         .args(["grid", "run"])
@@ -279,9 +326,14 @@ critic_lr = 1e30
         .expect("runs");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("1 completed") && err.contains("1 failed"), "{err}");
+    assert!(
+        err.contains("1 completed") && err.contains("1 failed"),
+        "{err}"
+    );
     let exp = resolve_file(&s, None).expect("spec");
-    let st = Store::open(&store).expect("store").run_state(&exp.cells[0].hash, 0);
+    let st = Store::open(&store)
+        .expect("store")
+        .run_state(&exp.cells[0].hash, 0);
     match st {
         RunState::Failed { reason, epoch } => {
             assert_eq!(epoch, 1);

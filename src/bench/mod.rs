@@ -1,2 +1,4 @@
 //! Throughput measurements of the harness's hot paths.
+pub mod env;
+pub mod train;
 pub mod update;

@@ -1,10 +1,11 @@
 //! The command line: parses arguments into a [`Cli`] and dispatches to the stages.
 //! Each subcommand family lives in its own file; errors become exit codes here.
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
 pub mod arch;
+pub mod bench;
 pub mod bench_update;
-
+pub mod env;
 pub mod grid;
 pub mod spec;
 pub mod train;
@@ -21,6 +22,10 @@ pub struct Cli {
 /// Top-level subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The robots: list, describe, roll out.
+    Env(env::EnvCmd),
+    /// Architectures: layers, variables and parameter counts.
+    Arch(arch::ArchCmd),
     /// Experiment specs: resolve, validate, hash.
     Spec(spec::SpecCmd),
     /// Train one run outside any grid and write its per-epoch record.
@@ -28,25 +33,8 @@ pub enum Command {
     /// Plan, run and inspect grids of cells x seeds against the store.
     #[command(subcommand)]
     Grid(grid::GridCmd),
-    /// Architectures: layers, variables and parameter counts.
-    Arch(arch::ArchCmd),
     /// Throughput measurements.
-    Bench(BenchCmd),
-}
-
-/// `wsrl bench ...`
-#[derive(Debug, Args)]
-pub struct BenchCmd {
-    /// What to measure.
-    #[command(subcommand)]
-    pub what: BenchWhat,
-}
-
-/// The `bench` subcommands.
-#[derive(Debug, Subcommand)]
-pub enum BenchWhat {
-    /// One DDPG update at batch 128: time, multiply-adds, efficiency against plain sgemm.
-    Update(bench_update::BenchUpdateArgs),
+    Bench(bench::BenchCmd),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -100,12 +88,11 @@ pub fn run(cli: Cli) -> i32 {
         return 1;
     }
     match cli.command {
+        Command::Env(cmd) => env::run(cmd),
+        Command::Arch(cmd) => arch::run(cmd),
         Command::Spec(cmd) => spec::run(cmd),
         Command::Train(args) => report(train::run(args).map(|()| 0).map_err(CliError::other)),
         Command::Grid(cmd) => report(grid::run(cmd)),
-        Command::Arch(cmd) => arch::run(cmd),
-        Command::Bench(BenchCmd {
-            what: BenchWhat::Update(args),
-        }) => bench_update::run(args),
+        Command::Bench(cmd) => bench::run(cmd),
     }
 }

@@ -33,7 +33,11 @@ impl GridProgress {
         );
         overall.set_prefix("grid");
         overall.set_position(done_steps);
-        GridProgress { multi, overall, visible }
+        GridProgress {
+            multi,
+            overall,
+            visible,
+        }
     }
 
     /// Adds a line for a run that starts now.

@@ -1,0 +1,66 @@
+//! Training throughput: env steps per second of the full DDPG schedule (rollouts of the
+//! perturbed actor, 25 gradient steps per 50-step cycle, noise adaptation), evaluation left
+//! out, on one thread. The same run also times its parts, so the figure can be read.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::arch::Arch;
+use crate::ddpg::{DdpgConfig, Flow, RunSetup, RunSink, TrainError, Trainer};
+use crate::env::Robot;
+
+/// What `bench train` measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainBench {
+    /// The robot.
+    pub env: String,
+    /// The architecture.
+    pub arch: String,
+    /// Env steps timed (after one warm-up epoch).
+    pub steps: u64,
+    /// Seconds they took.
+    pub seconds: f64,
+    /// Env steps per second, evaluation excluded.
+    pub steps_per_s: f64,
+    /// Gradient steps per second over the same time.
+    pub updates_per_s: f64,
+}
+
+struct Count;
+impl RunSink for Count {
+    fn on_epoch(&mut self, _: &Trainer, _: &crate::ddpg::EpochRecord) -> Flow {
+        Flow::Continue
+    }
+}
+
+/// Trains `robot` x `arch` for about `steps` env steps with evaluation switched off and
+/// reports the rate. One warm-up epoch (memory fill, page faults) is not timed.
+pub fn bench_train(robot: Robot, arch: Arch, steps: u64) -> Result<TrainBench, TrainError> {
+    let cfg = DdpgConfig {
+        eval_episodes: 0,
+        ..DdpgConfig::default()
+    };
+    let per_epoch = cfg.steps_per_epoch() as u64;
+    let updates_per_epoch = (cfg.train_steps * cfg.cycles_per_epoch) as f64;
+    let epochs = steps.div_ceil(per_epoch).max(1) as u32;
+    let mut t = Trainer::new(RunSetup {
+        robot,
+        arch,
+        cfg,
+        seed: 0,
+    })?;
+    t.train(1, &mut Count)?;
+    let start = Instant::now();
+    t.train(1 + epochs, &mut Count)?;
+    let seconds = start.elapsed().as_secs_f64();
+    let timed = u64::from(epochs) * per_epoch;
+    Ok(TrainBench {
+        env: robot.id().into(),
+        arch: arch.id().into(),
+        steps: timed,
+        seconds,
+        steps_per_s: timed as f64 / seconds,
+        updates_per_s: f64::from(epochs) * updates_per_epoch / seconds,
+    })
+}
