@@ -47,13 +47,12 @@ impl RunSink for CliSink {
             "eval {:.1}  sigma {:.4}  q {:.1}",
             r.eval_return, r.param_noise_sigma, r.q_mean
         ));
-        if let Some(dir) = &self.out {
-            if let Err(e) =
+        if let Some(dir) = &self.out
+            && let Err(e) =
                 crate::store::records::write_records(&dir.join("records.parquet"), &self.records)
-            {
-                self.error = Some(e.to_string());
-                return Flow::Stop;
-            }
+        {
+            self.error = Some(e.to_string());
+            return Flow::Stop;
         }
         Flow::Continue
     }

@@ -104,6 +104,7 @@ impl Learner {
     /// One DDPG gradient step on a batch whose observations are already normalised:
     /// target y from the target nets; actor and critic gradients both from the pre-update
     /// parameters; Adam on the actor, then the critic; soft update of both targets.
+    #[allow(clippy::needless_range_loop)] // several arrays indexed alike
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
         let n = batch.rewards.len();
         let s = &mut self.state;

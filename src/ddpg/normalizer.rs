@@ -73,6 +73,7 @@ impl ObsNormalizer {
     }
 
     /// Normalises a batch of row-major observations in place.
+    #[allow(clippy::needless_range_loop)] // row, mean and std indexed alike
     pub fn normalize_in_place(&self, obs: &mut [f32]) {
         if !self.enabled {
             return;

@@ -111,11 +111,11 @@ impl RunSink for StoreSink<'_> {
         (self.on_epoch)(record);
         let epoch = trainer.epoch();
         let stop = self.interrupt.is_set() && epoch < self.epochs;
-        if stop || (epoch % self.every == 0 && epoch < self.epochs) {
-            if let Err(e) = self.checkpoint(trainer) {
-                self.error = Some(e);
-                return Flow::Stop;
-            }
+        if (stop || (epoch.is_multiple_of(self.every) && epoch < self.epochs))
+            && let Err(e) = self.checkpoint(trainer)
+        {
+            self.error = Some(e);
+            return Flow::Stop;
         }
         if stop {
             self.interrupted_at = Some(epoch);
