@@ -1,6 +1,11 @@
 //! The one way the store writes a file: into a temporary file in the same directory, fsync,
 //! rename over the target, fsync the directory. A reader sees the old file or the new one,
 //! never a part; a crash leaves at most a `*.tmp` file, which the run's next session removes.
+//!
+//! On a shared file system (NFS, Lustre, GPFS, BeeGFS) this holds as well: `rename(2)` within
+//! one directory is atomic there, and nothing relies on `flock` or `fcntl` locks. Temporary
+//! names carry the host name besides the pid, so two nodes whose processes happen to have the
+//! same pid (containers, pid namespaces) never pick the same temporary file.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -14,14 +19,37 @@ pub(crate) const TMP_SUFFIX: &str = ".tmp";
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// A temporary name beside `path`, unique to this process and call.
+/// A temporary name beside `path`, unique to this host, process and call.
 pub(crate) fn temp_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.{}.{n}{TMP_SUFFIX}", std::process::id()))
+    path.with_file_name(format!(
+        ".{name}.{}.{}.{n}{TMP_SUFFIX}",
+        host_tag(),
+        std::process::id()
+    ))
+}
+
+/// The host name, reduced to characters safe in a file name (cached).
+fn host_tag() -> &'static str {
+    static TAG: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TAG.get_or_init(|| {
+        let h: String = super::manifest::hostname()
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .take(64)
+            .collect();
+        if h.is_empty() { "host".into() } else { h }
+    })
 }
 
 /// Writes `path` atomically with what `write` puts into the buffered writer.
@@ -199,6 +227,19 @@ mod tests {
         fs::write(d.path().join("keep.json"), b"{}").unwrap();
         remove_temps(d.path()).unwrap();
         assert_eq!(names(d.path()), ["keep.json"]);
+    }
+
+    #[test]
+    fn temporary_names_carry_host_and_pid() {
+        let t = temp_path(Path::new("/x/manifest.json"));
+        let name = t.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(name.starts_with(".manifest.json."), "{name}");
+        assert!(
+            name.contains(&format!(".{}.", std::process::id())),
+            "{name}"
+        );
+        assert!(name.contains(host_tag()), "{name}");
+        assert_ne!(t, temp_path(Path::new("/x/manifest.json")));
     }
 
     #[test]

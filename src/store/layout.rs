@@ -10,6 +10,12 @@
 //!       lock                            while a process runs it
 //!       checkpoint-<epoch>.bin          the newest two state blobs
 //!       replay-<start>-<end>.seg        replay segments the kept checkpoints cover
+//!   slurm/<job name>/                   one `wsrl grid submit --slurm` (see submission.rs)
+//!     job.sbatch                        the array job script
+//!     tasks.tsv                         array task -> cell hash, seed index
+//!     submission.json                   job id, time limit, tasks
+//!     task-<i>.json                     what array task i did (written by the task)
+//!     logs/<job>_<task>.out             Slurm's output files of the tasks
 //! ```
 
 use std::path::{Path, PathBuf};

@@ -11,7 +11,10 @@
 //! in `/proc/<pid>/stat` differs). A stale lock is taken over by renaming it to a unique name
 //! (only one contender's rename succeeds), checking that the renamed file is the stale lock
 //! that was judged, and creating a fresh one as above. A lock of another host is never taken
-//! over: its pid cannot be checked from here.
+//! over here: its pid cannot be checked from this host. A lock taken inside a Slurm job
+//! records the job's id (`SLURM_JOB_ID`); a caller that can ask the scheduler whether that job
+//! still runs may break such a lock with [`break_lock`] (`wsrl grid run-one` does, so a run
+//! whose task was killed on one node can be resumed on another).
 
 use std::fs::{self, OpenOptions};
 use std::io::Write;
@@ -39,6 +42,9 @@ pub struct LockInfo {
     pub proc_start: Option<u64>,
     /// Random token identifying this acquisition.
     pub token: String,
+    /// The Slurm job holding it (`SLURM_JOB_ID` of the holder), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_job: Option<String>,
 }
 
 /// Whether a lock's holder still runs.
@@ -131,6 +137,9 @@ impl RunLock {
             since: now_rfc3339(),
             proc_start: proc_start(std::process::id()),
             token: token(),
+            slurm_job: std::env::var("SLURM_JOB_ID")
+                .ok()
+                .filter(|j| !j.trim().is_empty()),
         };
         // A few rounds: each lost takeover race sends us back to reading the new lock.
         for _ in 0..4 {
@@ -151,7 +160,9 @@ impl RunLock {
                 Err(e) => return Err(e),
             };
             match liveness(&held) {
-                Liveness::Dead => take_over(&path, &held)?,
+                Liveness::Dead => {
+                    take_over(&path, &held)?;
+                }
                 Liveness::Alive | Liveness::Unknown => {
                     return Err(StoreError::Locked {
                         path,
@@ -247,24 +258,37 @@ fn create_direct(path: &Path, bytes: &[u8]) -> Result<bool, StoreError> {
     Ok(true)
 }
 
-/// Moves the stale lock `held` out of the way, if it is still the one at `path`.
-fn take_over(path: &Path, held: &LockInfo) -> Result<(), StoreError> {
+/// Removes the lock at `path` if it is still `held` (same token), for a caller that has
+/// established by other means that its holder is gone (a Slurm job that no longer runs).
+/// Returns false if the lock was released or replaced meanwhile. Safe against contenders
+/// doing the same: only one rename of the lock succeeds.
+pub fn break_lock(path: &Path, held: &LockInfo) -> Result<bool, StoreError> {
+    match read_lock(path)? {
+        Some(now) if now.token == held.token => {}
+        _ => return Ok(false),
+    }
+    take_over(path, held)
+}
+
+/// Moves the stale lock `held` out of the way, if it is still the one at `path`; true if it
+/// was (and is now gone).
+fn take_over(path: &Path, held: &LockInfo) -> Result<bool, StoreError> {
     let aside = path.with_file_name(format!("{LOCK_FILE}.stale-{}", token()));
     match fs::rename(path, &aside) {
         Ok(()) => {}
         // Another contender moved it first; go back to trying to create.
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
         Err(e) => return Err(io(path, "rename stale lock")(e)),
     }
     let moved = read_lock(&aside);
     match moved {
-        Ok(Some(m)) if m.token == held.token => remove(&aside),
+        Ok(Some(m)) if m.token == held.token => remove(&aside).map(|()| true),
         _ => {
             // Between our read and our rename, someone else replaced the stale lock by a
             // live one, and we moved that: put it back (if nobody took the place since).
             let back = fs::hard_link(&aside, path);
             let _ = fs::remove_file(&aside);
-            back.map_err(io(path, "restore lock"))
+            back.map(|()| false).map_err(io(path, "restore lock"))
         }
     }
 }
@@ -291,6 +315,7 @@ mod tests {
             since: "2026-01-01T00:00:00.000Z".into(),
             proc_start: None,
             token: "old".into(),
+            slurm_job: None,
         }
     }
 
@@ -355,6 +380,39 @@ mod tests {
         write_lock(d.path(), &info(dead_pid(), "some-other-host"));
         let e = RunLock::acquire(d.path()).unwrap_err();
         assert!(e.to_string().contains("some-other-host"), "{e}");
+    }
+
+    #[test]
+    fn a_lock_of_another_host_can_be_broken_by_token_only() {
+        let d = tempfile::tempdir().unwrap();
+        let mut held = info(4242, "node-b");
+        held.slurm_job = Some("77".into());
+        write_lock(d.path(), &held);
+        let path = d.path().join(LOCK_FILE);
+        assert_eq!(
+            read_lock(&path).unwrap().unwrap().slurm_job.as_deref(),
+            Some("77")
+        );
+        let mut other = held.clone();
+        other.token = "someone-else".into();
+        assert!(
+            !break_lock(&path, &other).unwrap(),
+            "another acquisition is left alone"
+        );
+        assert!(path.exists());
+        assert!(break_lock(&path, &held).unwrap());
+        assert!(!path.exists());
+        assert!(!break_lock(&path, &held).unwrap(), "gone already");
+        RunLock::acquire(d.path()).unwrap();
+    }
+
+    #[test]
+    fn locks_without_a_slurm_job_still_parse() {
+        let d = tempfile::tempdir().unwrap();
+        let old = r#"{"pid": 1, "host": "h", "since": "x", "proc_start": null, "token": "t"}"#;
+        fs::write(d.path().join(LOCK_FILE), old).unwrap();
+        let l = read_lock(&d.path().join(LOCK_FILE)).unwrap().unwrap();
+        assert_eq!(l.slurm_job, None);
     }
 
     #[test]

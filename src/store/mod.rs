@@ -15,6 +15,7 @@ pub mod layout;
 pub mod lock;
 pub mod manifest;
 pub mod records;
+mod submission;
 
 use std::fmt;
 use std::fs;
@@ -28,6 +29,7 @@ pub use error::{StoreError, StoreWarning};
 pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV};
 pub use lock::{LockInfo, RunLock};
 pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};
+pub use submission::SUBMISSIONS_DIR;
 
 use crate::ddpg::EpochRecord;
 use crate::spec::{Cell, CellHash, CellSpec};
@@ -205,27 +207,8 @@ impl Store {
         seed_index: u32,
         mujoco_version: &str,
     ) -> Result<RunHandle, StoreError> {
-        let hash = cell.hash();
+        let hash = self.write_cell(cell)?;
         let cdir = self.cell_dir(&hash);
-        atomic::ensure_dir(&cdir)?;
-        let cell_path = cdir.join(CELL_FILE);
-        match read_json::<CellFile>(&cell_path)? {
-            Some(existing) if existing.hash != hash => {
-                return Err(StoreError::CellMismatch {
-                    path: cell_path,
-                    expected: hash.to_hex(),
-                    found: existing.hash.to_hex(),
-                });
-            }
-            Some(_) => {}
-            None => atomic::write_json(
-                &cell_path,
-                &CellFile {
-                    hash,
-                    cell: cell.clone(),
-                },
-            )?,
-        }
         let dir = cdir.join(layout::seed_dir_name(seed_index));
         atomic::ensure_dir(&dir)?;
         let lock = RunLock::acquire(&dir)?;
@@ -287,6 +270,80 @@ impl Store {
             last: None,
             replay_total: 0,
         })
+    }
+
+    /// Creates the cell's directory and its `cell.json` unless present (as [`Store::begin_run`]
+    /// does), so that a later process can find the cell by its hash alone. Returns the hash.
+    pub fn write_cell(&self, cell: &CellSpec) -> Result<CellHash, StoreError> {
+        let hash = cell.hash();
+        let cdir = self.cell_dir(&hash);
+        atomic::ensure_dir(&cdir)?;
+        let cell_path = cdir.join(CELL_FILE);
+        match read_json::<CellFile>(&cell_path)? {
+            Some(existing) if existing.hash != hash => Err(StoreError::CellMismatch {
+                path: cell_path,
+                expected: hash.to_hex(),
+                found: existing.hash.to_hex(),
+            }),
+            Some(_) => Ok(hash),
+            // Two processes may both write it: same content, and each rename is atomic.
+            None => atomic::write_json(
+                &cell_path,
+                &CellFile {
+                    hash,
+                    cell: cell.clone(),
+                },
+            )
+            .map(|()| hash),
+        }
+    }
+
+    /// The cell whose hash starts with `prefix` (at least the 12 hex digits of its directory
+    /// name), from its `cell.json`.
+    pub fn find_cell(&self, prefix: &str) -> Result<CellFile, StoreError> {
+        let prefix = prefix.trim().to_ascii_lowercase();
+        let invalid = |problem: String| StoreError::Invalid {
+            path: self.root.clone(),
+            problem,
+        };
+        if prefix.len() < 12 || !prefix.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(invalid(format!(
+                "cell '{prefix}': expected at least 12 hex digits of a cell hash"
+            )));
+        }
+        let path = self.root.join(&prefix[..12]).join(CELL_FILE);
+        match read_json::<CellFile>(&path)? {
+            Some(c) if c.hash.to_hex().starts_with(&prefix) => Ok(c),
+            Some(c) => Err(StoreError::CellMismatch {
+                path,
+                expected: prefix,
+                found: c.hash.to_hex(),
+            }),
+            None => Err(invalid(format!(
+                "no cell {prefix} in this store ({} is missing)",
+                path.display()
+            ))),
+        }
+    }
+
+    /// The lock of a run, if one is held (or left behind).
+    pub fn read_lock(
+        &self,
+        hash: &CellHash,
+        seed_index: u32,
+    ) -> Result<Option<LockInfo>, StoreError> {
+        lock::read_lock(&self.run_dir(hash, seed_index).join(lock::LOCK_FILE))
+    }
+
+    /// Removes the lock `held` of a run whose holder the caller knows to be gone (a Slurm job
+    /// that no longer runs, see [`lock::break_lock`]); false if the lock changed meanwhile.
+    pub fn break_lock(
+        &self,
+        hash: &CellHash,
+        seed_index: u32,
+        held: &LockInfo,
+    ) -> Result<bool, StoreError> {
+        lock::break_lock(&self.run_dir(hash, seed_index).join(lock::LOCK_FILE), held)
     }
 
     /// The resolved cell stored for `hash`, if any.

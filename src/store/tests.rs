@@ -490,3 +490,33 @@ fn open_default_prefers_the_command_line() {
     fs::write(&f, b"").unwrap();
     assert!(Store::open(&f).is_err());
 }
+
+#[test]
+fn a_cell_written_before_any_run_is_found_by_its_hash_prefix() {
+    let d = tempfile::tempdir().unwrap();
+    let store = Store::open(d.path()).unwrap();
+    let c = cell();
+    let hash = store.write_cell(&c).unwrap();
+    assert_eq!(hash, c.hash());
+    assert_eq!(store.write_cell(&c).unwrap(), hash, "idempotent");
+    for prefix in [
+        hash.to_hex(),
+        hash.short(),
+        hash.to_hex()[..20].to_uppercase(),
+    ] {
+        let found = store.find_cell(&prefix).unwrap();
+        assert_eq!((found.hash, &found.cell), (hash, &c));
+    }
+    assert!(store.find_cell(&hash.to_hex()[..8]).is_err(), "too short");
+    let mut wrong = hash.to_hex();
+    wrong.replace_range(20..21, if &wrong[20..21] == "0" { "1" } else { "0" });
+    assert!(matches!(
+        store.find_cell(&wrong),
+        Err(StoreError::CellMismatch { .. })
+    ));
+    assert!(store.find_cell("0123456789ab").is_err(), "absent");
+    // Nothing ran: the run is still missing, and the listing holds no run.
+    assert_eq!(store.run_state(&hash, 0), RunState::Missing);
+    assert!(store.list().unwrap().is_empty());
+    assert_eq!(store.read_lock(&hash, 0).unwrap(), None);
+}
