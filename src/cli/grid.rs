@@ -1,10 +1,15 @@
-//! `wsrl grid run|status`: plan a grid against the store, show its cost, run what is left.
+//! `wsrl grid run|status|submit|run-one`: plan a grid against the store, show its cost, run
+//! what is left here or hand it to Slurm (see `docs/slurm.md`).
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
-use crate::grid::{self, GridProgress, Interrupt, Only, Plan, RunOptions, format_hours};
+use crate::grid::slurm::{self, Submission, Task, TaskRecord, TaskState, TimeLimit};
+use crate::grid::{
+    self, GridProgress, Interrupt, Only, Plan, RunOptions, RunOutcome, estimate, format_hours,
+};
 use crate::spec::{self, Experiment};
 use crate::store::{RunState, Store};
 
@@ -13,8 +18,12 @@ use crate::store::{RunState, Store};
 pub enum GridCmd {
     /// Run every missing or partial seed of the grid (cache hits are skipped).
     Run(RunArgs),
-    /// A table of cells x seeds with their state.
+    /// A table of cells x seeds with their state (and their Slurm tasks' states).
     Status(StatusArgs),
+    /// Hand every missing, partial or failed seed to Slurm as one array job (`--slurm`).
+    Submit(SubmitArgs),
+    /// Run (or resume) one seed of one cell of the store: what each Slurm array task runs.
+    RunOne(RunOneArgs),
 }
 
 /// Which grid: files, profile, filters, store.
@@ -63,7 +72,76 @@ pub struct StatusArgs {
     /// One JSON document instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Also a digest of each done run's records (wall times left out) and final parameters:
+    /// two stores with equal digests hold bit-identical results.
+    #[arg(long)]
+    pub digests: bool,
+    /// Do not ask Slurm (`squeue`, `sacct`) about submitted tasks.
+    #[arg(long)]
+    pub no_slurm: bool,
 }
+
+/// Arguments of `wsrl grid submit`.
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// The grid.
+    #[command(flatten)]
+    pub target: Target,
+    /// Submit to Slurm with `sbatch` (the one scheduler supported).
+    #[arg(long)]
+    pub slurm: bool,
+    /// Slurm partition.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Time limit per task (HH:MM:SS, D-HH:MM:SS, MM); default: twice the estimate of the
+    /// longest run plus 15 minutes.
+    #[arg(long)]
+    pub time: Option<TimeLimit>,
+    /// CPUs per task (a run is single-threaded: 1).
+    #[arg(long, default_value_t = 1)]
+    pub cpus: u32,
+    /// Run at most N tasks at once (`--array=...%N`).
+    #[arg(long)]
+    pub array_max: Option<u32>,
+    /// Print the job script, submit nothing, write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// The wsrl binary the tasks run, on a file system every node sees; default: this one.
+    #[arg(long)]
+    pub bin: Option<PathBuf>,
+    /// Tasks checkpoint every N epochs (and always on SIGTERM).
+    #[arg(long, default_value_t = 10)]
+    pub checkpoint_every: u32,
+    /// Also submit runs that a task of an earlier submission is pending or running for.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Arguments of `wsrl grid run-one`.
+#[derive(Debug, Args)]
+pub struct RunOneArgs {
+    /// The cell's hash: all 64 hex digits or a prefix of at least 12 (as `grid status` shows).
+    pub cell: String,
+    /// Seed index.
+    #[arg(long)]
+    pub seed: u32,
+    /// Store root (default: $WSRL_STORE or runs/).
+    #[arg(long, env = "WSRL_STORE")]
+    pub store: Option<PathBuf>,
+    /// Checkpoint every N epochs (and always on SIGTERM / SIGINT).
+    #[arg(long, default_value_t = 10)]
+    pub checkpoint_every: u32,
+    /// The submission this runs for (its name under <store>/slurm/): the task writes its own
+    /// account there (`task-<i>.json`).
+    #[arg(long, requires = "task")]
+    pub submission: Option<String>,
+    /// The array task id within that submission.
+    #[arg(long, requires = "submission")]
+    pub task: Option<u32>,
+}
+
+/// `run-one`'s exit code for a run stopped by a signal after checkpointing: resubmit.
+pub const EXIT_INTERRUPTED: i32 = 75;
 
 fn load(target: &Target) -> Result<(Vec<Experiment>, Store, Plan), super::CliError> {
     let mut exps = Vec::new();
@@ -174,50 +252,441 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 1
             })
         }
-        GridCmd::Status(args) => {
-            let (_, _store, plan) = load(&args.target)?;
-            if args.json {
-                let rows: Vec<_> = plan
-                    .runs
-                    .iter()
-                    .map(|r| {
-                        let c = &plan.cells[r.cell];
-                        serde_json::json!({
-                            "cell": c.hash.to_hex(), "env": c.spec.env.id(), "arch": c.spec.arch.id(),
-                            "seed": r.seed_index, "epochs": c.spec.epochs, "state": r.state.to_string(),
-                            "epochs_done": r.epochs_done(),
-                        })
-                    })
-                    .collect();
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&rows).unwrap_or_default()
-                );
-                return Ok(0);
-            }
-            for c in &plan.cells {
-                println!(
-                    "{} {} {} ({} epochs)",
-                    c.hash.short(),
-                    c.spec.env.id(),
-                    c.spec.arch.id(),
-                    c.spec.epochs
-                );
-                for r in plan
-                    .runs
-                    .iter()
-                    .filter(|r| plan.cells[r.cell].hash == c.hash)
-                {
-                    println!("    seed {:>2}: {}", r.seed_index, r.state);
+        GridCmd::Status(args) => status(&args),
+        GridCmd::Submit(args) => submit(&args),
+        GridCmd::RunOne(args) => run_one(&args),
+    }
+}
+
+/// A digest of a run's records with the wall times zeroed: bincode keeps every float's bits.
+fn records_digest(store: &Store, hash: &spec::CellHash, seed: u32) -> Option<String> {
+    let mut recs = store.read_records(hash, seed).ok()?;
+    for r in &mut recs {
+        r.wall_s = 0.0;
+    }
+    let bytes = bincode::serde::encode_to_vec(&recs, bincode::config::standard()).ok()?;
+    Some(blake3::hash(&bytes).to_hex().to_string())
+}
+
+/// A digest of a run's final parameter digests (actor, critic and their targets).
+fn params_digest(store: &Store, hash: &spec::CellHash, seed: u32) -> Option<String> {
+    let m = store.read_manifest(hash, seed).ok()??;
+    if m.final_params.is_empty() {
+        return None;
+    }
+    let text: String = m
+        .final_params
+        .iter()
+        .map(|(k, v)| format!("{k}={v}\n"))
+        .collect();
+    Some(blake3::hash(text.as_bytes()).to_hex().to_string())
+}
+
+/// The store's submissions and their tasks' states, keyed by run (cell hex, seed).
+type SlurmView = (
+    Vec<(Submission, Vec<TaskRecord>)>,
+    BTreeMap<(String, u32), TaskState>,
+    BTreeMap<(String, u32), TaskState>,
+    Vec<String>,
+);
+
+fn slurm_view(store: &Store) -> SlurmView {
+    let mut notes = Vec::new();
+    let subs = match slurm::submissions(store) {
+        Ok(s) => s,
+        Err(e) => {
+            notes.push(format!("cannot read the Slurm submissions: {e}"));
+            Vec::new()
+        }
+    };
+    if subs.is_empty() {
+        return (subs, BTreeMap::new(), BTreeMap::new(), notes);
+    }
+    let states = slurm::task_states(&subs, &mut notes);
+    let by_run = slurm::run_tasks(&subs, &states);
+    (subs, states, by_run, notes)
+}
+
+fn status(args: &StatusArgs) -> Result<i32, super::CliError> {
+    let (_, store, plan) = load(&args.target)?;
+    let (subs, states, by_run, notes) = if args.no_slurm {
+        Default::default()
+    } else {
+        slurm_view(&store)
+    };
+    let digests = |r: &grid::PlannedRun| {
+        let c = &plan.cells[r.cell];
+        if args.digests && r.is_done() {
+            (
+                records_digest(&store, &c.hash, r.seed_index),
+                params_digest(&store, &c.hash, r.seed_index),
+            )
+        } else {
+            (None, None)
+        }
+    };
+    if args.json {
+        let rows: Vec<_> = plan
+            .runs
+            .iter()
+            .map(|r| {
+                let c = &plan.cells[r.cell];
+                let mut row = serde_json::json!({
+                    "cell": c.hash.to_hex(), "env": c.spec.env.id(), "arch": c.spec.arch.id(),
+                    "seed": r.seed_index, "epochs": c.spec.epochs, "state": r.state.to_string(),
+                    "epochs_done": r.epochs_done(),
+                });
+                if let Some(t) = by_run.get(&(c.hash.to_hex(), r.seed_index)) {
+                    row["slurm"] = serde_json::to_value(t).unwrap_or_default();
                 }
+                if args.digests {
+                    let (rd, pd) = digests(r);
+                    row["records_digest"] = rd.into();
+                    row["params_digest"] = pd.into();
+                }
+                row
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).unwrap_or_default()
+        );
+        return Ok(0);
+    }
+    for c in &plan.cells {
+        println!(
+            "{} {} {} ({} epochs)",
+            c.hash.short(),
+            c.spec.env.id(),
+            c.spec.arch.id(),
+            c.spec.epochs
+        );
+        for r in plan
+            .runs
+            .iter()
+            .filter(|r| plan.cells[r.cell].hash == c.hash)
+        {
+            let mut line = format!("    seed {:>2}: {}", r.seed_index, r.state);
+            if let Some(t) = by_run.get(&(c.hash.to_hex(), r.seed_index)) {
+                line.push_str(&format!("  [slurm {} {}", t.job, t.state));
+                if let Some(x) = &t.exit_code {
+                    line.push_str(&format!(" exit {x}"));
+                }
+                line.push(']');
             }
-            let (done, partial, failed, missing) = plan.counts();
-            println!(
-                "total: {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing",
-                plan.runs.len()
-            );
-            let _ = RunState::Missing;
-            Ok(0)
+            if let (Some(rd), Some(pd)) = digests(r) {
+                line.push_str(&format!("  records {} params {}", &rd[..16], &pd[..16]));
+            }
+            println!("{line}");
         }
     }
+    let (done, partial, failed, missing) = plan.counts();
+    println!(
+        "total: {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing",
+        plan.runs.len()
+    );
+    for (sub, _) in &subs {
+        let Some(job) = &sub.job_id else { continue };
+        let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+        for t in &sub.tasks {
+            let st = states.get(&(job.clone(), t.task)).map_or("unknown", |s| {
+                s.state.split_whitespace().next().unwrap_or("")
+            });
+            *counts.entry(st.to_string()).or_default() += 1;
+        }
+        let counts: Vec<String> = counts.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        println!(
+            "slurm job {job} ({}, {}): {} tasks: {}",
+            sub.name,
+            sub.submitted,
+            sub.tasks.len(),
+            counts.join(", ")
+        );
+    }
+    for n in notes {
+        println!("note: {n}");
+    }
+    Ok(0)
+}
+
+fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
+    use super::CliError;
+    if !args.slurm {
+        return Err(CliError::bad_input(
+            "grid submit: say --slurm (Slurm is the one scheduler it submits to)",
+        ));
+    }
+    if args.cpus == 0 || args.array_max == Some(0) {
+        return Err(CliError::bad_input(
+            "--cpus and --array-max must be positive",
+        ));
+    }
+    let (exps, store, plan) = load(&args.target)?;
+    // Tasks run elsewhere, in another directory: every path they see is absolute.
+    let root = std::path::absolute(store.root()).map_err(CliError::other)?;
+    let store = Store::open(&root).map_err(CliError::bad_input)?;
+    let todo = plan.todo().count();
+    print_plan(&plan, &store, todo.max(1));
+
+    let (_, _, by_run, notes) = slurm_view(&store);
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
+    let mut chosen: Vec<&grid::PlannedRun> = Vec::new();
+    let mut tasks = Vec::new();
+    for r in plan.todo() {
+        let cell = &plan.cells[r.cell];
+        let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
+        if let Some(t) = by_run.get(&(cell.hash.to_hex(), r.seed_index))
+            && t.is_active()
+            && !args.force
+        {
+            eprintln!(
+                "skipped: {label}: task {} is {} (--force submits it again)",
+                t.job, t.state
+            );
+            continue;
+        }
+        if let RunState::Running { pid, host, .. } = &r.state {
+            let lock = store.read_lock(&cell.hash, r.seed_index).ok().flatten();
+            if lock.as_ref().and_then(slurm::lock_holder_ended) != Some(true) {
+                eprintln!("skipped: {label}: running (pid {pid} on {host})");
+                continue;
+            }
+        }
+        tasks.push(Task {
+            task: tasks.len() as u32,
+            cell: cell.hash.to_hex(),
+            seed: r.seed_index,
+            env: cell.spec.env.id().to_string(),
+            arch: cell.spec.arch.id().to_string(),
+        });
+        chosen.push(r);
+    }
+    if tasks.is_empty() {
+        eprintln!("nothing to submit: every run of the grid is done or on its way");
+        return Ok(0);
+    }
+    let time = match args.time {
+        Some(t) => t,
+        None => {
+            let tp = grid::store_throughput(&store);
+            let longest = chosen
+                .iter()
+                .map(|r| estimate(&tp, &[plan.remaining(r)], 1).wall_hours)
+                .fold(0.0, f64::max);
+            slurm::default_time_limit(longest)
+        }
+    };
+    let bin = match &args.bin {
+        Some(b) => b.clone(),
+        None => std::env::current_exe().map_err(CliError::other)?,
+    };
+    let bin = std::path::absolute(&bin).map_err(CliError::other)?;
+    if !bin.is_file() {
+        return Err(CliError::bad_input(format!(
+            "--bin {}: no such file",
+            bin.display()
+        )));
+    }
+    let name = slurm::job_name(exps.first().map_or("grid", |e| e.name.as_str()));
+    let dir = store.submission_dir(&name).map_err(CliError::other)?;
+    let env: Vec<(String, String)> = std::env::var_os("WSRL_ASSETS")
+        .filter(|v| !v.is_empty())
+        .and_then(|v| std::path::absolute(PathBuf::from(v)).ok())
+        .map(|v| ("WSRL_ASSETS".to_string(), v.to_string_lossy().into_owned()))
+        .into_iter()
+        .collect();
+    let script = slurm::render_script(&slurm::ScriptParams {
+        name: &name,
+        tasks: tasks.len(),
+        array_max: args.array_max,
+        time,
+        cpus: args.cpus,
+        partition: args.partition.as_deref(),
+        bin: &bin,
+        store: &root,
+        dir: &dir,
+        checkpoint_every: args.checkpoint_every,
+        env,
+    });
+    eprintln!(
+        "slurm: {} tasks, time limit {time} each, {} CPU(s) per task{}",
+        tasks.len(),
+        args.cpus,
+        args.partition
+            .as_deref()
+            .map(|p| format!(", partition {p}"))
+            .unwrap_or_default()
+    );
+    if args.dry_run {
+        print!("{script}");
+        eprintln!("dry run: nothing written, nothing submitted");
+        return Ok(0);
+    }
+    // Each task finds its cell by hash in the store: write the cells the store lacks.
+    for r in &chosen {
+        store
+            .write_cell(&plan.cells[r.cell].spec)
+            .map_err(CliError::other)?;
+    }
+    store
+        .write_submission_file(
+            &name,
+            slurm::TASKS_FILE,
+            slurm::render_tasks(&tasks).as_bytes(),
+        )
+        .map_err(CliError::other)?;
+    store
+        .create_submission_subdir(&name, slurm::LOGS_DIR)
+        .map_err(CliError::other)?;
+    let script_path = store
+        .write_submission_file(&name, slurm::SCRIPT_FILE, script.as_bytes())
+        .map_err(CliError::other)?;
+    let mut sub = Submission {
+        format: slurm::SUBMISSION_FORMAT,
+        name: name.clone(),
+        job_id: None,
+        error: None,
+        submitted: crate::store::manifest::now_rfc3339(),
+        files: args.target.files.clone(),
+        profile: args.target.profile.clone(),
+        time_limit: time.to_string(),
+        cpus: args.cpus,
+        partition: args.partition.clone(),
+        bin,
+        tasks,
+    };
+    let record = |sub: &Submission| {
+        let mut bytes = serde_json::to_vec_pretty(sub).map_err(CliError::other)?;
+        bytes.push(b'\n');
+        store
+            .write_submission_file(&name, slurm::SUBMISSION_FILE, &bytes)
+            .map_err(CliError::other)
+    };
+    record(&sub)?;
+    match slurm::sbatch(&script_path) {
+        Ok(id) => {
+            sub.job_id = Some(id.clone());
+            record(&sub)?;
+            eprintln!(
+                "submitted job {id} ({name}): logs in {}; `wsrl grid status` shows the tasks",
+                dir.join(slurm::LOGS_DIR).display()
+            );
+            println!("{id}");
+            Ok(0)
+        }
+        Err(e) => {
+            sub.error = Some(e.clone());
+            record(&sub)?;
+            Err(CliError::other(format!(
+                "{e} (script kept: {})",
+                script_path.display()
+            )))
+        }
+    }
+}
+
+fn run_one(args: &RunOneArgs) -> Result<i32, super::CliError> {
+    use super::CliError;
+    let store = Store::open_default(args.store.as_deref()).map_err(CliError::bad_input)?;
+    let found = store.find_cell(&args.cell).map_err(CliError::bad_input)?;
+    let (hash, cell) = (found.hash, found.cell);
+    if cell.hash() != hash {
+        return Err(CliError::bad_input(format!(
+            "cell {}: its cell.json hashes to {} with this build: the code that wrote it \
+             identifies cells differently",
+            hash.short(),
+            cell.hash().short()
+        )));
+    }
+    // A lock left by a task that was killed on another node (SIGKILL after KillWait, a
+    // node failure): the pid cannot be checked from here, but Slurm knows the job ended.
+    if let Ok(Some(l)) = store.read_lock(&hash, args.seed)
+        && crate::store::lock::liveness(&l) == crate::store::lock::Liveness::Unknown
+        && slurm::lock_holder_ended(&l) == Some(true)
+    {
+        match store.break_lock(&hash, args.seed, &l) {
+            Ok(true) => eprintln!(
+                "wsrl: removed the lock of Slurm job {} (pid {} on {}), which has ended",
+                l.slurm_job.as_deref().unwrap_or("?"),
+                l.pid,
+                l.host
+            ),
+            Ok(false) => {}
+            Err(e) => eprintln!("warning: cannot remove the stale lock: {e}"),
+        }
+    }
+    let interrupt = Interrupt::install_batch()
+        .map_err(|e| CliError::other(format!("cannot install signal handlers: {e}")))?;
+    let env_var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+    let mut record = args
+        .submission
+        .as_ref()
+        .zip(args.task)
+        .map(|(_, task)| TaskRecord {
+            task,
+            cell: hash.to_hex(),
+            seed: args.seed,
+            slurm_job_id: env_var("SLURM_JOB_ID"),
+            array_job_id: env_var("SLURM_ARRAY_JOB_ID"),
+            host: crate::store::manifest::hostname(),
+            pid: std::process::id(),
+            started: crate::store::manifest::now_rfc3339(),
+            ended: None,
+            outcome: None,
+            exit_code: None,
+        });
+    let write_record = |r: &TaskRecord| {
+        let Some(name) = &args.submission else { return };
+        let mut bytes = serde_json::to_vec_pretty(r).unwrap_or_default();
+        bytes.push(b'\n');
+        if let Err(e) = store.write_submission_file(name, &TaskRecord::file_name(r.task), &bytes) {
+            eprintln!("warning: cannot write the task record: {e}");
+        }
+    };
+    if let Some(r) = &record {
+        write_record(r);
+    }
+    let epochs = cell.epochs;
+    let label = format!("{} {} seed {}", cell.env, cell.arch, args.seed);
+    eprintln!("wsrl: {label} (cell {}), {epochs} epochs", hash.short());
+    let on_epoch = |rec: &crate::ddpg::EpochRecord| {
+        eprintln!(
+            "epoch {}/{epochs}: eval return {:.2} ({:.1} s)",
+            rec.epoch, rec.eval_return, rec.wall_s
+        );
+    };
+    let warn = |w: String| eprintln!("warning: {label}: {w}");
+    let opts = RunOptions {
+        checkpoint_every: args.checkpoint_every,
+    };
+    let outcome = grid::run_one(
+        &store, &cell, args.seed, &opts, &interrupt, &on_epoch, &warn,
+    );
+    let (code, text) = match outcome {
+        Ok(RunOutcome::Done { resumed_from: 0 }) => (0, "done".to_string()),
+        Ok(RunOutcome::Done { resumed_from }) => {
+            (0, format!("done (resumed from epoch {resumed_from})"))
+        }
+        Ok(RunOutcome::Cached) => (0, "already done".to_string()),
+        Ok(RunOutcome::Interrupted { epoch }) => (
+            EXIT_INTERRUPTED,
+            format!(
+                "interrupted: checkpointed at epoch {epoch} of {epochs}; submit again to resume"
+            ),
+        ),
+        Ok(RunOutcome::Failed { reason, epoch }) => {
+            (1, format!("failed at epoch {epoch}: {reason}"))
+        }
+        Err(e) => (1, format!("error: {e}")),
+    };
+    eprintln!("wsrl: {label}: {text}");
+    if let Some(r) = &mut record {
+        r.ended = Some(crate::store::manifest::now_rfc3339());
+        r.outcome = Some(text);
+        r.exit_code = Some(code);
+        write_record(r);
+    }
+    Ok(code)
 }

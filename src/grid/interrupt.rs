@@ -20,6 +20,19 @@ impl Interrupt {
         Ok(Interrupt(flag))
     }
 
+    /// A flag wired to SIGINT and SIGTERM for a batch task (`wsrl grid run-one` under Slurm):
+    /// every signal only sets the flag, a second one included. Slurm may send SIGTERM twice (an
+    /// early `--signal` warning, then the time limit) and follows with SIGKILL after its
+    /// `KillWait`: that, not a second SIGTERM, is the hard stop, so the epoch in progress gets
+    /// every second there is to reach its checkpoint.
+    pub fn install_batch() -> std::io::Result<Self> {
+        let flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&flag))?;
+        }
+        Ok(Interrupt(flag))
+    }
+
     /// A flag no signal sets (library use, tests).
     pub fn manual() -> Self {
         Interrupt::default()

@@ -6,6 +6,7 @@ mod estimate;
 mod interrupt;
 mod progress;
 mod runner;
+pub mod slurm;
 
 pub use estimate::{Estimate, RateSource, Throughput, estimate, format_hours};
 pub use interrupt::Interrupt;
@@ -151,31 +152,34 @@ impl Plan {
 
     /// Cost of what is left, from this store's measured throughput.
     pub fn estimate(&self, store: &Store, jobs: usize) -> Estimate {
-        let mut tp = Throughput::default();
-        if let Ok(all) = store.list() {
-            for s in all {
-                if let (Some(m), RunState::Done { .. } | RunState::Partial { .. }) =
-                    (&s.manifest, &s.state)
-                {
-                    if let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index) {
-                        if let Some(last) = recs.last() {
-                            tp.observe(m.cell.env, m.cell.arch, last.step, last.wall_s);
-                        }
-                    }
-                }
+        let runs: Vec<_> = self.todo().map(|r| self.remaining(r)).collect();
+        estimate(&store_throughput(store), &runs, jobs)
+    }
+
+    /// (robot, arch, train steps, env steps left) of one run, as [`estimate`] takes them.
+    pub fn remaining(&self, r: &PlannedRun) -> (crate::env::Robot, crate::arch::Arch, usize, u64) {
+        let c = &self.cells[r.cell].spec;
+        let left =
+            u64::from(c.epochs.saturating_sub(r.epochs_done())) * c.ddpg.steps_per_epoch() as u64;
+        (c.env, c.arch, c.ddpg.train_steps, left)
+    }
+}
+
+/// Throughput measured by the store's finished and partial runs.
+pub fn store_throughput(store: &Store) -> Throughput {
+    let mut tp = Throughput::default();
+    if let Ok(all) = store.list() {
+        for s in all {
+            if let (Some(m), RunState::Done { .. } | RunState::Partial { .. }) =
+                (&s.manifest, &s.state)
+                && let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index)
+                && let Some(last) = recs.last()
+            {
+                tp.observe(m.cell.env, m.cell.arch, last.step, last.wall_s);
             }
         }
-        let runs: Vec<_> = self
-            .todo()
-            .map(|r| {
-                let c = &self.cells[r.cell].spec;
-                let left = u64::from(c.epochs.saturating_sub(r.epochs_done()))
-                    * c.ddpg.steps_per_epoch() as u64;
-                (c.env, c.arch, c.ddpg.train_steps, left)
-            })
-            .collect();
-        estimate(&tp, &runs, jobs)
     }
+    tp
 }
 
 /// What a grid run did.
