@@ -41,6 +41,11 @@ reproduce PROFILE="paper": build
     for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}}; done
     {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
 
+# Slurm: submit, scancel, resubmit against a real one-node Slurm here (installs it if missing; ~1 min).
+test-slurm BIN=(CARGO_TARGET_DIR / "debug/wsrl"): setup
+    cargo build --quiet
+    scripts/slurm-test.sh {{BIN}}
+
 # Long learning checks (real training, 3 seeds x 100 epochs); not in the default suite.
 learn-check: setup
     cargo test --release --quiet --test learning -- --ignored --nocapture --test-threads 1
