@@ -100,6 +100,9 @@ pub struct SubmitArgs {
     /// CPUs per task (a run is single-threaded: 1).
     #[arg(long, default_value_t = 1)]
     pub cpus: u32,
+    /// Memory per task (4096M, 8G); default: twice the largest replay memory plus 1 GiB.
+    #[arg(long)]
+    pub mem: Option<String>,
     /// Run at most N tasks at once (`--array=...%N`).
     #[arg(long)]
     pub array_max: Option<u32>,
@@ -478,6 +481,17 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
             slurm::default_time_limit(longest)
         }
     };
+    let mem = match &args.mem {
+        Some(m) => slurm::check_mem(m).map_err(CliError::bad_input)?,
+        None => {
+            let runs = chosen.iter().map(|r| {
+                let c = &plan.cells[r.cell].spec;
+                let steps = c.total_steps().min(c.ddpg.memory_limit as u64);
+                (c.env.obs_dim(), c.env.act_dim(), steps)
+            });
+            format!("{}M", slurm::default_mem_mib(runs))
+        }
+    };
     let bin = match &args.bin {
         Some(b) => b.clone(),
         None => std::env::current_exe().map_err(CliError::other)?,
@@ -503,6 +517,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
         array_max: args.array_max,
         time,
         cpus: args.cpus,
+        mem: &mem,
         partition: args.partition.as_deref(),
         bin: &bin,
         store: &root,
@@ -511,7 +526,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
         env,
     });
     eprintln!(
-        "slurm: {} tasks, time limit {time} each, {} CPU(s) per task{}",
+        "slurm: {} tasks, time limit {time} each, {} CPU(s) and {mem} per task{}",
         tasks.len(),
         args.cpus,
         args.partition
@@ -553,6 +568,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
         profile: args.target.profile.clone(),
         time_limit: time.to_string(),
         cpus: args.cpus,
+        mem: mem.clone(),
         partition: args.partition.clone(),
         bin,
         tasks,

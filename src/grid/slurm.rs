@@ -109,6 +109,38 @@ pub fn default_time_limit(longest_hours: f64) -> TimeLimit {
     TimeLimit(secs.div_ceil(300) * 300)
 }
 
+/// Memory per task in MiB for runs whose replay memories hold `transitions` transitions of
+/// `obs_dim` + `act_dim` floats (obs, next obs, action, reward, terminal as f32): twice the
+/// largest replay (growth and the copy made when resuming from a checkpoint) plus 1 GiB for
+/// the rest, rounded up to 512 MiB. At 1M transitions: Humanoid 7 GiB, Ant 3 GiB, Walker2d
+/// and HalfCheetah 1.5 GiB.
+pub fn default_mem_mib(runs: impl IntoIterator<Item = (usize, usize, u64)>) -> u64 {
+    let largest = runs
+        .into_iter()
+        .map(|(obs, act, n)| n * (2 * obs as u64 + act as u64 + 2) * 4)
+        .max()
+        .unwrap_or(0);
+    let mib = (2 * largest).div_ceil(1 << 20) + 1024;
+    mib.div_ceil(512) * 512
+}
+
+/// Checks a `--mem` value as Slurm takes it: a number with an optional K, M, G or T suffix.
+pub fn check_mem(s: &str) -> Result<String, String> {
+    let t = s.trim();
+    let digits = t.trim_end_matches(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']);
+    let ok = !digits.is_empty()
+        && t.len() - digits.len() <= 1
+        && digits.bytes().all(|b| b.is_ascii_digit())
+        && digits.parse::<u64>().is_ok_and(|n| n > 0);
+    if ok {
+        Ok(t.to_ascii_uppercase())
+    } else {
+        Err(format!(
+            "--mem {s}: expected a positive size like 4096M or 8G"
+        ))
+    }
+}
+
 /// Seconds before the time limit at which the script asks Slurm for SIGTERM: a tenth of the
 /// limit, between 1 and 5 minutes (half the limit for limits under 2 minutes).
 pub fn signal_lead(limit: TimeLimit) -> u64 {
@@ -156,6 +188,9 @@ pub struct Submission {
     pub time_limit: String,
     /// CPUs per task.
     pub cpus: u32,
+    /// Memory per task.
+    #[serde(default)]
+    pub mem: String,
     /// Partition, if given.
     pub partition: Option<String>,
     /// The binary the tasks run.
@@ -211,6 +246,8 @@ pub struct ScriptParams<'a> {
     pub time: TimeLimit,
     /// CPUs per task.
     pub cpus: u32,
+    /// Memory per task (`--mem`), as Slurm takes it.
+    pub mem: &'a str,
     /// Partition.
     pub partition: Option<&'a str>,
     /// The binary, absolute.
@@ -249,6 +286,7 @@ pub fn render_script(p: &ScriptParams<'_>) -> String {
     s.push_str(&format!("#SBATCH --array={array}\n"));
     s.push_str("#SBATCH --ntasks=1\n");
     s.push_str(&format!("#SBATCH --cpus-per-task={}\n", p.cpus));
+    s.push_str(&format!("#SBATCH --mem={}\n", p.mem));
     s.push_str(&format!("#SBATCH --time={}\n", p.time));
     s.push_str(&format!(
         "#SBATCH --signal=B:TERM@{}\n",
@@ -668,12 +706,11 @@ pub fn run_tasks(
 /// (no job id in the lock, no `squeue`, or it failed).
 pub fn lock_holder_ended(lock: &LockInfo) -> Option<bool> {
     let job = lock.slurm_job.as_deref()?;
-    // A lock of this very job from another host: an earlier attempt of it (requeued after a
-    // node failure or preemption): a job runs in one place at a time.
+    // A lock of this very job: an earlier attempt of a requeued job, or another step of a
+    // job that spans nodes. squeue cannot tell them apart, so leave it (a later submission,
+    // with another job id, can).
     if std::env::var("SLURM_JOB_ID").ok().as_deref() == Some(job) {
-        return Some(
-            lock.host != crate::store::manifest::hostname() || lock.pid != std::process::id(),
-        );
+        return None;
     }
     let args = ["-h", "-j", job, "-o", "%T"].map(String::from);
     let out = match tool("squeue", &args)? {
@@ -766,6 +803,7 @@ mod tests {
             array_max: Some(2),
             time: TimeLimit(900),
             cpus: 1,
+            mem: "2G",
             partition: Some("short"),
             bin: &bin,
             store: &store,
@@ -777,6 +815,7 @@ mod tests {
             "#SBATCH --job-name=wsrl-x",
             "#SBATCH --array=0-2%2",
             "#SBATCH --cpus-per-task=1",
+            "#SBATCH --mem=2G",
             "#SBATCH --time=00:15:00",
             "#SBATCH --signal=B:TERM@90",
             "#SBATCH --partition=short",
@@ -809,6 +848,28 @@ mod tests {
             .output()
             .unwrap();
         assert_eq!(out.status.code(), Some(2));
+    }
+
+    #[test]
+    fn memory_follows_the_largest_replay() {
+        assert_eq!(
+            default_mem_mib([(376, 17, 1_000_000)]),
+            7 * 1024,
+            "Humanoid"
+        );
+        assert_eq!(default_mem_mib([(111, 8, 1_000_000)]), 3 * 1024, "Ant");
+        assert_eq!(
+            default_mem_mib([(17, 6, 1_000_000), (17, 6, 2000)]),
+            1536,
+            "Walker2d"
+        );
+        assert_eq!(default_mem_mib([(376, 17, 2000)]), 1536, "smoke");
+        assert_eq!(default_mem_mib([]), 1024);
+        assert_eq!(check_mem("8g").unwrap(), "8G");
+        assert_eq!(check_mem("4096").unwrap(), "4096");
+        for bad in ["", "G", "0", "8GB", "-1G", "1.5G"] {
+            assert!(check_mem(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]
