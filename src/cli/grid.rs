@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 
 use crate::grid::{self, GridProgress, Interrupt, Only, Plan, RunOptions, format_hours};
 use crate::spec::{self, Experiment};
-use crate::store::{RunState, Store};
+use crate::store::Store;
 
 /// `wsrl grid ...`
 #[derive(Debug, Subcommand)]
@@ -216,7 +216,6 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 "total: {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing",
                 plan.runs.len()
             );
-            let _ = RunState::Missing;
             Ok(0)
         }
     }

@@ -13,9 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use mujoco_rs::prelude::{
-    MjData, MjModel, MjtObjBase, MjtState, MjtTrn, log_config, set_log_config,
-};
+use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase, MjtState, MjtTrn};
 
 use super::{EnvError, Robot};
 
@@ -42,19 +40,31 @@ pub fn assets_dir() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("WSRL_DEFAULT_ASSETS")))
 }
 
-/// Keeps MuJoCo's messages on the console but stops its default handler from appending them to
+/// Routes MuJoCo's messages to stderr, each distinct warning once per process, and never to
 /// `MUJOCO_LOG.TXT` in the working directory (the 2018 half_cheetah.xml draws a deprecation
-/// warning at every load).
+/// warning at every load, which would otherwise repeat for every run of a grid).
 fn no_log_file() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
-        let mut config = log_config();
-        config.set_logto_file(false);
         // SAFETY: runs once, at the start of the process's first model load, before any MuJoCo
         // object of this crate exists (every `Sim` comes from `Sim::load`, which waits here),
         // so no other thread of ours can be using MuJoCo or reading its log configuration.
-        unsafe { set_log_config(config) };
+        unsafe { mujoco_rs::logging::set_log_handler(log_once) };
     });
+}
+
+fn log_once(message: &mujoco_rs::wrappers::mj_logging::MjLogMessage) {
+    use std::collections::BTreeSet;
+    use std::sync::Mutex;
+    static SEEN: Mutex<BTreeSet<String>> = Mutex::new(BTreeSet::new());
+    if (message.level() as i32) < 2 {
+        return; // debug and info topics
+    }
+    let text = message.subject().to_string();
+    let mut seen = SEEN.lock().unwrap_or_else(|p| p.into_inner());
+    if seen.insert(text.clone()) {
+        eprintln!("MuJoCo warning: {text}");
+    }
 }
 
 /// A loaded model and its simulation data, checked against a [`Robot`].
