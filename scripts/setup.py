@@ -29,8 +29,10 @@ GYMNASIUM = "1.4.0"
 ROOT = Path(__file__).resolve().parent.parent
 DEPS = Path(os.environ.get("WSRL_DEPS", ROOT / ".deps"))
 STAMP = DEPS / f".stamp-mujoco{MUJOCO}-gym{GYM}-gymnasium{GYMNASIUM}-v1"
-VENV_STAMP = DEPS / f".stamp-venv-mujoco{MUJOCO}-gymnasium{GYMNASIUM}-v2"
-VENV_PACKAGES = [f"mujoco=={MUJOCO}", f"gymnasium=={GYMNASIUM}", "numpy<3", "scipy", "rliable"]
+VENV_STAMP = DEPS / f".stamp-venv-mujoco{MUJOCO}-gymnasium{GYMNASIUM}-v4"
+# imageio: gymnasium's MuJoCo module imports it at load time (the gymnasium[mujoco] extra).
+VENV_PACKAGES = [f"mujoco=={MUJOCO}", f"gymnasium=={GYMNASIUM}", "numpy==2.4.6", "scipy==1.17.1",
+                 "rliable==1.2.0", "imageio==2.38.2"]
 
 
 def pip_download(spec, dest, sdist=False):
