@@ -37,13 +37,14 @@ impl ObsNormalizer {
     /// Recomputes the cached f32 mean/std (after deserialising, or after an update).
     pub fn refresh(&mut self) {
         // As TF did: mean and E[x^2] computed in f64, cast to f32, variance floored at 0.01.
-        self.mean = self.sum.iter().map(|s| (s / self.count) as f32).collect();
-        self.std = self
-            .sumsq
-            .iter()
-            .zip(&self.mean)
-            .map(|(sq, m)| ((sq / self.count) as f32 - m * m).max(0.01).sqrt())
-            .collect();
+        let d = self.sum.len();
+        self.mean.resize(d, 0.0);
+        self.std.resize(d, 0.0);
+        for i in 0..d {
+            let m = (self.sum[i] / self.count) as f32;
+            self.mean[i] = m;
+            self.std[i] = ((self.sumsq[i] / self.count) as f32 - m * m).max(0.01).sqrt();
+        }
     }
 
     /// Adds one observation to the statistics (the obs0 of each stored training transition).
