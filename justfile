@@ -31,6 +31,12 @@ demo: build
     {{bin}} report experiments/smoke.toml --out reports/smoke
     @echo "report: {{root}}/reports/smoke/index.html"
 
+# Screenshot a report page in headless Chromium (default: the smoke report) to DIR/shot.png.
+report-shot DIR="reports/smoke":
+    test -f {{DIR}}/index.html || {{bin}} report experiments/smoke.toml --out {{DIR}}
+    chromium --headless --no-sandbox --disable-gpu --disable-background-networking --disable-component-update --disable-sync --no-first-run --user-data-dir="$(mktemp -d)" --screenshot={{DIR}}/shot.png --window-size=1400,4000 "file://$(realpath {{DIR}})/index.html" 2>/dev/null
+    @echo "screenshot: {{DIR}}/shot.png"
+
 # The whole default test suite (unit, integration, parity, golden snapshots).
 test: setup-venv
     cargo test --quiet --no-fail-fast 2>&1

@@ -2,7 +2,10 @@
 //! Each subcommand family lives in its own file; errors become exit codes here.
 use clap::{Parser, Subcommand};
 
+pub mod audit;
 pub mod grid;
+pub mod import;
+pub mod report;
 pub mod spec;
 pub mod train;
 
@@ -25,6 +28,12 @@ pub enum Command {
     /// Plan, run and inspect grids of cells x seeds against the store.
     #[command(subcommand)]
     Grid(grid::GridCmd),
+    /// Write the HTML report (figures, tables, audit, provenance) and its report.json.
+    Report(report::ReportArgs),
+    /// Classify every seed of the experiments: ok, diverged, incomplete, collapsed.
+    Audit(audit::AuditArgs),
+    /// Import the original authors' runs (OpenAI-baselines logs or the flat CSV) into the store.
+    ImportBaselines(import::ImportArgs),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -81,5 +90,8 @@ pub fn run(cli: Cli) -> i32 {
         Command::Spec(cmd) => spec::run(cmd),
         Command::Train(args) => report(train::run(args).map(|()| 0).map_err(CliError::other)),
         Command::Grid(cmd) => report(grid::run(cmd)),
+        Command::Report(args) => report(self::report::run(args)),
+        Command::Audit(args) => report(audit::run(args)),
+        Command::ImportBaselines(args) => report(import::run(args)),
     }
 }

@@ -20,6 +20,8 @@ pub struct Series {
     pub dashed: bool,
     /// Line width in pixels.
     pub width: u32,
+    /// A label drawn with a cross at the line's last point (Figure 5 marks failing seeds).
+    pub end_label: Option<String>,
 }
 
 /// A chart's frame.
@@ -35,6 +37,8 @@ pub struct ChartSpec {
     pub size: (u32, u32),
     /// Draw the legend.
     pub legend: bool,
+    /// Fixed x range (else the data's).
+    pub x_range: Option<(f64, f64)>,
 }
 
 /// Draws `series` into an SVG document string. Non-finite values are skipped.
@@ -58,16 +62,19 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
         if x0 > x1 {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
+        if let Some((a, b)) = spec.x_range {
+            (x0, x1) = (a, b);
+        }
         if x0 == x1 {
             x1 = x0 + 1.0;
         }
         let pad = ((y1 - y0) * 0.05).max(1e-9);
         let (y0, y1) = (y0 - pad, y1 + pad);
         let mut chart = ChartBuilder::on(&root)
-            .caption(&spec.title, ("sans-serif", 16))
+            .caption(&spec.title, ("sans-serif", 20))
             .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?;
         chart
@@ -75,8 +82,11 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
             .x_desc(spec.x_label.as_str())
             .y_desc(spec.y_label.as_str())
             .x_label_formatter(&|v| format_steps(*v))
-            .light_line_style(RGBColor(235, 235, 235))
-            .label_style(("sans-serif", 12))
+            .y_label_formatter(&|v| format_value(*v))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(220, 220, 220))
+            .axis_desc_style(("sans-serif", 15))
+            .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| e.to_string())?;
         for s in series {
@@ -108,15 +118,29 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
                     .collect();
             let style = c.stroke_width(s.width);
             let drawn = if s.dashed {
-                chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))
             } else {
-                chart.draw_series(LineSeries::new(pts, style))
+                chart.draw_series(LineSeries::new(pts.clone(), style))
             }
             .map_err(|e| e.to_string())?;
             if spec.legend && !s.label.is_empty() {
                 drawn.label(s.label.clone()).legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
                 });
+            }
+            if let (Some(text), Some(&last)) = (&s.end_label, pts.last()) {
+                chart
+                    .draw_series(std::iter::once(Cross::new(last, 4, c.stroke_width(2))))
+                    .map_err(|e| e.to_string())?;
+                if !text.is_empty() {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            text.clone(),
+                            last,
+                            ("sans-serif", 13).into_font().color(&c),
+                        )))
+                        .map_err(|e| e.to_string())?;
+                }
             }
         }
         if spec.legend {
@@ -134,6 +158,15 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
     Ok(svg)
 }
 
+/// Axis values: whole numbers when they are large, one decimal when small.
+pub fn format_value(v: f64) -> String {
+    if v.abs() >= 10.0 || v == 0.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
 /// 250000 -> "250k", 1000000 -> "1M".
 pub fn format_steps(v: f64) -> String {
     let a = v.abs();
@@ -145,7 +178,12 @@ pub fn format_steps(v: f64) -> String {
             format!("{m:.1}M")
         }
     } else if a >= 1e3 {
-        format!("{}k", (v / 1e3).round())
+        let k = v / 1e3;
+        if (k - k.round()).abs() < 1e-9 {
+            format!("{}k", k.round())
+        } else {
+            format!("{k:.1}k")
+        }
     } else {
         format!("{}", v.round())
     }
@@ -165,6 +203,7 @@ mod tests {
             band: Some((vec![0.5, 1.5, 2.0], vec![1.5, 2.5, 3.0])),
             dashed: false,
             width: 2,
+            end_label: Some("seed 1".into()),
         };
         let spec = ChartSpec {
             title: "Ant-v2".into(),
@@ -172,6 +211,7 @@ mod tests {
             y_label: "return".into(),
             size: (400, 300),
             legend: true,
+            x_range: None,
         };
         let svg = line_chart(&spec, &[s]).expect("chart draws");
         assert!(svg.starts_with("<svg"));
@@ -183,5 +223,6 @@ mod tests {
         assert_eq!(format_steps(250000.0), "250k");
         assert_eq!(format_steps(1e6), "1M");
         assert_eq!(format_steps(2.5e6), "2.5M");
+        assert_eq!(format_steps(1500.0), "1.5k");
     }
 }

@@ -10,6 +10,8 @@
 //!       lock                            while a process runs it
 //!       checkpoint-<epoch>.bin          the newest two state blobs
 //!       replay-<start>-<end>.seg        replay segments the kept checkpoints cover
+//!   external/<source>/                  runs we did not produce (see `external.rs`)
+//!     records.parquet, source.json
 //! ```
 
 use std::path::{Path, PathBuf};

@@ -11,6 +11,7 @@
 mod atomic;
 pub mod checkpoint;
 pub mod error;
+pub mod external;
 pub mod layout;
 pub mod lock;
 pub mod manifest;
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 pub use checkpoint::{ReplayChunk, ReplayColumns};
 pub use error::{StoreError, StoreWarning};
+pub use external::{EXTERNAL_DIR, ExternalEpoch, ExternalRun, ExternalSource};
 pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV};
 pub use lock::{LockInfo, RunLock};
 pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};
@@ -338,13 +340,31 @@ impl Store {
             .collect()
     }
 
+    /// Stores external runs as source `source.name` (see [`external`]), replacing any
+    /// earlier import of that source.
+    pub fn write_external(
+        &self,
+        source: &ExternalSource,
+        runs: &[ExternalRun],
+    ) -> Result<(), StoreError> {
+        external::write_source(&self.root, source, runs)
+    }
+
+    /// External source `name` with its runs; `None` if it was never imported.
+    pub fn read_external(
+        &self,
+        name: &str,
+    ) -> Result<Option<(ExternalSource, Vec<ExternalRun>)>, StoreError> {
+        external::read_source(&self.root, name)
+    }
+
     /// Every run on disk, by cell directory then seed index.
     pub fn list(&self) -> Result<Vec<RunSummary>, StoreError> {
         let mut out = Vec::new();
         let mut cells = checkpoint::list_dir(&self.root)?;
         cells.sort();
         for (cell_dir, cpath) in cells {
-            if !cpath.is_dir() || cell_dir.starts_with('.') {
+            if !cpath.is_dir() || cell_dir.starts_with('.') || cell_dir == EXTERNAL_DIR {
                 continue;
             }
             let mut runs: Vec<(u32, PathBuf)> = checkpoint::list_dir(&cpath)?

@@ -1,0 +1,302 @@
+//! Final performance: per seed, the mean eval return over the last 100 epochs (or over all of
+//! them when a run has fewer: the window is recorded); per cell, its distribution over seeds;
+//! per architecture, the comparison with the baseline on the same robot and, with the original
+//! runs loaded, with the original's runs of the same cell.
+
+use polars::prelude::*;
+use serde::Serialize;
+
+use super::load::{Dataset, Source};
+use super::stats::{self, Interval, TwoSample};
+use crate::arch::Arch;
+use crate::env::Robot;
+
+/// Epochs averaged for the final performance.
+pub const FINAL_WINDOW: usize = 100;
+/// Window of the per-seed rolling mean whose maximum is reported ("max roll-50").
+pub const ROLL_WINDOW: usize = 50;
+
+/// One seed's numbers.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeedFinal {
+    /// Ours or original.
+    pub source: Source,
+    /// The cell.
+    pub cell: String,
+    /// The robot.
+    pub env: Robot,
+    /// The architecture.
+    pub arch: Arch,
+    /// Seed index.
+    pub seed: u32,
+    /// The run's name.
+    pub run: String,
+    /// Epochs it has.
+    pub epochs: u32,
+    /// It has every epoch of the cell (only complete runs enter the cell statistics).
+    pub complete: bool,
+    /// Mean eval return over its last `final_window` epochs.
+    pub final_return: f64,
+    /// Epochs averaged: 100, or all of them if fewer.
+    pub final_window: u32,
+    /// Largest 50-epoch trailing rolling mean (full windows; all epochs if fewer than 50).
+    pub best_roll: f64,
+    /// Mean of its first 50 epochs (or all, if fewer): where it started.
+    pub first_roll: f64,
+    /// Window of `best_roll` and `first_roll`: 50, or all epochs if fewer.
+    pub roll_window: u32,
+}
+
+/// A cell's final performance over its complete seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct CellSummary {
+    /// Ours or original.
+    pub source: Source,
+    /// The cell.
+    pub cell: String,
+    /// The robot.
+    pub env: Robot,
+    /// The architecture.
+    pub arch: Arch,
+    /// Complete seeds (the sample size of every number here).
+    pub n: usize,
+    /// Seeds left out for being incomplete (partial, missing, failed, diverged).
+    pub n_left_out: usize,
+    /// The seed indices used.
+    pub seeds: Vec<u32>,
+    /// Smallest per-seed final window (100 unless runs are shorter).
+    pub final_window: u32,
+    /// Mean of the per-seed final returns.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// 25th percentile (linear).
+    pub p25: f64,
+    /// 75th percentile (linear).
+    pub p75: f64,
+    /// p75 - p25.
+    pub iqr: f64,
+    /// Interquartile mean with its 95% percentile-bootstrap interval over seeds.
+    pub iqm: Interval,
+    /// Mean over seeds of the per-seed max 50-epoch rolling mean.
+    pub best_roll_mean: f64,
+    /// Median of the same.
+    pub best_roll_median: f64,
+    /// Largest of the same (the best any seed reached).
+    pub best_roll_max: f64,
+    /// Per-seed final returns, in seed order.
+    pub values: Vec<f64>,
+}
+
+/// One two-sample comparison of per-seed final returns: `x` against `y`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Comparison {
+    /// What `x` is: source and cell.
+    pub x_source: Source,
+    /// `x`'s cell.
+    pub x_cell: String,
+    /// `x`'s architecture.
+    pub x_arch: Arch,
+    /// What `y` is.
+    pub y_source: Source,
+    /// `y`'s cell.
+    pub y_cell: String,
+    /// `y`'s architecture.
+    pub y_arch: Arch,
+    /// The robot.
+    pub env: Robot,
+    /// Seeds of `x`.
+    pub n_x: usize,
+    /// Seeds of `y`.
+    pub n_y: usize,
+    /// mean(x) - mean(y) with Welch's t-test (two-sided).
+    pub welch: TwoSample,
+    /// The same difference with a two-sided permutation test (exact when feasible).
+    pub permutation: TwoSample,
+    /// P(a seed of x ends above a seed of y), with its 95% bootstrap interval.
+    pub probability_of_improvement: Interval,
+}
+
+/// Per-seed numbers of every run in the dataset that has at least one epoch.
+pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
+    if data.frame.height() == 0 {
+        return Ok(Vec::new());
+    }
+    let roll = |window: usize, min_periods: usize| {
+        col("eval_return").rolling_mean(RollingOptionsFixedWindow {
+            window_size: window,
+            min_periods,
+            ..Default::default()
+        })
+    };
+    let per_run = data
+        .frame
+        .clone()
+        .lazy()
+        .select([col("source"), col("run"), col("epoch"), col("eval_return")])
+        .sort(
+            ["source", "run", "epoch"],
+            SortMultipleOptions::default().with_maintain_order(true),
+        )
+        .with_column(
+            roll(ROLL_WINDOW, ROLL_WINDOW)
+                .over([col("source"), col("run")])?
+                .alias("roll"),
+        )
+        .group_by_stable([col("source"), col("run")])
+        .agg([
+            col("epoch").len().alias("epochs"),
+            col("eval_return")
+                .tail(Some(FINAL_WINDOW))
+                .mean()
+                .alias("final"),
+            col("eval_return")
+                .head(Some(ROLL_WINDOW))
+                .mean()
+                .alias("first"),
+            col("eval_return").mean().alias("all"),
+            col("roll").max().alias("best"),
+        ])
+        .collect()?;
+    let source = per_run.column("source")?.str()?.clone();
+    let run = per_run.column("run")?.str()?.clone();
+    let epochs = per_run.column("epochs")?.cast(&DataType::UInt32)?;
+    let epochs = epochs.u32()?;
+    let f = |c: &str| -> PolarsResult<Vec<f64>> {
+        Ok(per_run
+            .column(c)?
+            .f64()?
+            .iter()
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect())
+    };
+    let (fin, first, all, best) = (f("final")?, f("first")?, f("all")?, f("best")?);
+    let mut out = Vec::new();
+    for i in 0..per_run.height() {
+        let src = if source.get(i) == Some("original") {
+            Source::Original
+        } else {
+            Source::Ours
+        };
+        let name = run.get(i).unwrap_or_default();
+        let Some(info) = data.runs.iter().find(|r| r.source == src && r.run == name) else {
+            continue;
+        };
+        let n = epochs.get(i).unwrap_or(0);
+        let short = (n as usize) < ROLL_WINDOW;
+        out.push(SeedFinal {
+            source: src,
+            cell: info.cell.clone(),
+            env: info.env,
+            arch: info.arch,
+            seed: info.seed,
+            run: info.run.clone(),
+            epochs: n,
+            complete: info.complete() && info.status == super::load::RunStatusKind::Done,
+            final_return: fin[i],
+            final_window: n.min(FINAL_WINDOW as u32),
+            best_roll: if short { all[i] } else { best[i] },
+            first_roll: first[i],
+            roll_window: n.min(ROLL_WINDOW as u32),
+        });
+    }
+    // Data order: source, then the dataset's cell order, then seed.
+    let cell_pos = |c: &str| data.cells.iter().position(|x| x.cell == c);
+    out.sort_by(|a, b| {
+        (a.source, cell_pos(&a.cell), a.seed, &a.run).cmp(&(
+            b.source,
+            cell_pos(&b.cell),
+            b.seed,
+            &b.run,
+        ))
+    });
+    Ok(out)
+}
+
+/// The summary of one source's cell over its complete seeds.
+pub fn summarize(
+    data: &Dataset,
+    finals: &[SeedFinal],
+    source: Source,
+    cell: &str,
+) -> Option<CellSummary> {
+    let c = data.cell(cell)?;
+    let runs: Vec<&super::load::RunInfo> = data.runs_of(source, cell).collect();
+    if source == Source::Original && runs.is_empty() {
+        return None;
+    }
+    let seeds: Vec<&SeedFinal> = finals
+        .iter()
+        .filter(|s| {
+            s.source == source && s.cell == cell && s.complete && s.final_return.is_finite()
+        })
+        .collect();
+    let values: Vec<f64> = seeds.iter().map(|s| s.final_return).collect();
+    let best: Vec<f64> = seeds.iter().map(|s| s.best_roll).collect();
+    let (p25, p75) = (
+        stats::percentile(&values, 25.0),
+        stats::percentile(&values, 75.0),
+    );
+    let nan_iv = Interval {
+        point: f64::NAN,
+        lo: f64::NAN,
+        hi: f64::NAN,
+    };
+    Some(CellSummary {
+        source,
+        cell: cell.to_string(),
+        env: c.env,
+        arch: c.arch,
+        n: values.len(),
+        n_left_out: runs.len().saturating_sub(values.len()),
+        seeds: seeds.iter().map(|s| s.seed).collect(),
+        final_window: seeds.iter().map(|s| s.final_window).min().unwrap_or(0),
+        mean: stats::mean(&values),
+        median: stats::percentile(&values, 50.0),
+        p25,
+        p75,
+        iqr: p75 - p25,
+        iqm: if values.is_empty() {
+            nan_iv
+        } else {
+            stats::iqm_ci(&values)
+        },
+        best_roll_mean: stats::mean(&best),
+        best_roll_median: stats::percentile(&best, 50.0),
+        best_roll_max: best.iter().copied().fold(f64::NAN, f64::max),
+        values,
+    })
+}
+
+/// `x` against `y` (None when either has no seeds).
+pub fn compare(x: &CellSummary, y: &CellSummary) -> Option<Comparison> {
+    if x.values.is_empty() || y.values.is_empty() {
+        return None;
+    }
+    Some(Comparison {
+        x_source: x.source,
+        x_cell: x.cell.clone(),
+        x_arch: x.arch,
+        y_source: y.source,
+        y_cell: y.cell.clone(),
+        y_arch: y.arch,
+        env: x.env,
+        n_x: x.n,
+        n_y: y.n,
+        welch: stats::welch(&x.values, &y.values),
+        permutation: stats::permutation_test(&x.values, &y.values),
+        probability_of_improvement: stats::probability_of_improvement_ci(&x.values, &y.values),
+    })
+}
+
+/// The baseline cell an architecture's cell is compared with: same robot and every setting
+/// equal but the architecture.
+pub fn baseline_of<'a>(data: &'a Dataset, cell: &str) -> Option<&'a super::load::ReportCell> {
+    let c = data.cell(cell)?;
+    if c.arch == Arch::Baseline {
+        return None;
+    }
+    let mut want = c.spec.clone();
+    want.arch = Arch::Baseline;
+    data.cells.iter().find(|b| b.spec == want)
+}

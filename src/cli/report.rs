@@ -1,0 +1,95 @@
+//! `wsrl report FILE...`: the HTML report and its report.json.
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+
+use super::CliError;
+use crate::analysis::{self, Analysis};
+use crate::report::{self, ExperimentInfo};
+use crate::spec;
+use crate::store::Store;
+use crate::store::manifest::now_rfc3339;
+
+/// What to compare with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CompareWith {
+    /// The original authors' runs (imported with `wsrl import-baselines`).
+    Original,
+}
+
+/// The experiments a report or audit is about.
+#[derive(Debug, Args)]
+pub struct Inputs {
+    /// Experiment files (TOML).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Profile (paper, quick, smoke, or one the file defines); default: the file's.
+    #[arg(long)]
+    pub profile: Option<String>,
+    /// Store root (default: $WSRL_STORE or runs/).
+    #[arg(long, env = "WSRL_STORE")]
+    pub store: Option<PathBuf>,
+    /// Show another source's runs beside ours.
+    #[arg(long, value_enum)]
+    pub compare: Option<CompareWith>,
+}
+
+/// Arguments of `wsrl report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The experiments, their profile, the store, the comparison.
+    #[command(flatten)]
+    pub inputs: Inputs,
+    /// Output folder (default: reports/<experiment names joined by +>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Resolves the experiment files, loads their runs and computes every number.
+pub fn analyse_inputs(inputs: &Inputs) -> Result<Analysis, CliError> {
+    analyse_with(inputs).map(|(a, _, _)| a)
+}
+
+fn analyse_with(inputs: &Inputs) -> Result<(Analysis, Vec<spec::Experiment>, Store), CliError> {
+    let mut exps = Vec::new();
+    for f in &inputs.files {
+        exps.push(spec::resolve_file(f, inputs.profile.as_deref()).map_err(CliError::bad_input)?);
+    }
+    let store = Store::open_default(inputs.store.as_deref()).map_err(CliError::bad_input)?;
+    let data = analysis::load::load(&exps, &store, inputs.compare == Some(CompareWith::Original))
+        .map_err(CliError::other)?;
+    let a = analysis::analyse(data).map_err(CliError::other)?;
+    Ok((a, exps, store))
+}
+
+/// Runs `wsrl report`.
+pub fn run(args: ReportArgs) -> Result<i32, CliError> {
+    let (a, exps, store) = analyse_with(&args.inputs)?;
+    for w in &a.data.warnings {
+        eprintln!("warning: {w}");
+    }
+    let infos: Vec<ExperimentInfo> = exps
+        .iter()
+        .map(|e| ExperimentInfo {
+            name: e.name.clone(),
+            file: e.file.display().to_string(),
+            profile: e.profile.clone(),
+            description: e.description.clone(),
+        })
+        .collect();
+    let out = args.out.unwrap_or_else(|| {
+        PathBuf::from("reports").join(
+            exps.iter()
+                .map(|e| e.name.as_str())
+                .collect::<Vec<_>>()
+                .join("+"),
+        )
+    });
+    let rendered =
+        report::render(&a, &infos, store.root(), &now_rfc3339()).map_err(CliError::other)?;
+    let page = report::write(&out, &rendered)
+        .map_err(|e| CliError::other(format!("{}: {e}", out.display())))?;
+    println!("report: {}", page.display());
+    Ok(0)
+}

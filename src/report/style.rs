@@ -1,0 +1,83 @@
+//! The report's look: one fixed colour per architecture (the same in every figure, legend and
+//! sparkline), the line styles of the two sources, and the page's CSS.
+
+use crate::analysis::Source;
+use crate::arch::Arch;
+
+/// The colour of an architecture (matplotlib's tab10, in [`Arch::ALL`] order).
+pub fn arch_color(arch: Arch) -> (u8, u8, u8) {
+    match arch {
+        Arch::Baseline => (31, 119, 180),
+        Arch::Commander2Controller1 => (255, 127, 14),
+        Arch::Commander1Controller2 => (44, 160, 44),
+        Arch::Commander2Controller2 => (214, 39, 40),
+        Arch::Commander2Bottleneck8Controller2 => (148, 103, 189),
+        Arch::Commander2Bottleneck4Controller2 => (140, 86, 75),
+        Arch::Commander2Bottleneck2Controller2 => (227, 119, 194),
+        Arch::MirroredShallow => (188, 189, 34),
+        Arch::MirroredDeep => (23, 190, 207),
+    }
+}
+
+/// `#rrggbb`.
+pub fn hex((r, g, b): (u8, u8, u8)) -> String {
+    format!("#{r:02x}{g:02x}{b:02x}")
+}
+
+/// Ours solid, the original dashed.
+pub fn dashed(source: Source) -> bool {
+    source == Source::Original
+}
+
+/// The page's stylesheet (inline; print-friendly).
+pub const CSS: &str = r#"
+:root { --fg: #1b1b1b; --muted: #5c5c5c; --rule: #d0d0d0; --bg-alt: #f6f6f6; }
+* { box-sizing: border-box; }
+body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif;
+  color: var(--fg); max-width: 1320px; margin: 0 auto; padding: 24px 28px 60px; line-height: 1.45; font-size: 15px; }
+h1 { font-size: 1.7em; margin: 0 0 .2em; }
+h2 { font-size: 1.3em; margin: 2em 0 .5em; border-bottom: 1px solid var(--rule); padding-bottom: .2em; }
+h3 { font-size: 1.08em; margin: 1.4em 0 .4em; }
+p, li { max-width: 980px; }
+.muted { color: var(--muted); }
+.note { background: #fff8e1; border-left: 4px solid #f0b400; padding: .5em .8em; margin: .6em 0; max-width: 980px; }
+nav ul { display: flex; flex-wrap: wrap; gap: .4em 1.4em; list-style: none; padding: 0; }
+nav a, a { color: #0b5cad; text-decoration: none; }
+figure { margin: 1em 0 1.6em; break-inside: avoid; page-break-inside: avoid; }
+figcaption { color: var(--muted); font-size: .92em; max-width: 980px; margin-top: .4em; }
+.grid { display: grid; grid-template-columns: repeat(2, minmax(0, 1fr)); gap: 10px 18px; }
+.grid.one { grid-template-columns: minmax(0, 1fr); max-width: 760px; }
+.panel { border: 1px solid var(--rule); border-radius: 4px; padding: 4px; background: #fff; break-inside: avoid; }
+.panel svg { width: 100%; height: auto; display: block; }
+.absent { display: flex; align-items: center; justify-content: center; min-height: 160px; color: var(--muted);
+  background: var(--bg-alt); border: 1px dashed var(--rule); border-radius: 4px; padding: 1em; text-align: center; }
+.absent b { color: var(--fg); }
+.legend { display: flex; flex-wrap: wrap; gap: .3em 1.3em; margin: .3em 0 .6em; font-size: .92em; }
+.legend span { display: inline-flex; align-items: center; gap: .35em; white-space: nowrap; }
+table { border-collapse: collapse; margin: .4em 0 1.2em; font-size: .88em; font-variant-numeric: tabular-nums; }
+th, td { border-bottom: 1px solid var(--rule); padding: 3px 7px; text-align: right; vertical-align: middle; white-space: nowrap; }
+th { background: var(--bg-alt); white-space: normal; }
+.scroll { overflow-x: auto; max-width: 100%; }
+table.final, table.vs-baseline { font-size: .84em; }
+td.l, th.l { text-align: left; }
+tr.env td { background: #eef3f8; font-weight: 600; text-align: left; }
+tr.original td { color: var(--muted); }
+td.reason { text-align: left; white-space: normal; min-width: 260px; max-width: 460px; font-size: .95em; color: var(--muted); }
+.v-ok { color: #2e7d32; } .v-collapsed { color: #c62828; font-weight: 600; }
+.v-diverged { color: #6a1b9a; font-weight: 600; } .v-incomplete { color: #9e6a00; }
+.sw { display: inline-block; width: 11px; height: 11px; border-radius: 2px; vertical-align: -1px; margin-right: 4px; }
+code { font-size: .92em; background: var(--bg-alt); padding: 0 3px; border-radius: 3px; }
+dl.prov { display: grid; grid-template-columns: max-content 1fr; gap: .2em 1em; max-width: 1100px; }
+dl.prov dt { font-weight: 600; } dl.prov dd { margin: 0; }
+details summary { cursor: pointer; color: #0b5cad; }
+@media print {
+  body { max-width: none; padding: 0; font-size: 10.5pt; }
+  nav, details summary { display: none; }
+  details > * { display: block; }
+  h2 { break-after: avoid; page-break-after: avoid; }
+  .scroll { overflow: visible; }
+  table { font-size: 8pt; }
+  a { color: inherit; }
+  .grid { gap: 6px 10px; }
+}
+"#;
