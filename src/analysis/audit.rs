@@ -35,9 +35,10 @@ pub const COLLAPSE_RULE: &str = "a complete seed of at least 200 epochs is colla
 final return (the mean of its last 100 epochs) is below its own best 50-epoch rolling mean by \
 more than 1000 and by more than half of that best's magnitude (it learned, then lost it), or \
 more than 500 below the mean of its first 50 epochs (it ended worse than it began). The \
-thresholds are in return units. On the original runs they flag Ant seeds only: all four \
-failing seeds of the 2-unit bottleneck, which sink to about -3000, and the six other Ant seeds \
-that end below -900; no Walker2d, HalfCheetah or Humanoid seed.";
+thresholds are in return units. On the original runs they flag all four failing seeds of \
+the Ant 2-unit bottleneck, which sink to about -3000, the seven other Ant seeds that end below \
+-900, and one Humanoid seed (mirrored-shallow seed 3, from 2104 to 845 at 3M steps); no \
+Walker2d or HalfCheetah seed.";
 
 /// The verdict on one seed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

@@ -12,6 +12,9 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 pub const BOOTSTRAP_SEED: u64 = 20180322;
 /// Bootstrap resamples.
 pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+/// The permutation test enumerates every split up to this many (10 vs 10 seeds: 184,756;
+/// 11 vs 11: 705,432), else it draws [`BOOTSTRAP_RESAMPLES`] seeded shuffles.
+pub const EXACT_PERMUTATION_LIMIT: f64 = 1_000_000.0;
 
 /// Mean of a slice (NaN when empty).
 pub fn mean(x: &[f64]) -> f64 {
@@ -160,8 +163,10 @@ pub fn welch(x: &[f64], y: &[f64]) -> TwoSample {
     }
 }
 
-/// Two-sided permutation test of the difference of means: exact over all splits when there are
-/// at most `BOOTSTRAP_RESAMPLES` of them, else Monte Carlo with that many seeded shuffles.
+/// Two-sided permutation test of the difference of means, p = P(|T| >= |t|) under relabelling:
+/// exact over all splits when there are at most [`EXACT_PERMUTATION_LIMIT`] of them, else
+/// Monte Carlo with [`BOOTSTRAP_RESAMPLES`] seeded shuffles. (For equal sample sizes this is
+/// scipy's `permutation_test(..., alternative='two-sided')`, whose null is then symmetric.)
 pub fn permutation_test(x: &[f64], y: &[f64]) -> TwoSample {
     let diff = mean(x) - mean(y);
     let pooled: Vec<f64> = x.iter().chain(y).copied().collect();
@@ -171,7 +176,7 @@ pub fn permutation_test(x: &[f64], y: &[f64]) -> TwoSample {
     let stat = |sum_x: f64| (sum_x / k as f64 - (total - sum_x) / (n - k) as f64).abs();
     let splits = binomial(n, k);
     let (mut hits, mut count) = (0u64, 0u64);
-    if splits <= BOOTSTRAP_RESAMPLES as f64 {
+    if splits <= EXACT_PERMUTATION_LIMIT {
         let mut idx: Vec<usize> = (0..k).collect();
         loop {
             let s: f64 = idx.iter().map(|&i| pooled[i]).sum();

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::figures::Figure;
-use crate::analysis::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED};
+use crate::analysis::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, EXACT_PERMUTATION_LIMIT};
 use crate::analysis::{
     Analysis, CellSummary, Comparison, Curve, ReportCell, RunInfo, SeedAudit, SeedFinal,
 };
@@ -155,7 +155,7 @@ pub fn protocol() -> Protocol {
              replacement, fixed seed {BOOTSTRAP_SEED}). Two samples: difference of means with \
              Welch's unequal-variance t-test (two-sided) and a two-sided permutation test of \
              the difference of means (exact over all splits when there are at most \
-             {BOOTSTRAP_RESAMPLES}, else {BOOTSTRAP_RESAMPLES} seeded shuffles); probability of \
+             {EXACT_PERMUTATION_LIMIT}, else {BOOTSTRAP_RESAMPLES} seeded shuffles); probability of \
              improvement P(X > Y) + P(X = Y)/2 over all pairs of seeds, with a 95% \
              percentile-bootstrap interval resampling each sample independently. Max roll-50: \
              the largest 50-epoch trailing rolling mean of a seed (full windows; all epochs \
