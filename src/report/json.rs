@@ -6,6 +6,8 @@ use serde::Serialize;
 
 use super::figures::Figure;
 use crate::analysis::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, EXACT_PERMUTATION_LIMIT};
+
+const _: () = assert!(BOOTSTRAP_RESAMPLES == 10_000 && EXACT_PERMUTATION_LIMIT == 1e6);
 use crate::analysis::{
     Analysis, CellSummary, Comparison, Curve, ReportCell, RunInfo, SeedAudit, SeedFinal,
 };
@@ -138,9 +140,9 @@ pub fn protocol() -> Protocol {
                      are not counted as simulation steps and never enter the replay memory."
             .into(),
         final_performance: "Per seed: the mean eval return over its last 100 epochs (over all \
-                            of them when a run has fewer; the table's `last` column says how \
+                            of them when a run has fewer; the table's \"last\" column says how \
                             many). Only complete seeds (every epoch of the cell; not diverged) \
-                            enter a cell's statistics; `n of m` says how many of the cell's seeds that is."
+                            enter a cell's statistics; \"n of m\" says how many of the cell's seeds that is."
             .into(),
         curves: "Per step: the mean and the 25th and 75th percentiles (linear interpolation) of \
                  the eval return across the seeds that reached that step; each of the three \
@@ -151,11 +153,11 @@ pub fn protocol() -> Protocol {
         statistics: format!(
             "Across seeds: mean, median, 25th/75th percentile (linear), IQR = p75 - p25, \
              interquartile mean (IQM: scipy.stats.trim_mean(x, 0.25), as rliable) with a 95% \
-             percentile-bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the seeds with \
+             percentile-bootstrap interval (10,000 resamples of the seeds with \
              replacement, fixed seed {BOOTSTRAP_SEED}). Two samples: difference of means with \
              Welch's unequal-variance t-test (two-sided) and a two-sided permutation test of \
              the difference of means (exact over all splits when there are at most \
-             {EXACT_PERMUTATION_LIMIT}, else {BOOTSTRAP_RESAMPLES} seeded shuffles); probability of \
+             1,000,000, else 10,000 seeded shuffles); probability of \
              improvement P(X > Y) + P(X = Y)/2 over all pairs of seeds, with a 95% \
              percentile-bootstrap interval resampling each sample independently. Max roll-50: \
              the largest 50-epoch trailing rolling mean of a seed (full windows; all epochs \

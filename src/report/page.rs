@@ -316,7 +316,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         dl(
             &mut h,
             "original runs",
-            "not imported into this store (`wsrl import-baselines PATH`)".into(),
+            "not imported into this store (<code>wsrl import-baselines PATH</code>)".into(),
         );
     }
     h.push_str("</dl><h3>Cells</h3>");

@@ -46,7 +46,7 @@ nav a, a { color: #0b5cad; text-decoration: none; }
 figure { margin: 1em 0 1.6em; break-inside: avoid; page-break-inside: avoid; }
 figcaption { color: var(--muted); font-size: .92em; max-width: 980px; margin-top: .4em; }
 .grid { display: grid; grid-template-columns: repeat(2, minmax(0, 1fr)); gap: 10px 18px; }
-.grid.one { grid-template-columns: minmax(0, 1fr); max-width: 760px; }
+.grid.one { grid-template-columns: minmax(0, 1fr); }
 .panel { border: 1px solid var(--rule); border-radius: 4px; padding: 4px; background: #fff; break-inside: avoid; }
 .panel svg { width: 100%; height: auto; display: block; }
 .absent { display: flex; align-items: center; justify-content: center; min-height: 160px; color: var(--muted);
