@@ -43,8 +43,9 @@ test: setup-venv
 
 # The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale).
 reproduce PROFILE="paper": build
-    for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}} --dry-run; done
-    for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}}; done
+    {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}} --dry-run
+    if [ -f ../shared/reference/original-runs.csv ]; then {{bin}} import-baselines ../shared/reference/original-runs.csv; fi
+    {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}}
     {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
 
 # Long learning checks (real training, 3 seeds x 100 epochs); not in the default suite.

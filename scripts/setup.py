@@ -29,10 +29,11 @@ GYMNASIUM = "1.4.0"
 ROOT = Path(__file__).resolve().parent.parent
 DEPS = Path(os.environ.get("WSRL_DEPS", ROOT / ".deps"))
 STAMP = DEPS / f".stamp-mujoco{MUJOCO}-gym{GYM}-gymnasium{GYMNASIUM}-v1"
-VENV_STAMP = DEPS / f".stamp-venv-mujoco{MUJOCO}-gymnasium{GYMNASIUM}-v4"
+VENV_STAMP = DEPS / f".stamp-venv-mujoco{MUJOCO}-gymnasium{GYMNASIUM}-v5"
 # imageio: gymnasium's MuJoCo module imports it at load time (the gymnasium[mujoco] extra).
+# pandas < 3: rliable's dependency `arch` 7.2 breaks on pandas 3 at import.
 VENV_PACKAGES = [f"mujoco=={MUJOCO}", f"gymnasium=={GYMNASIUM}", "numpy==2.4.6", "scipy==1.17.1",
-                 "rliable==1.2.0", "imageio==2.38.2"]
+                 "rliable==1.2.0", "imageio==2.38.2", "pandas==2.3.3"]
 
 
 def pip_download(spec, dest, sdist=False):
