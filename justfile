@@ -31,14 +31,21 @@ demo: build
     {{bin}} report experiments/smoke.toml --out reports/smoke
     @echo "report: {{root}}/reports/smoke/index.html"
 
+# Screenshot a report page in headless Chromium (default: the smoke report) to DIR/shot.png.
+report-shot DIR="reports/smoke":
+    test -f {{DIR}}/index.html || {{bin}} report experiments/smoke.toml --out {{DIR}}
+    chromium --headless --no-sandbox --disable-gpu --disable-background-networking --disable-component-update --disable-sync --no-first-run --user-data-dir="$(mktemp -d)" --screenshot={{DIR}}/shot.png --window-size=1400,4000 "file://$(realpath {{DIR}})/index.html" 2>/dev/null
+    @echo "screenshot: {{DIR}}/shot.png"
+
 # The whole default test suite (unit, integration, parity, golden snapshots).
 test: setup-venv
     cargo test --quiet --no-fail-fast 2>&1
 
 # The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale).
 reproduce PROFILE="paper": build
-    for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}} --dry-run; done
-    for f in experiments/paper/*.toml; do {{bin}} grid run "$f" --profile {{PROFILE}}; done
+    {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}} --dry-run
+    if [ -f ../shared/reference/original-runs.csv ]; then {{bin}} import-baselines ../shared/reference/original-runs.csv; fi
+    {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}}
     {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
 
 # Slurm: submit, scancel, resubmit against a real one-node Slurm here (installs it if missing; ~1 min).

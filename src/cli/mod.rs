@@ -3,10 +3,13 @@
 use clap::{Parser, Subcommand};
 
 pub mod arch;
+pub mod audit;
 pub mod bench;
 pub mod bench_update;
 pub mod env;
 pub mod grid;
+pub mod import;
+pub mod report;
 pub mod spec;
 pub mod train;
 
@@ -35,6 +38,12 @@ pub enum Command {
     Grid(grid::GridCmd),
     /// Throughput measurements.
     Bench(bench::BenchCmd),
+    /// Write the HTML report (figures, tables, audit, provenance) and its report.json.
+    Report(report::ReportArgs),
+    /// Classify every seed of the experiments: ok, diverged, incomplete, collapsed.
+    Audit(audit::AuditArgs),
+    /// Import the original authors' runs (OpenAI-baselines logs or the flat CSV) into the store.
+    ImportBaselines(import::ImportArgs),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -94,5 +103,8 @@ pub fn run(cli: Cli) -> i32 {
         Command::Train(args) => report(train::run(args).map(|()| 0).map_err(CliError::other)),
         Command::Grid(cmd) => report(grid::run(cmd)),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Report(args) => report(self::report::run(args)),
+        Command::Audit(args) => report(audit::run(args)),
+        Command::ImportBaselines(args) => report(import::run(args)),
     }
 }

@@ -16,6 +16,8 @@
 //!     submission.json                   job id, time limit, tasks
 //!     task-<i>.json                     what array task i did (written by the task)
 //!     logs/<job>_<task>.out             Slurm's output files of the tasks
+//!   external/<source>/                  runs we did not produce (see `external.rs`)
+//!     records.parquet, source.json
 //! ```
 
 use std::path::{Path, PathBuf};
