@@ -40,6 +40,7 @@ report-shot DIR="reports/smoke":
 # The whole default test suite (unit, integration, parity, golden snapshots).
 test: setup-venv
     cargo test --quiet --no-fail-fast 2>&1
+    just test-slurm
 
 # The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale).
 reproduce PROFILE="paper": build
