@@ -8,6 +8,7 @@ pub mod arch;
 pub mod bench;
 pub mod cli;
 pub mod ddpg;
+pub mod diff;
 pub mod env;
 pub mod grid;
 pub mod nn;

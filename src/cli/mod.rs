@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 pub mod arch;
 pub mod bench;
 pub mod bench_update;
+pub mod diff;
 pub mod env;
 pub mod grid;
 pub mod spec;
@@ -35,6 +36,8 @@ pub enum Command {
     Grid(grid::GridCmd),
     /// Throughput measurements.
     Bench(bench::BenchCmd),
+    /// Compare two stores or report folders: which seeds changed bits, which cells changed.
+    Diff(diff::DiffArgs),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -94,5 +97,6 @@ pub fn run(cli: Cli) -> i32 {
         Command::Train(args) => report(train::run(args).map(|()| 0).map_err(CliError::other)),
         Command::Grid(cmd) => report(grid::run(cmd)),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Diff(args) => report(diff::run(args)),
     }
 }
