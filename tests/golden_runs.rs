@@ -136,7 +136,8 @@ fn say(msg: &str) {
 }
 
 /// True when the golden values apply here: `golden/platform.json` matches this machine (it
-/// is written when missing, or when `WSRL_GOLDEN_RECORD=1`). Otherwise says why, plainly.
+/// is written on the first recording, with no snapshot yet, or when `WSRL_GOLDEN_RECORD=1`).
+/// Otherwise says why, plainly.
 fn golden_applies() -> bool {
     static DECISION: OnceLock<bool> = OnceLock::new();
     *DECISION.get_or_init(|| {
@@ -156,6 +157,14 @@ fn golden_applies() -> bool {
                      WSRL_GOLDEN_RECORD=1 INSTA_UPDATE=always cargo test --test golden_runs\n",
                     p.differences(&here).join("\n  ")
                 ));
+                false
+            }
+            None if !record && golden_dir().join("runs.snap").exists() => {
+                say(
+                    "\nGOLDEN VALUES SKIPPED: golden/runs.snap exists but golden/platform.json does \
+                     not, so the platform the values hold on is unknown. To make this machine the \
+                     reference: WSRL_GOLDEN_RECORD=1 INSTA_UPDATE=always cargo test --test golden_runs\n",
+                );
                 false
             }
             _ => {
