@@ -650,8 +650,9 @@ fn headline(a: &Side, b: &Side, cells: &[CellDiff]) -> Headline {
     } else {
         let common = cells.iter().map(|c| c.identical).sum::<usize>();
         let present = cells.iter().any(|c| c.only_in_a + c.only_in_b > 0);
-        (
-            Attribution::NoChange,
+        let message = if common == 0 {
+            "no seed is on both sides: nothing to compare bit for bit".to_string()
+        } else {
             format!(
                 "same bits on all {common} seeds both sides have{}",
                 if present {
@@ -659,8 +660,9 @@ fn headline(a: &Side, b: &Side, cells: &[CellDiff]) -> Headline {
                 } else {
                     ""
                 }
-            ),
-        )
+            )
+        };
+        (Attribution::NoChange, message)
     };
     Headline {
         a: sa,

@@ -217,6 +217,31 @@ pub fn cell_chart(c: &CellDiff, a: &Side, b: &Side) -> Result<String, String> {
             });
         }
     }
+    // A grey mark where the curves first part.
+    let first = c
+        .seeds
+        .iter()
+        .filter_map(|s| match &s.status {
+            SeedStatus::Changed { first_epoch, .. } => *first_epoch,
+            _ => None,
+        })
+        .min();
+    let ys = series.iter().flat_map(|s| &s.y).filter(|y| y.is_finite());
+    let (lo, hi) = ys.fold((f64::MAX, f64::MIN), |(l, h), &y| (l.min(y), h.max(y)));
+    if let Some(e) = first
+        && lo <= hi
+    {
+        let x = (u64::from(e) * c.steps_per_epoch) as f64;
+        series.push(Series {
+            label: format!("first change (epoch {e})"),
+            color: (150, 150, 150),
+            x: vec![x, x],
+            y: vec![lo, hi],
+            band: None,
+            dashed: true,
+            width: 1,
+        });
+    }
     line_chart(
         &ChartSpec {
             title: format!("{} {} ({})", c.env, c.arch, c.short),
