@@ -6,6 +6,7 @@ pub mod arch;
 pub mod audit;
 pub mod bench;
 pub mod bench_update;
+pub mod diff;
 pub mod env;
 pub mod grid;
 pub mod import;
@@ -44,6 +45,8 @@ pub enum Command {
     Audit(audit::AuditArgs),
     /// Import the original authors' runs (OpenAI-baselines logs or the flat CSV) into the store.
     ImportBaselines(import::ImportArgs),
+    /// Compare two stores or report folders: which seeds changed bits, which cells changed.
+    Diff(diff::DiffArgs),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -106,5 +109,6 @@ pub fn run(cli: Cli) -> i32 {
         Command::Report(args) => report(self::report::run(args)),
         Command::Audit(args) => report(audit::run(args)),
         Command::ImportBaselines(args) => report(import::run(args)),
+        Command::Diff(args) => report(diff::run(args)),
     }
 }

@@ -86,8 +86,24 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
                 .join("+"),
         )
     });
-    let rendered =
+    let mut rendered =
         report::render(&a, &infos, store.root(), &now_rfc3339()).map_err(CliError::other)?;
+    // Embed the per-run fingerprints `wsrl diff` needs, so two report folders can be diffed
+    // after their stores are gone.
+    let hashes: Vec<_> = exps
+        .iter()
+        .flat_map(|e| e.cells.iter().map(|c| c.hash))
+        .collect();
+    let side = crate::diff::Side::from_store(&store, Some(&hashes)).map_err(CliError::other)?;
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&rendered.json).map_err(CliError::other)?;
+    if let Some(obj) = doc.as_object_mut() {
+        obj.insert(
+            crate::diff::REPORT_KEY.to_string(),
+            serde_json::to_value(&side).map_err(CliError::other)?,
+        );
+    }
+    rendered.json = serde_json::to_string_pretty(&doc).map_err(CliError::other)? + "\n";
     let page = report::write(&out, &rendered)
         .map_err(|e| CliError::other(format!("{}: {e}", out.display())))?;
     println!("report: {}", page.display());
