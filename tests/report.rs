@@ -346,7 +346,7 @@ fn round_floats(v: &mut serde_json::Value) {
 }
 
 #[test]
-fn report_json_of_a_small_real_grid_matches_the_golden_snapshot() {
+fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
     let assets = std::env::var_os("WSRL_ASSETS")
         .map(PathBuf::from)
         .unwrap_or_else(|| manifest_dir().join(".deps/assets"));
@@ -358,15 +358,8 @@ fn report_json_of_a_small_real_grid_matches_the_golden_snapshot() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let spec = r#"
-name = "snapshot"
-description = "HalfCheetah, two architectures, two seeds, two epochs (smoke scale)"
-envs = ["HalfCheetah-v2"]
-archs = ["baseline", "commander2-controller2"]
-epochs = 2
-seeds = "0..2"
-"#;
-    let exp = resolve_str(spec, Path::new("snapshot.toml"), None).unwrap();
+    // The shipped smoke grid, as `just demo` runs it: 16 cells x 2 seeds x 2 epochs.
+    let exp = resolve_file(&manifest_dir().join("experiments/smoke.toml"), None).unwrap();
     let store = Store::open(dir.path().join("runs")).unwrap();
     let exps = vec![exp];
     let plan = wsrl::grid::plan(&exps, &[], &store);
@@ -382,7 +375,7 @@ seeds = "0..2"
         &progress,
     )
     .expect("grid runs");
-    assert_eq!(summary.completed, 4, "{summary:?}");
+    assert_eq!(summary.completed, 32, "{summary:?}");
 
     let a = analyse(&exps, &store, false);
     assert!(a.audit.iter().all(|s| s.verdict == Verdict::Ok));
@@ -396,7 +389,7 @@ seeds = "0..2"
     let mut v: serde_json::Value = serde_json::from_str(&r.json).unwrap();
     round_floats(&mut v);
     insta::with_settings!({snapshot_path => "../golden", prepend_module_to_snapshot => false}, {
-        insta::assert_json_snapshot!("report_json_halfcheetah_smoke", v, {
+        insta::assert_json_snapshot!("report_json_smoke", v, {
             ".generated" => "[time]",
             ".provenance.code[].value" => "[code version]",
             ".provenance.report_code" => "[code version]",
