@@ -12,6 +12,8 @@ use wsrl::ddpg::EpochRecord;
 use wsrl::env::Robot;
 use wsrl::report::{self, ExperimentInfo};
 use wsrl::spec::{Experiment, resolve_file, resolve_str};
+
+mod common;
 use wsrl::store::{ReplayChunk, Store};
 
 fn manifest_dir() -> PathBuf {
@@ -388,6 +390,10 @@ fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
     .unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&r.json).unwrap();
     round_floats(&mut v);
+    // The numbers come from real training: they only hold on the recorded platform.
+    if !common::golden_applies() {
+        return;
+    }
     insta::with_settings!({snapshot_path => "../golden", prepend_module_to_snapshot => false}, {
         insta::assert_json_snapshot!("report_json_smoke", v, {
             ".generated" => "[time]",
