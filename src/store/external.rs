@@ -195,19 +195,8 @@ fn runs_frame(runs: &[ExternalRun]) -> PolarsResult<DataFrame> {
     DataFrame::new(n, columns)
 }
 
-fn column<'a>(df: &'a DataFrame, name: &str, dtype: &DataType) -> Result<&'a Series, String> {
-    let c = df.column(name).map_err(|_| format!("no column `{name}`"))?;
-    if c.dtype() != dtype {
-        return Err(format!(
-            "column `{name}` is {}, expected {dtype}",
-            c.dtype()
-        ));
-    }
-    Ok(c.as_materialized_series())
-}
-
 fn strs(df: &DataFrame, name: &str) -> Result<Vec<String>, String> {
-    let s = column(df, name, &DataType::String)?;
+    let s = super::records::series(df, name, &DataType::String)?;
     let ca = s.str().map_err(|e| e.to_string())?;
     ca.iter()
         .enumerate()
@@ -219,7 +208,7 @@ fn strs(df: &DataFrame, name: &str) -> Result<Vec<String>, String> {
 }
 
 fn u32s(df: &DataFrame, name: &str) -> Result<Vec<u32>, String> {
-    let ca = column(df, name, &DataType::UInt32)?
+    let ca = super::records::series(df, name, &DataType::UInt32)?
         .u32()
         .map_err(|e| e.to_string())?
         .clone();
@@ -230,7 +219,7 @@ fn u32s(df: &DataFrame, name: &str) -> Result<Vec<u32>, String> {
 }
 
 fn u64s(df: &DataFrame, name: &str) -> Result<Vec<u64>, String> {
-    let ca = column(df, name, &DataType::UInt64)?
+    let ca = super::records::series(df, name, &DataType::UInt64)?
         .u64()
         .map_err(|e| e.to_string())?
         .clone();
@@ -241,7 +230,7 @@ fn u64s(df: &DataFrame, name: &str) -> Result<Vec<u64>, String> {
 }
 
 fn f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
-    let ca = column(df, name, &DataType::Float64)?
+    let ca = super::records::series(df, name, &DataType::Float64)?
         .f64()
         .map_err(|e| e.to_string())?
         .clone();

@@ -107,17 +107,7 @@ fn token() -> String {
 
 /// Reads a lock file; `Ok(None)` if there is none.
 pub fn read_lock(path: &Path) -> Result<Option<LockInfo>, StoreError> {
-    let bytes = match fs::read(path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(io(path, "read")(e)),
-    };
-    serde_json::from_slice(&bytes)
-        .map(Some)
-        .map_err(|source| StoreError::Json {
-            path: path.to_path_buf(),
-            source,
-        })
+    super::read_json(path)
 }
 
 /// A held run lock; released (the file removed) on drop.

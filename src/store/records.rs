@@ -111,7 +111,12 @@ pub(crate) fn read_records(path: &Path) -> Result<Vec<EpochRecord>, StoreError> 
     })
 }
 
-fn series<'a>(df: &'a DataFrame, name: &str, dtype: &DataType) -> Result<&'a Series, String> {
+/// The column `name` of `df`, checked to be of `dtype` (shared with the external-runs reader).
+pub(super) fn series<'a>(
+    df: &'a DataFrame,
+    name: &str,
+    dtype: &DataType,
+) -> Result<&'a Series, String> {
     let c = df.column(name).map_err(|_| format!("no column `{name}`"))?;
     if c.dtype() != dtype {
         return Err(format!(
