@@ -29,6 +29,8 @@ use std::fmt::Debug;
 use std::iter::Sum;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
+use super::reduce::RowOp;
+
 /// A floating-point scalar the networks can run in: `f32` for training (the original ran TF
 /// float32), `f64` for gradient checks.
 pub trait Real:
@@ -66,6 +68,13 @@ pub trait Real:
     #[inline(always)]
     fn relu(self) -> Self {
         if self > Self::ZERO { self } else { Self::ZERO }
+    }
+    /// One layer-norm reduction for each of the `out.len()` rows of width `n` stored
+    /// contiguously in `x`, in the fixed eight-lane order of [`super::reduce`]. `f32`
+    /// overrides it with an AVX kernel that computes the same bits faster.
+    #[inline(always)]
+    fn row_reduce(op: RowOp<'_, Self>, x: &[Self], n: usize, out: &mut [Self]) {
+        super::reduce::rows_generic(op, x, n, out)
     }
     /// `C ← α·A·B + β·C` on raw strided storage (`matrixmultiply::{s,d}gemm`).
     ///
@@ -109,6 +118,10 @@ impl Real for f32 {
     #[inline(always)]
     fn tanh(self) -> f32 {
         f32::tanh(self)
+    }
+    #[inline(always)]
+    fn row_reduce(op: RowOp<'_, f32>, x: &[f32], n: usize, out: &mut [f32]) {
+        super::reduce::rows_f32(op, x, n, out)
     }
     #[inline(always)]
     unsafe fn gemm_raw(

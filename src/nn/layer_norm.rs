@@ -5,68 +5,15 @@
 //! over the feature axis, population variance, ε inside the square root:
 //! `x̂ = (z − mean(z)) / sqrt(var(z) + ε)`, `y = γ·x̂ + β`. Then `h = max(y, 0)`.
 //!
-//! Reductions use eight interleaved partial sums so the compiler can vectorise them (a plain
-//! left-to-right float sum cannot be reordered, so it runs at one add per FP latency).
+//! The per-row means are reductions in a fixed eight-lane order ([`super::reduce`]), run
+//! over blocks of [`BLOCK`] rows so that the `f32` kernel can interleave rows.
 
 use super::gemm::{MatMut, MatRef, Real};
+use super::reduce::RowOp;
 use super::simd::avx2_dispatch;
 
-/// Σ x, eight lanes.
-#[inline(always)]
-pub(crate) fn sum<T: Real>(x: &[T]) -> T {
-    let mut acc = [T::ZERO; 8];
-    let chunks = x.chunks_exact(8);
-    let rem = chunks.remainder();
-    for c in chunks {
-        for i in 0..8 {
-            acc[i] += c[i];
-        }
-    }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for &v in rem {
-        s += v;
-    }
-    s
-}
-
-/// Σ (x − m)², eight lanes.
-#[inline(always)]
-fn sum_sq_dev<T: Real>(x: &[T], m: T) -> T {
-    let mut acc = [T::ZERO; 8];
-    let chunks = x.chunks_exact(8);
-    let rem = chunks.remainder();
-    for c in chunks {
-        for i in 0..8 {
-            let d = c[i] - m;
-            acc[i] += d * d;
-        }
-    }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for &v in rem {
-        s += (v - m) * (v - m);
-    }
-    s
-}
-
-/// Σ a·b, eight lanes.
-#[inline(always)]
-pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = [T::ZERO; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for i in 0..8 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for (&x, &y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
-}
+/// Rows reduced together (the per-row statistics of a block live on the stack).
+const BLOCK: usize = 32;
 
 avx2_dispatch!(
 /// Bias add, optional layer norm and ReLU over `h.rows()` rows of width `n`.
@@ -116,29 +63,37 @@ fn forward_impl<T: Real>(
     assert!(pre.len() >= rows * n && bias.len() == n);
     let inv_n = T::ONE / T::from_f64(n as f64);
     let ln = ln.map(|(gamma, beta)| (&gamma[..n], &beta[..n]));
-    for r in 0..rows {
+    let (mut mean, mut var) = ([T::ZERO; BLOCK], [T::ZERO; BLOCK]);
+    for r0 in (0..rows).step_by(BLOCK) {
+        let q = (rows - r0).min(BLOCK);
+        let block = &mut pre[r0 * n..(r0 + q) * n];
         // Iterator zips over slices of length exactly n let the loops vectorise.
-        let z = &mut pre[r * n..(r + 1) * n];
-        for (z, &b) in z.iter_mut().zip(bias) {
-            *z += b;
-        }
-        let out = h.row_mut(r);
-        match ln {
-            Some((gamma, beta)) => {
-                let mean = sum(z) * inv_n;
-                let var = sum_sq_dev(z, mean) * inv_n;
-                let rs = T::ONE / (var + eps).sqrt();
-                rstd[r] = rs;
-                for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
-                    let xh = (*z - mean) * rs;
-                    *z = xh;
-                    *o = (g * xh + b).relu();
-                }
+        for z in block.chunks_exact_mut(n) {
+            for (z, &b) in z.iter_mut().zip(bias) {
+                *z += b;
             }
-            None => {
-                for (o, &z) in out.iter_mut().zip(z.iter()) {
+        }
+        let Some((gamma, beta)) = ln else {
+            for (i, z) in block.chunks_exact(n).enumerate() {
+                for (o, &z) in h.row_mut(r0 + i).iter_mut().zip(z) {
                     *o = z.relu();
                 }
+            }
+            continue;
+        };
+        T::row_reduce(RowOp::Sum, block, n, &mut mean[..q]);
+        for m in &mut mean[..q] {
+            *m *= inv_n;
+        }
+        T::row_reduce(RowOp::SqDev(&mean[..q]), block, n, &mut var[..q]);
+        for (i, z) in block.chunks_exact_mut(n).enumerate() {
+            let (m, rs) = (mean[i], T::ONE / (var[i] * inv_n + eps).sqrt());
+            rstd[r0 + i] = rs;
+            let out = h.row_mut(r0 + i);
+            for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
+                let xh = (*z - m) * rs;
+                *z = xh;
+                *o = (g * xh + b).relu();
             }
         }
     }
@@ -167,32 +122,45 @@ fn backward_impl<T: Real>(
             let (gamma, dgamma, dbeta) = (&gamma[..n], &mut dgamma[..n], &mut dbeta[..n]);
             dgamma.fill(T::ZERO);
             dbeta.fill(T::ZERO);
-            for r in 0..rows {
-                let dr = &mut d[r * n..(r + 1) * n];
-                let xh = &pre[r * n..(r + 1) * n];
-                let hr = h.row(r);
-                // dy = dh·1[y > 0]; dβ += dy; dγ += dy·x̂; dx̂ = dy·γ (stored in dr)
-                for (((((dr, &hv), &x), &g), dg), db) in dr
-                    .iter_mut()
-                    .zip(hr)
-                    .zip(xh)
-                    .zip(gamma)
-                    .zip(dgamma.iter_mut())
-                    .zip(dbeta.iter_mut())
+            let (mut m1, mut m2) = ([T::ZERO; BLOCK], [T::ZERO; BLOCK]);
+            for r0 in (0..rows).step_by(BLOCK) {
+                let q = (rows - r0).min(BLOCK);
+                let db_block = &mut d[r0 * n..(r0 + q) * n];
+                let xh_block = &pre[r0 * n..(r0 + q) * n];
+                for (i, (dr, xh)) in db_block
+                    .chunks_exact_mut(n)
+                    .zip(xh_block.chunks_exact(n))
+                    .enumerate()
                 {
-                    let dy = if hv > T::ZERO { *dr } else { T::ZERO };
-                    *db += dy;
-                    *dg += dy * x;
-                    *dr = dy * g;
+                    // dy = dh·1[y > 0]; dβ += dy; dγ += dy·x̂; dx̂ = dy·γ (stored in dr)
+                    for (((((dr, &hv), &x), &g), dg), db) in dr
+                        .iter_mut()
+                        .zip(h.row(r0 + i))
+                        .zip(xh)
+                        .zip(gamma)
+                        .zip(dgamma.iter_mut())
+                        .zip(dbeta.iter_mut())
+                    {
+                        let dy = if hv > T::ZERO { *dr } else { T::ZERO };
+                        *db += dy;
+                        *dg += dy * x;
+                        *dr = dy * g;
+                    }
                 }
                 // dz = rstd·(dx̂ − mean(dx̂) − x̂·mean(dx̂·x̂))
-                let m1 = sum(dr) * inv_n;
-                let m2 = dot(dr, xh) * inv_n;
-                let rs = rstd[r];
-                for ((dr, &x), db) in dr.iter_mut().zip(xh).zip(dbias.iter_mut()) {
-                    let dz = rs * (*dr - m1 - x * m2);
-                    *dr = dz;
-                    *db += dz;
+                T::row_reduce(RowOp::Sum, db_block, n, &mut m1[..q]);
+                T::row_reduce(RowOp::Dot(xh_block), db_block, n, &mut m2[..q]);
+                for (i, (dr, xh)) in db_block
+                    .chunks_exact_mut(n)
+                    .zip(xh_block.chunks_exact(n))
+                    .enumerate()
+                {
+                    let (a, b, rs) = (m1[i] * inv_n, m2[i] * inv_n, rstd[r0 + i]);
+                    for ((dr, &x), db) in dr.iter_mut().zip(xh).zip(dbias.iter_mut()) {
+                        let dz = rs * (*dr - a - x * b);
+                        *dr = dz;
+                        *db += dz;
+                    }
                 }
             }
         }
@@ -262,19 +230,6 @@ mod tests {
             (pre, h, d, db, dg, dbeta)
         };
         assert_eq!(run(true), run(false));
-    }
-
-    #[test]
-    fn reductions_match_plain_sums() {
-        let x: Vec<f64> = (0..37).map(|i| (i as f64 * 0.7).sin()).collect();
-        let y: Vec<f64> = (0..37).map(|i| (i as f64 * 0.3).cos()).collect();
-        let s: f64 = x.iter().sum();
-        assert!((sum(&x) - s).abs() < 1e-12);
-        let m = s / 37.0;
-        let v: f64 = x.iter().map(|a| (a - m) * (a - m)).sum();
-        assert!((sum_sq_dev(&x, m) - v).abs() < 1e-12);
-        let d: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
-        assert!((dot(&x, &y) - d).abs() < 1e-12);
     }
 
     #[test]

@@ -14,6 +14,7 @@ pub mod gemm;
 mod init;
 mod layer_norm;
 mod params;
+mod reduce;
 mod simd;
 
 #[cfg(test)]
