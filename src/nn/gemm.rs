@@ -16,8 +16,9 @@
 //! 3-5x faster on the 1- and 2-column products of the critic and controller outputs
 //! (`128x64x1`: 2.3 vs 0.6 GMAC/s; `512x32x2`: 4.4-5.1 vs 0.7-1.2 GMAC/s).
 //!
-//! `matrixmultiply` allocates its packing buffers inside each call; that is the only
-//! allocation on the forward/backward path, and it is outside our control.
+//! `matrixmultiply` allocates its packing buffers inside each call, which dominates thin
+//! products; those go to the hand-written kernel of [`super::thin`], which computes the same
+//! bits without packing.
 //!
 //! # Counting multiply-adds
 //!
@@ -140,8 +141,14 @@ impl Real for f32 {
         rsc: isize,
         csc: isize,
     ) {
-        // SAFETY: forwarded contract.
+        // SAFETY: forwarded contract (both paths compute the same bits; see `thin`).
         unsafe {
+            #[cfg(target_arch = "x86_64")]
+            if alpha == 1.0
+                && super::thin::sgemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+            {
+                return;
+            }
             matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
         }
     }

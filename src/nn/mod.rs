@@ -16,6 +16,8 @@ mod layer_norm;
 mod params;
 mod reduce;
 mod simd;
+#[cfg(target_arch = "x86_64")]
+mod thin;
 
 #[cfg(test)]
 mod tests;
