@@ -165,7 +165,7 @@ impl Learner {
             .forward(&s.actor, &batch.obs0, n, &mut self.actor_ws);
         let q_mu = self
             .critic
-            .forward(&s.critic, &batch.obs0, mu, n, &mut self.critic_ws);
+            .forward_new_actions(&s.critic, mu, &mut self.critic_ws);
         let actor_loss = -q_mu.iter().map(|&x| f64::from(x)).sum::<f64>() / n as f64;
         self.d_q[..n].fill(-1.0 / n as f32);
         self.critic.backward_actions(

@@ -168,6 +168,35 @@ impl<T: Real> CriticOf<T> {
             &mut ws.rstd1,
             MatMut::strided(&mut ws.cat[..n * cw], n, w, cw),
         );
+        self.forward_top(p, actions, ws)
+    }
+
+    /// Q for the observations of the last [`forward`](Self::forward) in `ws` (same
+    /// parameters) with new `actions`: layer 1 depends only on the observations, so it is
+    /// reused (the actor loss evaluates Q(s, μ(s)) on the batch whose Q(s, a) it just had).
+    pub fn forward_new_actions<'w>(
+        &self,
+        params: &[T],
+        actions: &[T],
+        ws: &'w mut CriticWorkspaceOf<T>,
+    ) -> &'w [T] {
+        assert_eq!(params.len(), self.n_params, "critic params length");
+        assert_eq!(
+            ws.n_params, self.n_params,
+            "workspace belongs to another network"
+        );
+        assert_eq!(
+            actions.len(),
+            ws.n * self.act_dim,
+            "actions must be batch x act_dim"
+        );
+        self.forward_top(params, actions, ws)
+    }
+
+    /// Layers 2 and 3 on `[h1 | actions]`, `h1` already in the concatenation buffer.
+    fn forward_top<'w>(&self, p: &[T], actions: &[T], ws: &'w mut CriticWorkspaceOf<T>) -> &'w [T] {
+        let (n, a, w) = (ws.n, self.act_dim, self.width);
+        let cw = w + a;
         for (row, act) in ws.cat[..n * cw]
             .chunks_exact_mut(cw)
             .zip(actions.chunks_exact(a))

@@ -401,6 +401,31 @@ impl CriticCase {
 }
 
 #[test]
+fn critic_with_new_actions_reuses_layer_one_exactly() {
+    // The actor-loss pass: forward (s, a), backward, then Q(s, a') from the same workspace
+    // equals a fresh forward on (s, a'), bit for bit, with and without layer norm.
+    for layer_norm in [true, false] {
+        let case = CriticCase::new(Robot::Ant, layer_norm, 5, 9);
+        let cr = &case.critic;
+        let other: Vec<f64> = case.act.iter().map(|a| 0.5 - a * 0.7).collect();
+        let mut ws = cr.workspace(case.batch);
+        cr.forward(&case.theta, &case.obs, &case.act, case.batch, &mut ws);
+        let mut g = vec![0.0; cr.num_params()];
+        cr.backward(&case.theta, &mut ws, &case.c, &mut g, None);
+        let reused = cr
+            .forward_new_actions(&case.theta, &other, &mut ws)
+            .to_vec();
+        let mut fresh_ws = cr.workspace(case.batch);
+        let fresh = cr.forward(&case.theta, &case.obs, &other, case.batch, &mut fresh_ws);
+        assert_eq!(reused, fresh, "layer_norm={layer_norm}");
+        assert_ne!(
+            reused,
+            cr.forward(&case.theta, &case.obs, &case.act, case.batch, &mut fresh_ws)
+        );
+    }
+}
+
+#[test]
 fn critic_gradients_match_finite_differences() {
     for (k, robot) in Robot::ALL.into_iter().enumerate() {
         for layer_norm in [true, false] {
