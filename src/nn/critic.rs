@@ -134,6 +134,15 @@ impl<T: Real> CriticOf<T> {
         }
     }
 
+    /// Panics unless `params` and `ws` belong to this network.
+    fn check(&self, params: &[T], ws: &CriticWorkspaceOf<T>) {
+        assert_eq!(params.len(), self.n_params, "critic params length");
+        assert_eq!(
+            ws.n_params, self.n_params,
+            "workspace belongs to another network"
+        );
+    }
+
     /// Forward pass on `obs` (`batch × obs_dim`) and `actions` (`batch × act_dim`); returns the
     /// `batch` Q values, borrowed from `ws`.
     pub fn forward<'w>(
@@ -144,11 +153,7 @@ impl<T: Real> CriticOf<T> {
         batch: usize,
         ws: &'w mut CriticWorkspaceOf<T>,
     ) -> &'w [T] {
-        assert_eq!(params.len(), self.n_params, "critic params length");
-        assert_eq!(
-            ws.n_params, self.n_params,
-            "workspace belongs to another network"
-        );
+        self.check(params, ws);
         let (n, d, a, w) = (batch, self.obs_dim, self.act_dim, self.width);
         assert_eq!(obs.len(), n * d, "obs must be batch x obs_dim");
         assert_eq!(actions.len(), n * a, "actions must be batch x act_dim");
@@ -180,11 +185,7 @@ impl<T: Real> CriticOf<T> {
         actions: &[T],
         ws: &'w mut CriticWorkspaceOf<T>,
     ) -> &'w [T] {
-        assert_eq!(params.len(), self.n_params, "critic params length");
-        assert_eq!(
-            ws.n_params, self.n_params,
-            "workspace belongs to another network"
-        );
+        self.check(params, ws);
         assert_eq!(
             actions.len(),
             ws.n * self.act_dim,
@@ -347,11 +348,7 @@ impl<T: Real> CriticOf<T> {
         d_q: &[T],
         d_actions: &mut [T],
     ) {
-        assert_eq!(params.len(), self.n_params, "critic params length");
-        assert_eq!(
-            ws.n_params, self.n_params,
-            "workspace belongs to another network"
-        );
+        self.check(params, ws);
         assert_eq!(d_q.len(), ws.n, "d_q must have batch entries");
         self.backward_top(params, ws, d_q, None);
         self.action_grad(params, ws, d_actions);

@@ -7,9 +7,10 @@
 //! buffers on every call. For the products of a DDPG update that are thin in one dimension
 //! (the batch-1 actor forward of every rollout step, the 1-column critic output, the 2- to
 //! 16-wide action outputs and their gradients) that overhead is most of the time: `1×111×128`
-//! took 5.6 µs and `128×64×1` 3.9 µs, 2 GMAC/s (`wsrl bench update` breaks this down).
-//! No GEMM crate we measured is both faster on these shapes and bit-compatible with the
-//! large products: `gemm` 0.19 is 5-8× faster on them but 25-35 % slower on the square ones.
+//! took 5.6 µs and `128×64×1` 3.9 µs, about 2 GMAC/s (the one-off comparison is in
+//! `docs/performance.md`). The `gemm` crate (0.19) was 1.6-8× faster on these shapes but
+//! 18-34 % slower on the square ones, and nothing ties its rounding to `matrixmultiply`'s,
+//! so a mix of the two could make a row's result depend on which library its product went to.
 //!
 //! # Same bits as `matrixmultiply`
 //!
@@ -18,7 +19,8 @@
 //! `C·β + acc` (`acc` when β = 0), later blocks as `C + acc`, and α = 1 leaves `acc` as is.
 //! The kernel here does the same operations in the same order, vectorised over C's columns
 //! instead of over a packed tile, so a product gives identical results whichever path ran
-//! (a test compares them bit for bit on many shapes and strides). That also keeps the
+//! (a test compares them bit for bit on many shapes and strides, and fails if a new
+//! `matrixmultiply` changes its kernel's arithmetic). That also keeps the
 //! property that a row's result does not depend on the batch it is in. The fast path runs
 //! only where `matrixmultiply` would pick that kernel (AVX-512F).
 
@@ -67,9 +69,21 @@ pub(crate) unsafe fn sgemm(
         return false;
     }
     let nv = n.div_ceil(16);
+    let ops = Operands {
+        k,
+        n,
+        a,
+        rsa,
+        csa,
+        b,
+        rsb,
+        beta,
+        c,
+        rsc,
+    };
     if csb == 1 {
         // SAFETY: forwarded; B's rows are read with masked loads that stay inside them.
-        unsafe { dispatch(nv, m, k, n, a, rsa, csa, b, rsb, beta, c, rsc) };
+        unsafe { dispatch(nv, m, ops) };
     } else {
         PACK.with(|p| {
             let mut p = p.borrow_mut();
@@ -81,34 +95,22 @@ pub(crate) unsafe fn sgemm(
                     p.push(unsafe { *b.offset(kk as isize * rsb + j as isize * csb) });
                 }
             }
-            // SAFETY: the packed B is k × n, row stride n.
-            unsafe {
-                dispatch(
-                    nv,
-                    m,
-                    k,
-                    n,
-                    a,
-                    rsa,
-                    csa,
-                    p.as_ptr(),
-                    n as isize,
-                    beta,
-                    c,
-                    rsc,
-                )
+            let packed = Operands {
+                b: p.as_ptr(),
+                rsb: n as isize,
+                ..ops
             };
+            // SAFETY: the packed B is k × n, row stride n.
+            unsafe { dispatch(nv, m, packed) };
         });
     }
     true
 }
 
-/// Picks the monomorphised kernel: `NV` vectors per row, `RB` rows per block with at most
-/// 16 accumulators (the remaining rows one at a time).
-#[allow(clippy::too_many_arguments)]
-unsafe fn dispatch(
-    nv: usize,
-    m: usize,
+/// One product's operands: C (row stride `rsc`, columns contiguous) ← A·B + β·C, with
+/// B's rows `rsb` apart and their `n` columns contiguous.
+#[derive(Clone, Copy)]
+struct Operands {
     k: usize,
     n: usize,
     a: *const f32,
@@ -119,17 +121,21 @@ unsafe fn dispatch(
     beta: f32,
     c: *mut f32,
     rsc: isize,
-) {
+}
+
+/// Picks the monomorphised kernel: `NV` vectors per row, `RB` rows per block with at most
+/// 16 accumulators (the remaining rows one at a time).
+unsafe fn dispatch(nv: usize, m: usize, ops: Operands) {
     macro_rules! go {
         ($nv:literal, $rb:literal) => {{
             let full = m / $rb * $rb;
             for r0 in (0..full).step_by($rb) {
                 // SAFETY: rows r0..r0+RB of A and C exist.
-                unsafe { rows::<$rb, $nv>(r0, k, n, a, rsa, csa, b, rsb, beta, c, rsc) };
+                unsafe { rows::<$rb, $nv>(r0, ops) };
             }
             for r0 in full..m {
                 // SAFETY: row r0 exists.
-                unsafe { rows::<1, $nv>(r0, k, n, a, rsa, csa, b, rsb, beta, c, rsc) };
+                unsafe { rows::<1, $nv>(r0, ops) };
             }
         }};
     }
@@ -148,20 +154,19 @@ unsafe fn dispatch(
 /// Rows `r0..r0+RB` of C: for each k-block, `RB × NV` accumulators, one FMA chain per
 /// element over k, then the store rule of the module doc.
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn rows<const RB: usize, const NV: usize>(
-    r0: usize,
-    k: usize,
-    n: usize,
-    a: *const f32,
-    rsa: isize,
-    csa: isize,
-    b: *const f32,
-    rsb: isize,
-    beta: f32,
-    c: *mut f32,
-    rsc: isize,
-) {
+unsafe fn rows<const RB: usize, const NV: usize>(r0: usize, ops: Operands) {
+    let Operands {
+        k,
+        n,
+        a,
+        rsa,
+        csa,
+        b,
+        rsb,
+        beta,
+        c,
+        rsc,
+    } = ops;
     // lanes of the last vector that hold columns < n
     let tail = n - 16 * (NV - 1);
     let last: __mmask16 = if tail >= 16 {
