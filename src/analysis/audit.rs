@@ -13,7 +13,7 @@
 
 use serde::Serialize;
 
-use super::final_perf::{FINAL_WINDOW, ROLL_WINDOW, SeedFinal};
+use super::final_perf::SeedFinal;
 use super::load::{Dataset, RunStatusKind, Source};
 use crate::arch::Arch;
 use crate::env::Robot;
@@ -27,15 +27,17 @@ pub const COLLAPSE_DROP_FRACTION: f64 = 0.5;
 /// A seed whose final return is more than this below the mean of its first 50 epochs ended
 /// worse than it began.
 pub const COLLAPSE_BELOW_START: f64 = 500.0;
-/// Runs shorter than this are not judged for collapse (the windows would overlap).
-pub const COLLAPSE_MIN_EPOCHS: u32 = 2 * FINAL_WINDOW as u32;
+/// Runs shorter than this are not judged for collapse (windows under 10 epochs are noise).
+pub const COLLAPSE_MIN_EPOCHS: u32 = 40;
 
 /// The collapse rule, in words, for the report.
-pub const COLLAPSE_RULE: &str = "a complete seed of at least 200 epochs is collapsed if its \
-final return (the mean of its last 100 epochs) is below its own best 50-epoch rolling mean by \
-more than 1000 and by more than half of that best's magnitude (it learned, then lost it), or \
-more than 500 below the mean of its first 50 epochs (it ended worse than it began). The \
-thresholds are in return units. On the original runs they flag all four failing seeds of \
+pub const COLLAPSE_RULE: &str = "a complete seed of at least 40 epochs is collapsed if its \
+final return (the mean of its last half, at most its last 100 epochs) is below its own best \
+rolling mean (windows of a quarter of the run, at most 50 epochs) by more than 1000 and by more \
+than half of that best's magnitude (it learned, then lost it), or more than 500 below the mean \
+of its first such window (it ended worse than it began). The thresholds are in return units; \
+runs of 200 epochs or more are judged on the 100-epoch final return and 50-epoch windows of \
+the tables. At full length, on the original runs, the rule flags all four failing seeds of \
 the Ant 2-unit bottleneck, which sink to about -3000, the seven other Ant seeds that end below \
 -900, and one Humanoid seed (mirrored-shallow seed 3, from 2104 to 845 at 3M steps); no \
 Walker2d or HalfCheetah seed.";
@@ -159,29 +161,81 @@ fn judge(f: Option<&SeedFinal>) -> (Verdict, String) {
             ),
         );
     }
-    let drop = f.best_roll - f.final_return;
-    if drop > COLLAPSE_DROP.max(COLLAPSE_DROP_FRACTION * f.best_roll.abs()) {
+    let c = &f.collapse;
+    let w = c.roll_window;
+    let drop = c.best_roll - c.final_return;
+    if drop > COLLAPSE_DROP.max(COLLAPSE_DROP_FRACTION * c.best_roll.abs()) {
         return (
             Verdict::Collapsed,
             format!(
-                "final {} is {} below its best {ROLL_WINDOW}-epoch mean {}",
-                fmt0(f.final_return),
+                "final {} (last {}) is {} below its best {w}-epoch mean {}",
+                fmt0(c.final_return),
+                c.final_window,
                 fmt0(drop),
-                fmt0(f.best_roll)
+                fmt0(c.best_roll)
             ),
         );
     }
-    let below = f.first_roll - f.final_return;
+    let below = c.first_roll - c.final_return;
     if below > COLLAPSE_BELOW_START {
         return (
             Verdict::Collapsed,
             format!(
-                "final {} is {} below its first {ROLL_WINDOW}-epoch mean {}",
-                fmt0(f.final_return),
+                "final {} (last {}) is {} below its first {w}-epoch mean {}",
+                fmt0(c.final_return),
+                c.final_window,
                 fmt0(below),
-                fmt0(f.first_roll)
+                fmt0(c.first_roll)
             ),
         );
     }
     (Verdict::Ok, String::new())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::final_perf::CollapseWindows;
+
+    fn seed(returns: &[f64]) -> SeedFinal {
+        let c = CollapseWindows::of(returns);
+        SeedFinal {
+            source: Source::Ours,
+            cell: "c".into(),
+            env: Robot::Ant,
+            arch: Arch::Commander2Bottleneck2Controller2,
+            seed: 1,
+            run: "r".into(),
+            epochs: returns.len() as u32,
+            complete: true,
+            final_return: c.final_return,
+            final_window: c.final_window,
+            best_roll: c.best_roll,
+            first_roll: c.first_roll,
+            roll_window: c.roll_window,
+            collapse: c,
+        }
+    }
+
+    #[test]
+    fn a_quick_run_that_sinks_is_collapsed_and_one_that_learns_is_not() {
+        // the quick profile's failing bottleneck seed: -1500 sinking to -2900 in 100 epochs
+        let sinking: Vec<f64> = (0..100).map(|e| -1500.0 - 14.0 * f64::from(e)).collect();
+        let (v, why) = judge(Some(&seed(&sinking)));
+        assert_eq!(v, Verdict::Collapsed, "{why}");
+        assert!(why.contains("first 25-epoch mean"), "{why}");
+        let learning: Vec<f64> = (0..100).map(|e| -1500.0 + 20.0 * f64::from(e)).collect();
+        assert_eq!(judge(Some(&seed(&learning))).0, Verdict::Ok);
+        // learned to 500, then lost it
+        let lost: Vec<f64> = (0..100)
+            .map(|e| if e < 40 { 500.0 } else { -1500.0 })
+            .collect();
+        let (v, why) = judge(Some(&seed(&lost)));
+        assert_eq!(v, Verdict::Collapsed);
+        assert!(why.contains("best 25-epoch mean"), "{why}");
+        // too short to judge
+        let (v, why) = judge(Some(&seed(&sinking[..30])));
+        assert_eq!(v, Verdict::Ok);
+        assert!(why.contains("too short"), "{why}");
+    }
 }

@@ -45,6 +45,57 @@ pub struct SeedFinal {
     pub first_roll: f64,
     /// Window of `best_roll` and `first_roll`: 50, or all epochs if fewer.
     pub roll_window: u32,
+    /// The same three numbers on windows scaled to the run, for judging collapse in runs
+    /// too short for the 100/50-epoch windows (see [`CollapseWindows`]).
+    pub collapse: CollapseWindows,
+}
+
+/// Final, best rolling and first means on windows of half and a quarter of the run, capped
+/// at 100 and 50 epochs: for runs of 200 epochs or more these are the standard numbers; a
+/// 100-epoch run (the `quick` profile) is judged on its last 50 epochs against 25-epoch
+/// windows instead of on overlapping 100- and 50-epoch ones.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct CollapseWindows {
+    /// Epochs in the final window (half the run, at most 100).
+    pub final_window: u32,
+    /// Epochs in the rolling and first windows (a quarter of the run, at most 50).
+    pub roll_window: u32,
+    /// Mean of the last `final_window` epochs.
+    pub final_return: f64,
+    /// Largest `roll_window`-epoch trailing mean.
+    pub best_roll: f64,
+    /// Mean of the first `roll_window` epochs.
+    pub first_roll: f64,
+}
+
+impl CollapseWindows {
+    /// The windows of an eval-return series (epochs in order).
+    pub fn of(returns: &[f64]) -> CollapseWindows {
+        let n = returns.len();
+        if n == 0 {
+            return CollapseWindows {
+                final_window: 0,
+                roll_window: 0,
+                final_return: f64::NAN,
+                best_roll: f64::NAN,
+                first_roll: f64::NAN,
+            };
+        }
+        let fw = (n / 2).clamp(1, FINAL_WINDOW);
+        let rw = (n / 4).clamp(1, ROLL_WINDOW);
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        let best = returns
+            .windows(rw)
+            .map(mean)
+            .fold(f64::NEG_INFINITY, f64::max);
+        CollapseWindows {
+            final_window: fw as u32,
+            roll_window: rw as u32,
+            final_return: mean(&returns[n - fw..]),
+            best_roll: best,
+            first_roll: mean(&returns[..rw]),
+        }
+    }
 }
 
 /// A cell's final performance over its complete seeds.
@@ -156,6 +207,7 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
                 .alias("first"),
             col("eval_return").mean().alias("all"),
             col("roll").max().alias("best"),
+            col("eval_return").alias("series"),
         ])
         .collect()?;
     let source = per_run.column("source")?.str()?.clone();
@@ -171,6 +223,7 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
             .collect())
     };
     let (fin, first, all, best) = (f("final")?, f("first")?, f("all")?, f("best")?);
+    let series = per_run.column("series")?.list()?.clone();
     let mut out = Vec::new();
     for i in 0..per_run.height() {
         let src = if source.get(i) == Some("original") {
@@ -184,6 +237,10 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
         };
         let n = epochs.get(i).unwrap_or(0);
         let short = (n as usize) < ROLL_WINDOW;
+        let returns: Vec<f64> = match series.get_as_series(i) {
+            Some(x) => x.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect(),
+            None => Vec::new(),
+        };
         out.push(SeedFinal {
             source: src,
             cell: info.cell.clone(),
@@ -198,6 +255,7 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
             best_roll: if short { all[i] } else { best[i] },
             first_roll: first[i],
             roll_window: n.min(ROLL_WINDOW as u32),
+            collapse: CollapseWindows::of(&returns),
         });
     }
     // Data order: source, then the dataset's cell order, then seed.
@@ -299,4 +357,28 @@ pub fn baseline_of<'a>(data: &'a Dataset, cell: &str) -> Option<&'a super::load:
     let mut want = c.spec.clone();
     want.arch = Arch::Baseline;
     data.cells.iter().find(|b| b.spec == want)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn collapse_windows_scale_with_short_runs_and_match_the_tables_on_long_ones() {
+        // 100 epochs: last 50 against 25-epoch windows
+        let r: Vec<f64> = (0..100).map(|e| f64::from(e)).collect();
+        let c = CollapseWindows::of(&r);
+        assert_eq!((c.final_window, c.roll_window), (50, 25));
+        assert_eq!(c.final_return, 74.5); // mean of 50..=99
+        assert_eq!(c.first_roll, 12.0); // mean of 0..=24
+        assert_eq!(c.best_roll, 87.0); // mean of 75..=99
+        // 300 epochs: the 100- and 50-epoch windows of the tables
+        let r: Vec<f64> = (0..300).map(|e| f64::from(e % 7)).collect();
+        let c = CollapseWindows::of(&r);
+        assert_eq!((c.final_window, c.roll_window), (100, 50));
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        assert_eq!(c.final_return, mean(&r[200..]));
+        assert_eq!(c.first_roll, mean(&r[..50]));
+        assert!(CollapseWindows::of(&[]).final_return.is_nan());
+    }
 }
