@@ -366,7 +366,7 @@ mod tests {
     #[test]
     fn collapse_windows_scale_with_short_runs_and_match_the_tables_on_long_ones() {
         // 100 epochs: last 50 against 25-epoch windows
-        let r: Vec<f64> = (0..100).map(|e| f64::from(e)).collect();
+        let r: Vec<f64> = (0..100).map(f64::from).collect();
         let c = CollapseWindows::of(&r);
         assert_eq!((c.final_window, c.roll_window), (50, 25));
         assert_eq!(c.final_return, 74.5); // mean of 50..=99
