@@ -73,6 +73,8 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
         let mut chart = ChartBuilder::on(&root)
             .caption(&spec.title, ("sans-serif", 20))
             .margin(8)
+            // room for the last x tick label ("100k", "3M"), which is centred on the edge
+            .margin_right(24)
             .x_label_area_size(44)
             .y_label_area_size(64)
             .build_cartesian_2d(x0..x1, y0..y1)
