@@ -14,8 +14,7 @@ pub use progress::{GridProgress, RunLine};
 pub use runner::{RunError, RunOptions, RunOutcome, run_one};
 
 use std::sync::Mutex;
-
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::spec::{Cell, Experiment};
 use crate::store::{RunState, Store};
@@ -214,50 +213,60 @@ pub fn run_plan(
         ..Default::default()
     });
     let todo: Vec<&PlannedRun> = plan.todo().collect();
-    pool.install(|| {
-        todo.par_iter().with_max_len(1).for_each(|r| {
-            if interrupt.is_set() {
-                return;
+    let next = AtomicUsize::new(0);
+    let run = |r: &PlannedRun| {
+        if interrupt.is_set() {
+            return;
+        }
+        let cell = &plan.cells[r.cell];
+        let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
+        let line = progress.start_run(label.clone(), cell.spec.epochs, r.epochs_done());
+        let steps_per_epoch = cell.spec.ddpg.steps_per_epoch() as u64;
+        let on_epoch = |rec: &crate::ddpg::EpochRecord| {
+            line.epoch(rec.epoch, rec.eval_return);
+            progress.advance(steps_per_epoch);
+        };
+        let warn = |w: String| progress.println(&format!("warning: {label}: {w}"));
+        let outcome = run_one(
+            store,
+            &cell.spec,
+            r.seed_index,
+            opts,
+            interrupt,
+            &on_epoch,
+            &warn,
+        );
+        line.finish();
+        let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
+        match outcome {
+            Ok(RunOutcome::Done { .. }) => s.completed += 1,
+            Ok(RunOutcome::Cached) => s.cached += 1,
+            Ok(RunOutcome::Interrupted { .. }) => s.interrupted += 1,
+            Ok(RunOutcome::Failed { reason, epoch }) => {
+                progress.println(&format!("failed: {label} at epoch {epoch}: {reason}"));
+                s.failed.push(format!("{label}: epoch {epoch}: {reason}"));
             }
-            let cell = &plan.cells[r.cell];
-            let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
-            let line = progress.start_run(label.clone(), cell.spec.epochs, r.epochs_done());
-            let steps_per_epoch = cell.spec.ddpg.steps_per_epoch() as u64;
-            let on_epoch = |rec: &crate::ddpg::EpochRecord| {
-                line.epoch(rec.epoch, rec.eval_return);
-                progress.advance(steps_per_epoch);
-            };
-            let warn = |w: String| progress.println(&format!("warning: {label}: {w}"));
-            let outcome = run_one(
-                store,
-                &cell.spec,
-                r.seed_index,
-                opts,
-                interrupt,
-                &on_epoch,
-                &warn,
-            );
-            line.finish();
-            let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
-            match outcome {
-                Ok(RunOutcome::Done { .. }) => s.completed += 1,
-                Ok(RunOutcome::Cached) => s.cached += 1,
-                Ok(RunOutcome::Interrupted { .. }) => s.interrupted += 1,
-                Ok(RunOutcome::Failed { reason, epoch }) => {
-                    progress.println(&format!("failed: {label} at epoch {epoch}: {reason}"));
-                    s.failed.push(format!("{label}: epoch {epoch}: {reason}"));
-                }
-                Err(e) => {
-                    progress.println(&format!("error: {label}: {e}"));
-                    s.errors.push(format!("{label}: {e}"));
-                }
+            Err(e) => {
+                progress.println(&format!("error: {label}: {e}"));
+                s.errors.push(format!("{label}: {e}"));
             }
-            progress.message(format!(
-                "{} done, {} failed",
-                s.completed + s.cached,
-                s.failed.len()
-            ));
-        });
+        }
+        progress.message(format!(
+            "{} done, {} failed",
+            s.completed + s.cached,
+            s.failed.len()
+        ));
+    };
+    // One loop per worker, each taking the next run until none is left. A worker
+    // blocked inside a run (polars writes Parquet on its own pool) steals from this pool
+    // while it waits; with a task per run it would start another run there and suspend the
+    // first, so runs nested, their wall times grew with everything run meanwhile, and
+    // several replay memories stayed alive per core. A broadcast runs the loop exactly once
+    // on each worker, so there is nothing left to steal.
+    pool.broadcast(|_| {
+        while let Some(r) = todo.get(next.fetch_add(1, Ordering::Relaxed)) {
+            run(r);
+        }
     });
     Ok(summary.into_inner().unwrap_or_else(|p| p.into_inner()))
 }
