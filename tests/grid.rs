@@ -78,6 +78,53 @@ seeds = [3]
 "#;
 
 #[test]
+fn runs_do_not_nest_inside_each_other_on_a_worker() {
+    // A run that waits inside polars (every checkpoint writes Parquet) must not start another
+    // run on its thread meanwhile: nested runs suspend each other, so their recorded wall
+    // times would add up to far more than the workers' time. Each worker runs its runs one
+    // after another, so the recorded times sum to at most jobs x elapsed.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(
+        tmp.path(),
+        "nest",
+        r#"
+envs = ["HalfCheetah-v2"]
+archs = ["baseline"]
+epochs = 3
+seeds = [0, 1, 2, 3, 4, 5, 6, 7]
+"#,
+    );
+    let store = tmp.path().join("s");
+    let t0 = Instant::now();
+    let out = grid(&s, &store, &["--jobs", "2", "--checkpoint-every", "1"]);
+    let elapsed = t0.elapsed().as_secs_f64();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let exp = resolve_file(&s, None).expect("spec resolves");
+    let st = Store::open(&store).expect("store");
+    let cell = &exp.cells[0];
+    let recorded: f64 = cell
+        .seeds
+        .iter()
+        .map(|&seed| {
+            st.read_records(&cell.hash, seed)
+                .expect("records")
+                .last()
+                .expect("epochs")
+                .wall_s
+        })
+        .sum();
+    eprintln!("8 runs on 2 workers: {recorded:.1} s recorded, {elapsed:.1} s elapsed");
+    assert!(
+        recorded <= 2.0 * elapsed,
+        "runs recorded {recorded:.1} s in {elapsed:.1} s on 2 workers: runs nested"
+    );
+}
+
+#[test]
 fn results_are_bit_identical_whatever_the_number_of_jobs() {
     let tmp = tempfile::tempdir().expect("tmp");
     let s = spec(tmp.path(), "small", SMALL);
