@@ -461,9 +461,7 @@ impl<T: Real> ActorOf<T> {
             }
         }
         let act = &mut act[..n * a];
-        for (y, &x) in act.iter_mut().zip(pre.iter()) {
-            *y = x.tanh();
-        }
+        T::tanh_slice(&pre[..n * a], act);
         act
     }
 

@@ -16,9 +16,10 @@
 //! 3-5x faster on the 1- and 2-column products of the critic and controller outputs
 //! (`128x64x1`: 2.3 vs 0.6 GMAC/s; `512x32x2`: 4.4-5.1 vs 0.7-1.2 GMAC/s).
 //!
-//! `matrixmultiply` allocates its packing buffers inside each call, which dominates thin
-//! products; those go to the hand-written kernel of [`super::thin`], which computes the same
-//! bits without packing.
+//! `matrixmultiply` packs both operands and allocates its packing buffers inside each call,
+//! which costs much of the time on products this small; on AVX-512 machines every `f32`
+//! product goes to the hand-written kernel of [`super::sgemm`], which computes the same bits
+//! without packing.
 //!
 //! # Counting multiply-adds
 //!
@@ -65,6 +66,13 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// Hyperbolic tangent.
     fn tanh(self) -> Self;
+    /// `out[i] = tanh(x[i])`; `f32` overrides it with a vectorised kernel of the same bits.
+    #[inline(always)]
+    fn tanh_slice(x: &[Self], out: &mut [Self]) {
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o = v.tanh();
+        }
+    }
     /// `max(self, 0)`.
     #[inline(always)]
     fn relu(self) -> Self {
@@ -118,7 +126,11 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn tanh(self) -> f32 {
-        f32::tanh(self)
+        super::tanh::tanhf(self)
+    }
+    #[inline(always)]
+    fn tanh_slice(x: &[f32], out: &mut [f32]) {
+        super::tanh::tanh_slice(x, out)
     }
     #[inline(always)]
     fn row_reduce(op: RowOp<'_, f32>, x: &[f32], n: usize, out: &mut [f32]) {
@@ -141,11 +153,11 @@ impl Real for f32 {
         rsc: isize,
         csc: isize,
     ) {
-        // SAFETY: forwarded contract (both paths compute the same bits; see `thin`).
+        // SAFETY: forwarded contract (both paths compute the same bits; see `sgemm`).
         unsafe {
             #[cfg(target_arch = "x86_64")]
             if alpha == 1.0
-                && super::thin::sgemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+                && super::sgemm::sgemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
             {
                 return;
             }

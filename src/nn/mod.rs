@@ -15,9 +15,10 @@ mod init;
 mod layer_norm;
 mod params;
 mod reduce;
-mod simd;
 #[cfg(target_arch = "x86_64")]
-mod thin;
+mod sgemm;
+mod simd;
+mod tanh;
 
 #[cfg(test)]
 mod tests;

@@ -1,51 +1,46 @@
-//! Fast paths for the thin `f32` products of a DDPG step, computing exactly the bits
-//! `matrixmultiply` would.
+//! The `f32` matrix product on AVX-512 machines, computing exactly the bits
+//! `matrixmultiply` would, without its packing.
 //!
 //! # Why hand-written
 //!
-//! `matrixmultiply` packs both operands into 16×16 tiles (AVX-512) and allocates its packing
-//! buffers on every call. For the products of a DDPG update that are thin in one dimension
-//! (the batch-1 actor forward of every rollout step, the 1-column critic output, the 2- to
-//! 16-wide action outputs and their gradients) that overhead is most of the time: `1×111×128`
-//! took 5.6 µs and `128×64×1` 3.9 µs, about 2 GMAC/s (the one-off comparison is in
-//! `docs/performance.md`). The `gemm` crate (0.19) was 1.6-8× faster on these shapes but
-//! 18-34 % slower on the square ones, and nothing ties its rounding to `matrixmultiply`'s,
-//! so a mix of the two could make a row's result depend on which library its product went to.
+//! `matrixmultiply` packs both operands into 16×16 tiles and allocates its packing buffers on
+//! every call. The products of a DDPG update are small (batch 128, layers of at most a few
+//! hundred units), so the packing, the allocation and its 16-row micro-kernel (one load of B
+//! and 16 broadcasts of A per 16 multiply-adds: bound by loads) cost a large share of the
+//! time; on the thin products (the batch-1 actor forward of every rollout step, the 1-column
+//! critic output, the 2- to 16-wide action outputs) they are most of it: `1×111×128` took
+//! 5.6 µs and `128×64×1` 3.9 µs, about 2 GMAC/s. The kernel here reads A and B where they
+//! lie (only a B with strided columns, the transposed weights of a backward pass, is copied
+//! once per call) and keeps up to 24 accumulators (6 rows × 64 columns: 10 loads per 24
+//! multiply-adds). The `gemm` crate (0.19) was 1.6-8× faster than `matrixmultiply` on the
+//! thin shapes but 18-34 % slower on the square ones, and nothing ties its rounding to
+//! `matrixmultiply`'s (figures in `docs/performance.md`).
 //!
 //! # Same bits as `matrixmultiply`
 //!
 //! Its AVX-512 micro-kernel computes every element of C as one fused multiply-add chain
 //! over k, starting from +0, in blocks of `KC` = 256 along k; the first block is stored as
 //! `C·β + acc` (`acc` when β = 0), later blocks as `C + acc`, and α = 1 leaves `acc` as is.
-//! The kernel here does the same operations in the same order, vectorised over C's columns
-//! instead of over a packed tile, so a product gives identical results whichever path ran
-//! (a test compares them bit for bit on many shapes and strides, and fails if a new
-//! `matrixmultiply` changes its kernel's arithmetic). That also keeps the
-//! property that a row's result does not depend on the batch it is in. The fast path runs
-//! only where `matrixmultiply` would pick that kernel (AVX-512F).
+//! The kernel here does the same operations in the same order for every element, only
+//! tiled differently, so a product gives identical results whichever library ran it (a test
+//! compares them bit for bit on many shapes and strides, and fails if a new
+//! `matrixmultiply` changes its kernel's arithmetic). That also keeps the property that a
+//! row's result does not depend on the batch it is in. This path runs only where
+//! `matrixmultiply` would pick that kernel (AVX-512F); elsewhere `matrixmultiply` runs.
 
 use std::arch::x86_64::*;
 use std::cell::RefCell;
 
 /// `matrixmultiply`'s k-block length for `f32` (`archparam::S_KC`).
 const KC: usize = 256;
-/// Widest C handled (columns), in 16-lane vectors.
-const MAX_NV: usize = 8;
 
 thread_local! {
     /// B repacked to rows of contiguous columns when its columns are strided.
     static PACK: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
-/// Whether the thin path takes a product of this shape (it must also be AVX-512F, α = 1 and
-/// C row-major): thin in some dimension, and C at most 128 columns wide.
-#[inline]
-pub(crate) fn applies(m: usize, k: usize, n: usize) -> bool {
-    n <= 16 * MAX_NV && (n <= 16 || m <= 2 || k <= 16)
-}
-
-/// `C ← A·B + β·C` on raw strided storage if this path applies; returns false (touching
-/// nothing) otherwise.
+/// `C ← A·B + β·C` on raw strided storage if this path applies (AVX-512F, C row-major,
+/// k > 0); returns false (touching nothing) otherwise.
 ///
 /// # Safety
 /// As `matrixmultiply::sgemm` with α = 1.
@@ -65,10 +60,9 @@ pub(crate) unsafe fn sgemm(
     rsc: isize,
     csc: isize,
 ) -> bool {
-    if csc != 1 || k == 0 || !applies(m, k, n) || !std::arch::is_x86_feature_detected!("avx512f") {
+    if csc != 1 || k == 0 || !std::arch::is_x86_feature_detected!("avx512f") {
         return false;
     }
-    let nv = n.div_ceil(16);
     let ops = Operands {
         k,
         n,
@@ -83,28 +77,99 @@ pub(crate) unsafe fn sgemm(
     };
     if csb == 1 {
         // SAFETY: forwarded; B's rows are read with masked loads that stay inside them.
-        unsafe { dispatch(nv, m, ops) };
+        unsafe { strips(m, ops) };
     } else {
         PACK.with(|p| {
             let mut p = p.borrow_mut();
             p.clear();
-            p.reserve(k * n);
-            for kk in 0..k {
-                for j in 0..n {
-                    // SAFETY: (kk, j) is an element of B.
-                    p.push(unsafe { *b.offset(kk as isize * rsb + j as isize * csb) });
-                }
-            }
+            p.resize(k * n, 0.0);
+            // SAFETY: every (kk, j) read is an element of B; `p` holds k × n.
+            unsafe { pack(k, n, b, rsb, csb, &mut p) };
             let packed = Operands {
                 b: p.as_ptr(),
                 rsb: n as isize,
                 ..ops
             };
             // SAFETY: the packed B is k × n, row stride n.
-            unsafe { dispatch(nv, m, packed) };
+            unsafe { strips(m, packed) };
         });
     }
     true
+}
+
+/// Copies B (k × n, strides `rsb`, `csb`) to `p` row-major. A B with contiguous columns of
+/// k (the transposed weights of a backward pass) goes through 8×8 register transposes;
+/// copying it element by element cost as much as the product it feeds.
+///
+/// # Safety
+/// Every element of B must be readable; `p.len() == k * n`.
+#[target_feature(enable = "avx2")]
+unsafe fn pack(k: usize, n: usize, b: *const f32, rsb: isize, csb: isize, p: &mut [f32]) {
+    // SAFETY (all reads below): (kk, j) with kk < k, j < n is an element of B.
+    let at = |kk: usize, j: usize| unsafe { *b.offset(kk as isize * rsb + j as isize * csb) };
+    let (k8, n8) = if rsb == 1 {
+        (k / 8 * 8, n / 8 * 8)
+    } else {
+        (0, 0)
+    };
+    for j0 in (0..n8).step_by(8) {
+        for kk0 in (0..k8).step_by(8) {
+            // SAFETY: column j0 + r of B holds kk0..kk0+8 contiguously (rsb = 1), and rows
+            // kk0..kk0+8, columns j0..j0+8 of `p` exist.
+            unsafe {
+                let r: [__m256; 8] = std::array::from_fn(|r| {
+                    _mm256_loadu_ps(b.offset(kk0 as isize + (j0 + r) as isize * csb))
+                });
+                for (row, v) in transpose8(r).into_iter().enumerate() {
+                    _mm256_storeu_ps(p.as_mut_ptr().add((kk0 + row) * n + j0), v);
+                }
+            }
+        }
+    }
+    for kk in 0..k {
+        let from = if kk < k8 { n8 } else { 0 };
+        for j in from..n {
+            p[kk * n + j] = at(kk, j);
+        }
+    }
+}
+
+/// The 8×8 transpose of the rows `r` (`r[i]` lane `j` becomes lane `i` of row `j`).
+#[inline(always)]
+unsafe fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+    // SAFETY: register-only AVX operations; the caller enabled AVX2.
+    unsafe {
+        let t: [__m256; 8] = [
+            _mm256_unpacklo_ps(r[0], r[1]),
+            _mm256_unpackhi_ps(r[0], r[1]),
+            _mm256_unpacklo_ps(r[2], r[3]),
+            _mm256_unpackhi_ps(r[2], r[3]),
+            _mm256_unpacklo_ps(r[4], r[5]),
+            _mm256_unpackhi_ps(r[4], r[5]),
+            _mm256_unpacklo_ps(r[6], r[7]),
+            _mm256_unpackhi_ps(r[6], r[7]),
+        ];
+        let u: [__m256; 8] = [
+            _mm256_shuffle_ps::<0x44>(t[0], t[2]),
+            _mm256_shuffle_ps::<0xee>(t[0], t[2]),
+            _mm256_shuffle_ps::<0x44>(t[1], t[3]),
+            _mm256_shuffle_ps::<0xee>(t[1], t[3]),
+            _mm256_shuffle_ps::<0x44>(t[4], t[6]),
+            _mm256_shuffle_ps::<0xee>(t[4], t[6]),
+            _mm256_shuffle_ps::<0x44>(t[5], t[7]),
+            _mm256_shuffle_ps::<0xee>(t[5], t[7]),
+        ];
+        [
+            _mm256_permute2f128_ps::<0x20>(u[0], u[4]),
+            _mm256_permute2f128_ps::<0x20>(u[1], u[5]),
+            _mm256_permute2f128_ps::<0x20>(u[2], u[6]),
+            _mm256_permute2f128_ps::<0x20>(u[3], u[7]),
+            _mm256_permute2f128_ps::<0x31>(u[0], u[4]),
+            _mm256_permute2f128_ps::<0x31>(u[1], u[5]),
+            _mm256_permute2f128_ps::<0x31>(u[2], u[6]),
+            _mm256_permute2f128_ps::<0x31>(u[3], u[7]),
+        ]
+    }
 }
 
 /// One product's operands: C (row stride `rsc`, columns contiguous) ← A·B + β·C, with
@@ -123,27 +188,59 @@ struct Operands {
     rsc: isize,
 }
 
-/// Picks the monomorphised kernel: `NV` vectors per row, `RB` rows per block with at most
-/// 16 accumulators (the remaining rows one at a time).
-unsafe fn dispatch(nv: usize, m: usize, ops: Operands) {
+/// Cuts C into strips of columns (64 wide, or 128 for the one- and two-row products, which
+/// read each row of B once anyway) and runs each strip's rows in blocks.
+unsafe fn strips(m: usize, ops: Operands) {
+    let widest = if m <= 2 { 8 } else { 4 };
+    let mut j0 = 0;
+    while j0 < ops.n {
+        let nv = (ops.n - j0).div_ceil(16).min(widest);
+        let cols = (ops.n - j0).min(16 * nv);
+        let strip = Operands {
+            n: cols,
+            // SAFETY: column j0 < n of B and C.
+            b: unsafe { ops.b.add(j0) },
+            c: unsafe { ops.c.add(j0) },
+            ..ops
+        };
+        // SAFETY: forwarded; the strip lies inside B and C.
+        unsafe { blocks(nv, m, strip) };
+        j0 += cols;
+    }
+}
+
+/// Picks the monomorphised kernel for a strip of `nv` vectors: full blocks of at most 24
+/// accumulators, then the remaining rows in blocks of 4, 2 and 1.
+unsafe fn blocks(nv: usize, m: usize, ops: Operands) {
     macro_rules! go {
         ($nv:literal, $rb:literal) => {{
-            let full = m / $rb * $rb;
-            for r0 in (0..full).step_by($rb) {
+            let (mut r0, rb): (usize, usize) = (0, $rb);
+            while r0 + rb <= m {
                 // SAFETY: rows r0..r0+RB of A and C exist.
                 unsafe { rows::<$rb, $nv>(r0, ops) };
+                r0 += $rb;
             }
-            for r0 in full..m {
-                // SAFETY: row r0 exists.
+            while $rb > 4 && r0 + 4 <= m {
+                // SAFETY: as above.
+                unsafe { rows::<4, $nv>(r0, ops) };
+                r0 += 4;
+            }
+            while $rb > 2 && r0 + 2 <= m {
+                // SAFETY: as above.
+                unsafe { rows::<2, $nv>(r0, ops) };
+                r0 += 2;
+            }
+            if r0 < m {
+                // SAFETY: as above.
                 unsafe { rows::<1, $nv>(r0, ops) };
             }
         }};
     }
     match nv {
-        1 => go!(1, 8),
-        2 => go!(2, 6),
-        3 => go!(3, 4),
-        4 => go!(4, 3),
+        1 => go!(1, 16),
+        2 => go!(2, 12),
+        3 => go!(3, 8),
+        4 => go!(4, 6),
         5 => go!(5, 2),
         6 => go!(6, 2),
         7 => go!(7, 2),
@@ -235,9 +332,9 @@ mod tests {
     }
 
     #[test]
-    fn thin_products_are_bit_identical_to_matrixmultiply() {
+    fn products_are_bit_identical_to_matrixmultiply() {
         if !std::arch::is_x86_feature_detected!("avx512f") {
-            eprintln!("skipped: no AVX-512F here, so the thin path never runs");
+            eprintln!("skipped: no AVX-512F here, so this path never runs");
             return;
         }
         let mut checked = 0;
@@ -256,10 +353,20 @@ mod tests {
             (17, 520, 16),
             (33, 16, 100),
             (5, 7, 16),
+            // the square and near-square products of a batch-128 update
+            (128, 128, 128),
+            (128, 111, 128),
+            (111, 128, 128),
+            (128, 70, 64),
+            (64, 128, 70),
+            (128, 376, 128),
+            (376, 128, 128),
+            (127, 33, 97),
+            (23, 260, 200),
+            (3, 128, 300),
         ] {
             for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
                 for beta in [0.0f32, 1.0, 0.5] {
-                    assert!(applies(m, k, n), "{m}x{k}x{n}");
                     let a = data(m * k, (m * 31 + k) as u64);
                     let b = data(k * n, (k * 17 + n) as u64);
                     let c0 = data(m * n, 7);
@@ -297,13 +404,6 @@ mod tests {
                 }
             }
         }
-        assert_eq!(checked, 14 * 4 * 3);
-    }
-
-    #[test]
-    fn wide_and_thick_products_are_left_to_matrixmultiply() {
-        assert!(!applies(128, 128, 128));
-        assert!(!applies(1, 128, 129));
-        assert!(applies(128, 128, 16) && applies(1, 500, 128) && applies(128, 8, 64));
+        assert_eq!(checked, 24 * 4 * 3);
     }
 }
