@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::DdpgConfig;
 use super::memory::Batch;
-use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, soft_update};
+use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace};
 
 /// Parameters and optimiser state: everything of the learner a checkpoint must hold.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -182,10 +182,18 @@ impl Learner {
         );
 
         // (4) Adam steps, (5) soft target updates.
-        s.actor_adam.step(&mut s.actor, &self.actor_grads);
-        s.critic_adam.step(&mut s.critic, &self.critic_grads);
-        soft_update(&mut s.actor_target, &s.actor, self.tau);
-        soft_update(&mut s.critic_target, &s.critic, self.tau);
+        s.actor_adam.step_and_track(
+            &mut s.actor,
+            &self.actor_grads,
+            &mut s.actor_target,
+            self.tau,
+        );
+        s.critic_adam.step_and_track(
+            &mut s.critic,
+            &self.critic_grads,
+            &mut s.critic_target,
+            self.tau,
+        );
 
         UpdateStats {
             actor_loss,

@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::simd::simd_dispatch;
+
 /// Adam state for one network. Serialisable for checkpoints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Adam {
@@ -47,29 +49,40 @@ impl Adam {
 
     /// One step: `params -= α_t · m / (sqrt(v) + ε)`.
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
-        assert_eq!(params.len(), self.m.len(), "adam: params length");
-        assert_eq!(grads.len(), self.m.len(), "adam: grads length");
+        let k = self.advance(params.len(), grads.len());
+        step_simd(params, grads, &mut self.m, &mut self.v, k);
+    }
+
+    /// One step, then the soft update `target ← (1 − τ)·target + τ·params` of the target
+    /// network toward the new parameters, in the same pass (same results as [`Self::step`]
+    /// followed by [`super::soft_update`]; one sweep over the parameters fewer).
+    pub fn step_and_track(
+        &mut self,
+        params: &mut [f32],
+        grads: &[f32],
+        target: &mut [f32],
+        tau: f32,
+    ) {
+        assert_eq!(target.len(), params.len(), "adam: target length");
+        let k = self.advance(params.len(), grads.len());
+        step_track_simd(params, grads, &mut self.m, &mut self.v, target, tau, k);
+    }
+
+    /// Checks lengths, counts the step and returns its constants.
+    fn advance(&mut self, n_params: usize, n_grads: usize) -> StepConsts {
+        assert_eq!(n_params, self.m.len(), "adam: params length");
+        assert_eq!(n_grads, self.m.len(), "adam: grads length");
         self.t += 1;
         let t = self.t as f64;
         let a = (self.lr * (1.0 - self.beta2.powf(t)).sqrt() / (1.0 - self.beta1.powf(t))) as f32;
-        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
-        let (c1, c2) = ((1.0 - self.beta1) as f32, (1.0 - self.beta2) as f32);
-        let eps = self.eps as f32;
-        let k = StepConsts {
+        StepConsts {
             a,
-            b1,
-            b2,
-            c1,
-            c2,
-            eps,
-        };
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, the only requirement of `step_avx2`.
-            unsafe { step_avx2(params, grads, &mut self.m, &mut self.v, k) };
-            return;
+            b1: self.beta1 as f32,
+            b2: self.beta2 as f32,
+            c1: (1.0 - self.beta1) as f32,
+            c2: (1.0 - self.beta2) as f32,
+            eps: self.eps as f32,
         }
-        step_impl(params, grads, &mut self.m, &mut self.v, k);
     }
 
     /// Steps taken so far.
@@ -108,35 +121,56 @@ struct StepConsts {
     eps: f32,
 }
 
-/// The element-wise update; its AVX2 build is bit-identical (no contraction).
+/// One parameter's update (no contraction: every build rounds alike).
+#[inline(always)]
+fn update(p: &mut f32, g: f32, m: &mut f32, v: &mut f32, k: StepConsts) {
+    *m = k.b1 * *m + k.c1 * g;
+    *v = k.b2 * *v + k.c2 * (g * g);
+    *p += (-k.a) * *m / (v.sqrt() + k.eps);
+}
+
 #[inline(always)]
 fn step_impl(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
-    let StepConsts {
-        a,
-        b1,
-        b2,
-        c1,
-        c2,
-        eps,
-    } = k;
     for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
-        *m = b1 * *m + c1 * g;
-        *v = b2 * *v + c2 * (g * g);
-        *p += (-a) * *m / (v.sqrt() + eps);
+        update(p, g, m, v, k);
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn step_avx2(
+#[inline(always)]
+fn step_track_impl(
     params: &mut [f32],
     grads: &[f32],
     m: &mut [f32],
     v: &mut [f32],
+    target: &mut [f32],
+    tau: f32,
     k: StepConsts,
 ) {
-    step_impl(params, grads, m, v, k)
+    let keep = 1.0 - tau;
+    for ((((p, &g), m), v), t) in params.iter_mut().zip(grads).zip(m).zip(v).zip(target) {
+        update(p, g, m, v, k);
+        *t = keep * *t + tau * *p;
+    }
 }
+
+simd_dispatch!(
+    /// [`step_impl`] in the widest vectors the CPU has.
+    fn step_simd(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts)
+        => step_impl
+);
+
+simd_dispatch!(
+    /// [`step_track_impl`] in the widest vectors the CPU has.
+    fn step_track_simd(
+        params: &mut [f32],
+        grads: &[f32],
+        m: &mut [f32],
+        v: &mut [f32],
+        target: &mut [f32],
+        tau: f32,
+        k: StepConsts,
+    ) => step_track_impl
+);
 
 #[cfg(test)]
 mod tests {
@@ -163,6 +197,24 @@ mod tests {
         let a2 = 1e-3 * (1.0 - 0.999f64.powi(2)).sqrt() / (1.0 - 0.81);
         let step = a2 * (0.9 * 0.05) / ((0.999f64 * 0.00025).sqrt() + 1e-8);
         assert!((p[0] as f64 - (before[0] as f64 - step)).abs() < 1e-7);
+    }
+
+    #[test]
+    fn fused_target_update_equals_step_then_soft_update() {
+        let n = 37;
+        let p0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
+        let t0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let (mut a, mut b) = (Adam::new(n, 1e-3), Adam::new(n, 1e-3));
+        let (mut pa, mut pb, mut ta, mut tb) = (p0.clone(), p0, t0.clone(), t0);
+        for s in 0..3 {
+            let g: Vec<f32> = (0..n).map(|i| ((i * 7 + s) as f32 * 0.3).cos()).collect();
+            a.step(&mut pa, &g);
+            super::super::soft_update(&mut ta, &pa, 0.01);
+            b.step_and_track(&mut pb, &g, &mut tb, 0.01);
+        }
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((bits(&pa), bits(&ta)), (bits(&pb), bits(&tb)));
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -10,12 +10,12 @@
 
 use super::gemm::{MatMut, MatRef, Real};
 use super::reduce::RowOp;
-use super::simd::avx2_dispatch;
+use super::simd::simd_dispatch;
 
 /// Rows reduced together (the per-row statistics of a block live on the stack).
 const BLOCK: usize = 32;
 
-avx2_dispatch!(
+simd_dispatch!(
 /// Bias add, optional layer norm and ReLU over `h.rows()` rows of width `n`.
 ///
 /// `pre` (rows × n, contiguous) holds `x·W` on entry; on exit it holds x̂ (with LN) or
@@ -31,7 +31,7 @@ pub(crate) fn forward<T>(
     h: MatMut<'_, T>,
 ) => forward_impl);
 
-avx2_dispatch!(
+simd_dispatch!(
 /// Backward of [`forward`]. `d` (rows × n, contiguous) holds dL/dh on entry and dL/dz on exit
 /// (z = x·W + b, so it is also dL/d(x·W)). `pre`, `rstd`, `h` are what [`forward`] left.
 /// Overwrites `dbias` and, with LN, `dln = (dγ, dβ)` with sums over the rows.

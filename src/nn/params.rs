@@ -10,6 +10,8 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
+use super::simd::simd_dispatch;
+
 /// What a variable is, which decides its initialiser and who may touch it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -234,11 +236,21 @@ pub fn add_l2_grad(
 ) {
     for info in l2_vars(infos, include_output) {
         let r = info.range();
-        for (g, &w) in grads[r.clone()].iter_mut().zip(&params[r]) {
-            *g += coeff * w;
-        }
+        add_scaled(&mut grads[r.clone()], &params[r], coeff);
     }
 }
+
+#[inline(always)]
+fn add_scaled_impl(y: &mut [f32], x: &[f32], c: f32) {
+    for (y, &x) in y.iter_mut().zip(x) {
+        *y += c * x;
+    }
+}
+
+simd_dispatch!(
+    /// `y += c·x`, in the widest vectors the CPU has.
+    fn add_scaled(y: &mut [f32], x: &[f32], c: f32) => add_scaled_impl
+);
 
 fn l2_vars(infos: &[ParamInfo], include_output: bool) -> impl Iterator<Item = &ParamInfo> {
     infos
