@@ -136,7 +136,15 @@ impl ReplayMemory {
         b.rewards.clear();
         b.obs1.clear();
         b.terminals.clear();
-        for &i in idx {
+        // The rows are scattered over a memory of up to a million transitions, so most are
+        // cache misses: ask for a row's lines a few rows before copying it.
+        for &i in idx.iter().take(PREFETCH_AHEAD) {
+            self.prefetch_row(i);
+        }
+        for (j, &i) in idx.iter().enumerate() {
+            if let Some(&ahead) = idx.get(j + PREFETCH_AHEAD) {
+                self.prefetch_row(ahead);
+            }
             b.obs0.extend_from_slice(&self.obs0[i * d..(i + 1) * d]);
             b.actions
                 .extend_from_slice(&self.actions[i * a..(i + 1) * a]);
@@ -144,6 +152,15 @@ impl ReplayMemory {
             b.obs1.extend_from_slice(&self.obs1[i * d..(i + 1) * d]);
             b.terminals.push(self.terminals[i]);
         }
+    }
+
+    /// Hints the cache to load transition `i`'s observations and action.
+    #[inline(always)]
+    fn prefetch_row(&self, i: usize) {
+        let (d, a) = (self.obs_dim, self.act_dim);
+        prefetch(&self.obs0[i * d..(i + 1) * d]);
+        prefetch(&self.obs1[i * d..(i + 1) * d]);
+        prefetch(&self.actions[i * a..(i + 1) * a]);
     }
 
     /// The transitions appended since the first `since` ones, oldest first, as columns
@@ -181,6 +198,25 @@ impl ReplayMemory {
         }
         m.total_added = total_added;
         m
+    }
+}
+
+/// Rows requested ahead of the one being copied by [`ReplayMemory::sample`].
+const PREFETCH_AHEAD: usize = 4;
+
+/// A prefetch hint for every cache line of `x` (a no-op off x86-64).
+#[inline(always)]
+fn prefetch(x: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = x.as_ptr_range();
+        let mut at = p.start as usize & !63;
+        while at < p.end as usize {
+            // SAFETY: a prefetch never faults and reads nothing architecturally.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(at as *const i8) };
+            at += 64;
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! Running mean/std observation normalisation (`mpi_running_mean_std.py`, ddpg-spec §3).
 
+use crate::nn::simd::simd_dispatch;
 use serde::{Deserialize, Serialize};
 
 /// Running statistics in f64 with the original's prior (sum 0, sumsq 0.01, count 0.01), and
@@ -66,27 +67,15 @@ impl ObsNormalizer {
             out.copy_from_slice(obs);
             return;
         }
-        let d = self.mean.len();
-        for (row_in, row_out) in obs.chunks_exact(d).zip(out.chunks_exact_mut(d)) {
-            for i in 0..d {
-                row_out[i] =
-                    ((row_in[i] - self.mean[i]) / self.std[i]).clamp(-self.clip, self.clip);
-            }
-        }
+        normalize_rows(&self.mean, &self.std, self.clip, obs, out);
     }
 
     /// Normalises a batch of row-major observations in place.
-    #[allow(clippy::needless_range_loop)] // row, mean and std indexed alike
     pub fn normalize_in_place(&self, obs: &mut [f32]) {
         if !self.enabled {
             return;
         }
-        let d = self.mean.len();
-        for row in obs.chunks_exact_mut(d) {
-            for i in 0..d {
-                row[i] = ((row[i] - self.mean[i]) / self.std[i]).clamp(-self.clip, self.clip);
-            }
-        }
+        normalize_rows_in_place(&self.mean, &self.std, self.clip, obs);
     }
 
     /// Current mean (f32, as the networks see it).
@@ -99,6 +88,38 @@ impl ObsNormalizer {
         &self.std
     }
 }
+
+#[inline(always)]
+fn normalize_rows_impl(mean: &[f32], std: &[f32], clip: f32, obs: &[f32], out: &mut [f32]) {
+    let d = mean.len();
+    for (row_in, row_out) in obs.chunks_exact(d).zip(out.chunks_exact_mut(d)) {
+        for (((o, &x), &m), &s) in row_out.iter_mut().zip(row_in).zip(mean).zip(std) {
+            *o = ((x - m) / s).clamp(-clip, clip);
+        }
+    }
+}
+
+#[inline(always)]
+fn normalize_rows_in_place_impl(mean: &[f32], std: &[f32], clip: f32, obs: &mut [f32]) {
+    let d = mean.len();
+    for row in obs.chunks_exact_mut(d) {
+        for ((x, &m), &s) in row.iter_mut().zip(mean).zip(std) {
+            *x = ((*x - m) / s).clamp(-clip, clip);
+        }
+    }
+}
+
+simd_dispatch!(
+    /// The normalisation of [`ObsNormalizer::normalize`] in the widest vectors the CPU has.
+    fn normalize_rows(mean: &[f32], std: &[f32], clip: f32, obs: &[f32], out: &mut [f32])
+        => normalize_rows_impl
+);
+
+simd_dispatch!(
+    /// In place, as [`normalize_rows`].
+    fn normalize_rows_in_place(mean: &[f32], std: &[f32], clip: f32, obs: &mut [f32])
+        => normalize_rows_in_place_impl
+);
 
 #[cfg(test)]
 mod tests {

@@ -31,8 +31,6 @@ use std::fmt::Debug;
 use std::iter::Sum;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-use super::reduce::RowOp;
-
 /// A floating-point scalar the networks can run in: `f32` for training (the original ran TF
 /// float32), `f64` for gradient checks.
 pub trait Real:
@@ -78,12 +76,23 @@ pub trait Real:
     fn relu(self) -> Self {
         if self > Self::ZERO { self } else { Self::ZERO }
     }
-    /// One layer-norm reduction for each of the `out.len()` rows of width `n` stored
-    /// contiguously in `x`, in the fixed eight-lane order of [`super::reduce`]. `f32`
-    /// overrides it with an AVX kernel that computes the same bits faster.
+    /// Layer norm's first sweep over `sums.len()` rows of width `n` stored contiguously in
+    /// `x`: adds `bias` to each row in place and writes the row sums, in the fixed
+    /// eight-lane order of [`super::reduce`]. `f32` overrides these three with AVX kernels
+    /// that compute the same bits faster.
     #[inline(always)]
-    fn row_reduce(op: RowOp<'_, Self>, x: &[Self], n: usize, out: &mut [Self]) {
-        super::reduce::rows_generic(op, x, n, out)
+    fn bias_sum_rows(x: &mut [Self], n: usize, bias: &[Self], sums: &mut [Self]) {
+        super::reduce::bias_sum_rows_generic(x, n, bias, sums)
+    }
+    /// `out[r] = Σ (x[r] − m[r])²` over the rows, in the same order.
+    #[inline(always)]
+    fn sq_dev_rows(x: &[Self], n: usize, m: &[Self], out: &mut [Self]) {
+        super::reduce::sq_dev_rows_generic(x, n, m, out)
+    }
+    /// `sums[r] = Σ x[r]`, `dots[r] = Σ x[r]·y[r]` over the rows in one sweep, same order.
+    #[inline(always)]
+    fn sum_dot_rows(x: &[Self], y: &[Self], n: usize, sums: &mut [Self], dots: &mut [Self]) {
+        super::reduce::sum_dot_rows_generic(x, y, n, sums, dots)
     }
     /// `C ← α·A·B + β·C` on raw strided storage (`matrixmultiply::{s,d}gemm`).
     ///
@@ -133,8 +142,16 @@ impl Real for f32 {
         super::tanh::tanh_slice(x, out)
     }
     #[inline(always)]
-    fn row_reduce(op: RowOp<'_, f32>, x: &[f32], n: usize, out: &mut [f32]) {
-        super::reduce::rows_f32(op, x, n, out)
+    fn bias_sum_rows(x: &mut [f32], n: usize, bias: &[f32], sums: &mut [f32]) {
+        super::reduce::bias_sum_rows_f32(x, n, bias, sums)
+    }
+    #[inline(always)]
+    fn sq_dev_rows(x: &[f32], n: usize, m: &[f32], out: &mut [f32]) {
+        super::reduce::sq_dev_rows_f32(x, n, m, out)
+    }
+    #[inline(always)]
+    fn sum_dot_rows(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
+        super::reduce::sum_dot_rows_f32(x, y, n, sums, dots)
     }
     #[inline(always)]
     unsafe fn gemm_raw(

@@ -6,10 +6,10 @@
 //! `x̂ = (z − mean(z)) / sqrt(var(z) + ε)`, `y = γ·x̂ + β`. Then `h = max(y, 0)`.
 //!
 //! The per-row means are reductions in a fixed eight-lane order ([`super::reduce`]), run
-//! over blocks of [`BLOCK`] rows so that the `f32` kernel can interleave rows.
+//! over blocks of [`BLOCK`] rows so that the `f32` kernel can interleave rows; the bias add
+//! shares the sweep of the first sum, and the backward pass's two sums share one sweep.
 
 use super::gemm::{MatMut, MatRef, Real};
-use super::reduce::RowOp;
 use super::simd::simd_dispatch;
 
 /// Rows reduced together (the per-row statistics of a block live on the stack).
@@ -67,25 +67,21 @@ fn forward_impl<T: Real>(
     for r0 in (0..rows).step_by(BLOCK) {
         let q = (rows - r0).min(BLOCK);
         let block = &mut pre[r0 * n..(r0 + q) * n];
-        // Iterator zips over slices of length exactly n let the loops vectorise.
-        for z in block.chunks_exact_mut(n) {
-            for (z, &b) in z.iter_mut().zip(bias) {
-                *z += b;
-            }
-        }
         let Some((gamma, beta)) = ln else {
-            for (i, z) in block.chunks_exact(n).enumerate() {
-                for (o, &z) in h.row_mut(r0 + i).iter_mut().zip(z) {
+            // Iterator zips over slices of length exactly n let the loops vectorise.
+            for (i, z) in block.chunks_exact_mut(n).enumerate() {
+                for ((o, z), &b) in h.row_mut(r0 + i).iter_mut().zip(z).zip(bias) {
+                    *z += b;
                     *o = z.relu();
                 }
             }
             continue;
         };
-        T::row_reduce(RowOp::Sum, block, n, &mut mean[..q]);
+        T::bias_sum_rows(block, n, bias, &mut mean[..q]);
         for m in &mut mean[..q] {
             *m *= inv_n;
         }
-        T::row_reduce(RowOp::SqDev(&mean[..q]), block, n, &mut var[..q]);
+        T::sq_dev_rows(block, n, &mean[..q], &mut var[..q]);
         for (i, z) in block.chunks_exact_mut(n).enumerate() {
             let (m, rs) = (mean[i], T::ONE / (var[i] * inv_n + eps).sqrt());
             rstd[r0 + i] = rs;
@@ -148,8 +144,7 @@ fn backward_impl<T: Real>(
                     }
                 }
                 // dz = rstd·(dx̂ − mean(dx̂) − x̂·mean(dx̂·x̂))
-                T::row_reduce(RowOp::Sum, db_block, n, &mut m1[..q]);
-                T::row_reduce(RowOp::Dot(xh_block), db_block, n, &mut m2[..q]);
+                T::sum_dot_rows(db_block, xh_block, n, &mut m1[..q], &mut m2[..q]);
                 for (i, (dr, xh)) in db_block
                     .chunks_exact_mut(n)
                     .zip(xh_block.chunks_exact(n))

@@ -17,7 +17,7 @@ mod params;
 mod reduce;
 #[cfg(target_arch = "x86_64")]
 mod sgemm;
-mod simd;
+pub(crate) mod simd;
 mod tanh;
 
 #[cfg(test)]

@@ -79,66 +79,123 @@ pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     s
 }
 
-/// Which per-row reduction to run over a block of rows.
-#[derive(Clone, Copy, Debug)]
-pub enum RowOp<'a, T> {
-    /// `out[r] = Σ x[r]`.
-    Sum,
-    /// `out[r] = Σ (x[r] − m[r])²`.
-    SqDev(&'a [T]),
-    /// `out[r] = Σ x[r]·y[r]` (`y` laid out like `x`).
-    Dot(&'a [T]),
-}
+// The per-row reductions of a layer-norm block: `rows` rows of width `n`, stored
+// contiguously ([`Real::bias_sum_rows`] and its siblings dispatch here).
 
-/// The generic version of [`Real::row_reduce`]: `out[r]` for each of the `out.len()` rows of
-/// width `n` stored contiguously in `x`.
-pub(crate) fn rows_generic<T: Real>(op: RowOp<'_, T>, x: &[T], n: usize, out: &mut [T]) {
-    for (r, o) in out.iter_mut().enumerate() {
-        let xr = &x[r * n..(r + 1) * n];
-        *o = match op {
-            RowOp::Sum => sum(xr),
-            RowOp::SqDev(m) => sum_sq_dev(xr, m[r]),
-            RowOp::Dot(y) => dot(xr, &y[r * n..(r + 1) * n]),
-        };
+/// Generic [`Real::bias_sum_rows`].
+pub(crate) fn bias_sum_rows_generic<T: Real>(x: &mut [T], n: usize, bias: &[T], sums: &mut [T]) {
+    for (xr, s) in x.chunks_exact_mut(n).zip(sums.iter_mut()) {
+        for (v, &b) in xr.iter_mut().zip(bias) {
+            *v += b;
+        }
+        *s = sum(xr);
     }
 }
 
-/// The `f32` version of [`Real::row_reduce`]: AVX when the CPU has it, else generic.
-pub(crate) fn rows_f32(op: RowOp<'_, f32>, x: &[f32], n: usize, out: &mut [f32]) {
-    let rows = out.len();
+/// Generic [`Real::sq_dev_rows`].
+pub(crate) fn sq_dev_rows_generic<T: Real>(x: &[T], n: usize, m: &[T], out: &mut [T]) {
+    for ((xr, &m), o) in x.chunks_exact(n).zip(m).zip(out.iter_mut()) {
+        *o = sum_sq_dev(xr, m);
+    }
+}
+
+/// Generic [`Real::sum_dot_rows`].
+pub(crate) fn sum_dot_rows_generic<T: Real>(
+    x: &[T],
+    y: &[T],
+    n: usize,
+    sums: &mut [T],
+    dots: &mut [T],
+) {
+    let rows = x.chunks_exact(n).zip(y.chunks_exact(n));
+    for ((xr, yr), (s, d)) in rows.zip(sums.iter_mut().zip(dots.iter_mut())) {
+        *s = sum(xr);
+        *d = dot(xr, yr);
+    }
+}
+
+/// `f32` [`Real::bias_sum_rows`]: AVX when the CPU has it (four rows interleaved).
+pub(crate) fn bias_sum_rows_f32(x: &mut [f32], n: usize, bias: &[f32], sums: &mut [f32]) {
     assert!(
-        x.len() >= rows * n,
-        "row_reduce: {rows} rows of {n} need more data"
+        x.len() >= sums.len() * n && bias.len() >= n,
+        "bias_sum_rows: lengths"
     );
-    match op {
-        RowOp::SqDev(m) => assert!(m.len() >= rows),
-        RowOp::Dot(y) => assert!(y.len() >= rows * n),
-        RowOp::Sum => {}
-    }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX; lengths were checked above.
-        return unsafe { avx::rows(op, x, n, out) };
+        return unsafe { avx::rows(Op::BiasSum(bias), x.as_mut_ptr(), n, sums, &mut []) };
     }
-    rows_generic(op, x, n, out)
+    bias_sum_rows_generic(x, n, bias, sums)
+}
+
+/// `f32` [`Real::sq_dev_rows`].
+pub(crate) fn sq_dev_rows_f32(x: &[f32], n: usize, m: &[f32], out: &mut [f32]) {
+    assert!(
+        x.len() >= out.len() * n && m.len() >= out.len(),
+        "sq_dev_rows: lengths"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX; lengths were checked above; x is only read.
+        return unsafe { avx::rows(Op::SqDev(m), x.as_ptr().cast_mut(), n, out, &mut []) };
+    }
+    sq_dev_rows_generic(x, n, m, out)
+}
+
+/// `f32` [`Real::sum_dot_rows`].
+pub(crate) fn sum_dot_rows_f32(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
+    let rows = sums.len();
+    assert!(
+        x.len() >= rows * n && y.len() >= rows * n && dots.len() == rows,
+        "sum_dot_rows: lengths"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX; lengths were checked above; x is only read.
+        return unsafe { avx::rows(Op::SumDot(y), x.as_ptr().cast_mut(), n, sums, dots) };
+    }
+    sum_dot_rows_generic(x, y, n, sums, dots)
+}
+
+/// What the AVX kernel computes per row.
+#[derive(Clone, Copy)]
+enum Op<'a> {
+    /// x += bias (written back); out = Σ x.
+    BiasSum(&'a [f32]),
+    /// out = Σ (x − m[r])².
+    SqDev(&'a [f32]),
+    /// out = Σ x; out2 = Σ x·y.
+    SumDot(&'a [f32]),
 }
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{RowOp, combine};
+    use super::{Op, combine};
     use std::arch::x86_64::*;
 
     /// Four rows at a time, then the rest one by one; same order per row as the generic code.
+    ///
+    /// # Safety
+    /// AVX; `x` holds `out.len()` rows of `n` (written only by `BiasSum`); the op's slices
+    /// are as long as the row count (`SqDev`) or `x` (`SumDot`, whose `out2` has a slot
+    /// per row), `bias` has `n` entries.
     #[target_feature(enable = "avx")]
-    pub(super) unsafe fn rows(op: RowOp<'_, f32>, x: &[f32], n: usize, out: &mut [f32]) {
+    pub(super) unsafe fn rows(
+        op: Op<'_>,
+        x: *mut f32,
+        n: usize,
+        out: &mut [f32],
+        out2: &mut [f32],
+    ) {
         let rows = out.len();
         let full = n / 8 * 8;
         let mut r = 0;
         while r < rows {
             let q = (rows - r).min(4);
             let mut acc = [_mm256_setzero_ps(); 4];
+            let mut acc2 = [_mm256_setzero_ps(); 4];
             let mut mv = [_mm256_setzero_ps(); 4];
-            if let RowOp::SqDev(m) = op {
+            if let Op::SqDev(m) = op {
                 for i in 0..q {
                     mv[i] = _mm256_set1_ps(m[r + i]);
                 }
@@ -147,38 +204,64 @@ mod avx {
             while j < full {
                 for i in 0..q {
                     let at = (r + i) * n + j;
-                    // SAFETY: at + 8 <= (r + i + 1) * n <= x.len() (checked by the caller).
-                    let v = unsafe { _mm256_loadu_ps(x.as_ptr().add(at)) };
-                    let t = match op {
-                        RowOp::Sum => v,
-                        RowOp::SqDev(_) => {
-                            let d = _mm256_sub_ps(v, mv[i]);
-                            _mm256_mul_ps(d, d)
+                    // SAFETY: at + 8 <= (r + i + 1) * n, inside x (and y, laid out alike).
+                    unsafe {
+                        let v = _mm256_loadu_ps(x.add(at));
+                        match op {
+                            Op::BiasSum(b) => {
+                                let z = _mm256_add_ps(v, _mm256_loadu_ps(b.as_ptr().add(j)));
+                                _mm256_storeu_ps(x.add(at), z);
+                                acc[i] = _mm256_add_ps(acc[i], z);
+                            }
+                            Op::SqDev(_) => {
+                                let d = _mm256_sub_ps(v, mv[i]);
+                                acc[i] = _mm256_add_ps(acc[i], _mm256_mul_ps(d, d));
+                            }
+                            Op::SumDot(y) => {
+                                let w = _mm256_loadu_ps(y.as_ptr().add(at));
+                                acc[i] = _mm256_add_ps(acc[i], v);
+                                acc2[i] = _mm256_add_ps(acc2[i], _mm256_mul_ps(v, w));
+                            }
                         }
-                        // SAFETY: y has the layout of x.
-                        RowOp::Dot(y) => {
-                            _mm256_mul_ps(v, unsafe { _mm256_loadu_ps(y.as_ptr().add(at)) })
-                        }
-                    };
-                    acc[i] = _mm256_add_ps(acc[i], t);
+                    }
                 }
                 j += 8;
             }
             for i in 0..q {
+                let base = (r + i) * n;
                 let mut lanes = [0f32; 8];
                 // SAFETY: `lanes` holds 8 floats.
                 unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc[i]) };
                 let mut s = combine(&lanes);
-                let base = (r + i) * n;
+                let mut s2 = 0.0;
+                if let Op::SumDot(_) = op {
+                    // SAFETY: as above.
+                    unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc2[i]) };
+                    s2 = combine(&lanes);
+                }
                 for jj in full..n {
-                    let v = x[base + jj];
-                    s += match op {
-                        RowOp::Sum => v,
-                        RowOp::SqDev(m) => (v - m[r + i]) * (v - m[r + i]),
-                        RowOp::Dot(y) => v * y[base + jj],
-                    };
+                    // SAFETY: element jj < n of row r + i.
+                    let v = unsafe { x.add(base + jj) };
+                    match op {
+                        Op::BiasSum(b) => unsafe {
+                            *v += b[jj];
+                            s += *v;
+                        },
+                        Op::SqDev(m) => {
+                            let d = unsafe { *v } - m[r + i];
+                            s += d * d;
+                        }
+                        Op::SumDot(y) => {
+                            let v = unsafe { *v };
+                            s += v;
+                            s2 += v * y[base + jj];
+                        }
+                    }
                 }
                 out[r + i] = s;
+                if let Op::SumDot(_) = op {
+                    out2[r + i] = s2;
+                }
             }
             r += q;
         }
@@ -195,6 +278,20 @@ mod tests {
             .collect()
     }
 
+    /// The generic versions' results.
+    fn generic_f32(x: &[f32], y: &[f32], m: &[f32], bias: &[f32], n: usize) -> [Vec<f32>; 4] {
+        let rows = m.len();
+        let mut xb = x.to_vec();
+        let mut bs = vec![0.0; rows];
+        bias_sum_rows_generic(&mut xb, n, bias, &mut bs);
+        let mut sq = vec![0.0; rows];
+        sq_dev_rows_generic(x, n, m, &mut sq);
+        let (mut s, mut d) = (vec![0.0; rows], vec![0.0; rows]);
+        sum_dot_rows_generic(x, y, n, &mut s, &mut d);
+        s.extend(d);
+        [xb, bs, sq, s]
+    }
+
     #[test]
     fn f32_kernels_match_the_generic_order_bit_for_bit() {
         // widths with and without a remainder, row counts with and without a partial group
@@ -202,13 +299,18 @@ mod tests {
             for rows in [1, 3, 4, 5, 9] {
                 let x = data(rows * n, n);
                 let y = data(rows * n, n + 1);
+                let bias = data(n, n + 2);
                 let m: Vec<f32> = (0..rows).map(|r| r as f32 * 0.3 - 0.5).collect();
-                for op in [RowOp::Sum, RowOp::SqDev(&m[..]), RowOp::Dot(&y[..])] {
-                    let (mut fast, mut slow) = (vec![0.0; rows], vec![0.0; rows]);
-                    rows_f32(op, &x, n, &mut fast);
-                    rows_generic(op, &x, n, &mut slow);
-                    assert_eq!(fast, slow, "{op:?} n={n} rows={rows}");
-                }
+                let want = generic_f32(&x, &y, &m, &bias, n);
+                let mut xb = x.clone();
+                let mut bs = vec![0.0; rows];
+                bias_sum_rows_f32(&mut xb, n, &bias, &mut bs);
+                let mut sq = vec![0.0; rows];
+                sq_dev_rows_f32(&x, n, &m, &mut sq);
+                let (mut s, mut d) = (vec![0.0; rows], vec![0.0; rows]);
+                sum_dot_rows_f32(&x, &y, n, &mut s, &mut d);
+                s.extend(d);
+                assert_eq!([xb, bs, sq, s], want, "n={n} rows={rows}");
             }
         }
     }

@@ -81,10 +81,12 @@ pub(crate) unsafe fn sgemm(
     } else {
         PACK.with(|p| {
             let mut p = p.borrow_mut();
-            p.clear();
-            p.resize(k * n, 0.0);
+            if p.len() < k * n {
+                p.resize(k * n, 0.0);
+            }
+            let p = &mut p[..k * n];
             // SAFETY: every (kk, j) read is an element of B; `p` holds k × n.
-            unsafe { pack(k, n, b, rsb, csb, &mut p) };
+            unsafe { pack(k, n, b, rsb, csb, p) };
             let packed = Operands {
                 b: p.as_ptr(),
                 rsb: n as isize,
@@ -112,16 +114,22 @@ unsafe fn pack(k: usize, n: usize, b: *const f32, rsb: isize, csb: isize, p: &mu
     } else {
         (0, 0)
     };
-    for j0 in (0..n8).step_by(8) {
-        for kk0 in (0..k8).step_by(8) {
-            // SAFETY: column j0 + r of B holds kk0..kk0+8 contiguously (rsb = 1), and rows
-            // kk0..kk0+8, columns j0..j0+8 of `p` exist.
-            unsafe {
-                let r: [__m256; 8] = std::array::from_fn(|r| {
-                    _mm256_loadu_ps(b.offset(kk0 as isize + (j0 + r) as isize * csb))
-                });
-                for (row, v) in transpose8(r).into_iter().enumerate() {
-                    _mm256_storeu_ps(p.as_mut_ptr().add((kk0 + row) * n + j0), v);
+    // 16 rows of the packed B at a time (8 KB for n = 128, so they stay in L1), each sweep
+    // reading whole 64-byte lines of B's columns.
+    for kk0 in (0..k8).step_by(16) {
+        for j0 in (0..n8).step_by(8) {
+            for kk in (kk0..(kk0 + 16).min(k8)).step_by(8) {
+                // SAFETY: column j0 + i of B holds kk..kk+8 contiguously (rsb = 1), and
+                // rows kk..kk+8, columns j0..j0+8 of `p` exist.
+                unsafe {
+                    // (no closure here: closures do not inherit the target features)
+                    let mut r = [_mm256_setzero_ps(); 8];
+                    for (i, r) in r.iter_mut().enumerate() {
+                        *r = _mm256_loadu_ps(b.offset(kk as isize + (j0 + i) as isize * csb));
+                    }
+                    for (row, v) in transpose8(r).into_iter().enumerate() {
+                        _mm256_storeu_ps(p.as_mut_ptr().add((kk + row) * n + j0), v);
+                    }
                 }
             }
         }
