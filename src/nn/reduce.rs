@@ -170,10 +170,12 @@ enum Op<'a> {
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{Op, combine};
+    use super::Op;
     use std::arch::x86_64::*;
 
-    /// Four rows at a time, then the rest one by one; same order per row as the generic code.
+    /// Eight rows at a time (four for `SumDot`, which keeps two sums per row), then the rest
+    /// one by one: eight independent chains of adds keep both adders busy. Same order per
+    /// row as the generic code.
     ///
     /// # Safety
     /// AVX; `x` holds `out.len()` rows of `n` (written only by `BiasSum`); the op's slices
@@ -188,82 +190,116 @@ mod avx {
         out2: &mut [f32],
     ) {
         let rows = out.len();
-        let full = n / 8 * 8;
         let mut r = 0;
+        // SAFETY (all calls): rows r..r+Q exist; the rest is the caller's contract.
+        if let Op::SumDot(_) = op {
+            while r + 4 <= rows {
+                unsafe { block::<4>(op, x, n, r, out, out2) };
+                r += 4;
+            }
+        } else {
+            while r + 8 <= rows {
+                unsafe { block::<8>(op, x, n, r, out, out2) };
+                r += 8;
+            }
+        }
         while r < rows {
-            let q = (rows - r).min(4);
-            let mut acc = [_mm256_setzero_ps(); 4];
-            let mut acc2 = [_mm256_setzero_ps(); 4];
-            let mut mv = [_mm256_setzero_ps(); 4];
-            if let Op::SqDev(m) = op {
-                for i in 0..q {
-                    mv[i] = _mm256_set1_ps(m[r + i]);
-                }
-            }
-            let mut j = 0;
-            while j < full {
-                for i in 0..q {
-                    let at = (r + i) * n + j;
-                    // SAFETY: at + 8 <= (r + i + 1) * n, inside x (and y, laid out alike).
-                    unsafe {
-                        let v = _mm256_loadu_ps(x.add(at));
-                        match op {
-                            Op::BiasSum(b) => {
-                                let z = _mm256_add_ps(v, _mm256_loadu_ps(b.as_ptr().add(j)));
-                                _mm256_storeu_ps(x.add(at), z);
-                                acc[i] = _mm256_add_ps(acc[i], z);
-                            }
-                            Op::SqDev(_) => {
-                                let d = _mm256_sub_ps(v, mv[i]);
-                                acc[i] = _mm256_add_ps(acc[i], _mm256_mul_ps(d, d));
-                            }
-                            Op::SumDot(y) => {
-                                let w = _mm256_loadu_ps(y.as_ptr().add(at));
-                                acc[i] = _mm256_add_ps(acc[i], v);
-                                acc2[i] = _mm256_add_ps(acc2[i], _mm256_mul_ps(v, w));
-                            }
-                        }
-                    }
-                }
-                j += 8;
-            }
+            unsafe { block::<1>(op, x, n, r, out, out2) };
+            r += 1;
+        }
+    }
+
+    /// [`combine`] in registers (going through memory cost a store-forwarding stall per
+    /// row): `((a0+a4)+(a1+a5))+((a2+a6)+(a3+a7))`, the same additions.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn combine8(a: __m256) -> f32 {
+        // [a0+a4, a1+a5, a2+a6, a3+a7]
+        let s = _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps::<1>(a));
+        // [s0+s1, s1+s0, s2+s3, s3+s2]
+        let t = _mm_add_ps(s, _mm_shuffle_ps::<0xb1>(s, s));
+        // t0 + t2
+        _mm_cvtss_f32(_mm_add_ss(t, _mm_movehl_ps(t, t)))
+    }
+
+    /// Rows `r..r + Q`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn block<const Q: usize>(
+        op: Op<'_>,
+        x: *mut f32,
+        n: usize,
+        r: usize,
+        out: &mut [f32],
+        out2: &mut [f32],
+    ) {
+        let q = Q;
+        let full = n / 8 * 8;
+        let mut acc = [_mm256_setzero_ps(); Q];
+        let mut acc2 = [_mm256_setzero_ps(); Q];
+        let mut mv = [_mm256_setzero_ps(); Q];
+        if let Op::SqDev(m) = op {
             for i in 0..q {
-                let base = (r + i) * n;
-                let mut lanes = [0f32; 8];
-                // SAFETY: `lanes` holds 8 floats.
-                unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc[i]) };
-                let mut s = combine(&lanes);
-                let mut s2 = 0.0;
-                if let Op::SumDot(_) = op {
-                    // SAFETY: as above.
-                    unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc2[i]) };
-                    s2 = combine(&lanes);
-                }
-                for jj in full..n {
-                    // SAFETY: element jj < n of row r + i.
-                    let v = unsafe { x.add(base + jj) };
+                mv[i] = _mm256_set1_ps(m[r + i]);
+            }
+        }
+        let mut j = 0;
+        while j < full {
+            for i in 0..q {
+                let at = (r + i) * n + j;
+                // SAFETY: at + 8 <= (r + i + 1) * n, inside x (and y, laid out alike).
+                unsafe {
+                    let v = _mm256_loadu_ps(x.add(at));
                     match op {
-                        Op::BiasSum(b) => unsafe {
-                            *v += b[jj];
-                            s += *v;
-                        },
-                        Op::SqDev(m) => {
-                            let d = unsafe { *v } - m[r + i];
-                            s += d * d;
+                        Op::BiasSum(b) => {
+                            let z = _mm256_add_ps(v, _mm256_loadu_ps(b.as_ptr().add(j)));
+                            _mm256_storeu_ps(x.add(at), z);
+                            acc[i] = _mm256_add_ps(acc[i], z);
+                        }
+                        Op::SqDev(_) => {
+                            let d = _mm256_sub_ps(v, mv[i]);
+                            acc[i] = _mm256_add_ps(acc[i], _mm256_mul_ps(d, d));
                         }
                         Op::SumDot(y) => {
-                            let v = unsafe { *v };
-                            s += v;
-                            s2 += v * y[base + jj];
+                            let w = _mm256_loadu_ps(y.as_ptr().add(at));
+                            acc[i] = _mm256_add_ps(acc[i], v);
+                            acc2[i] = _mm256_add_ps(acc2[i], _mm256_mul_ps(v, w));
                         }
                     }
                 }
-                out[r + i] = s;
-                if let Op::SumDot(_) = op {
-                    out2[r + i] = s2;
+            }
+            j += 8;
+        }
+        for i in 0..q {
+            let base = (r + i) * n;
+            let mut s = combine8(acc[i]);
+            let mut s2 = 0.0;
+            if let Op::SumDot(_) = op {
+                s2 = combine8(acc2[i]);
+            }
+            for jj in full..n {
+                // SAFETY: element jj < n of row r + i.
+                let v = unsafe { x.add(base + jj) };
+                match op {
+                    Op::BiasSum(b) => unsafe {
+                        *v += b[jj];
+                        s += *v;
+                    },
+                    Op::SqDev(m) => {
+                        let d = unsafe { *v } - m[r + i];
+                        s += d * d;
+                    }
+                    Op::SumDot(y) => {
+                        let v = unsafe { *v };
+                        s += v;
+                        s2 += v * y[base + jj];
+                    }
                 }
             }
-            r += q;
+            out[r + i] = s;
+            if let Op::SumDot(_) = op {
+                out2[r + i] = s2;
+            }
         }
     }
 }
