@@ -346,14 +346,16 @@ pub struct BackendRow {
     pub shape: String,
     /// What the product is in the update.
     pub role: String,
-    /// `matrixmultiply::sgemm` through [`gemm::gemm`], GMAC/s.
+    /// Our [`gemm::gemm`] (the hand-written AVX-512 kernel where the CPU has it), GMAC/s.
+    pub gemm_gmacs: f64,
+    /// `matrixmultiply::sgemm` called directly on the same buffers, GMAC/s.
     pub matrixmultiply_gmacs: f64,
     /// nalgebra's `gemm` on the same buffers (as the column-major transposed product), GMAC/s.
     pub nalgebra_gmacs: f64,
 }
 
-/// Times `matrixmultiply` (our [`gemm::gemm`]) against nalgebra's `gemm` on the row-major
-/// products of an update of a net with `obs_dim`/`act_dim` at `batch` rows.
+/// Times our [`gemm::gemm`] against `matrixmultiply::sgemm` and nalgebra's `gemm` on the
+/// row-major products of an update of a net with `obs_dim`/`act_dim` at `batch` rows.
 pub fn compare_backends(
     batch: usize,
     obs_dim: usize,
@@ -388,6 +390,27 @@ pub fn compare_backends(
                     MatMut::new(&mut c, m, n),
                 );
             });
+            let t_raw = time_per_call(secs, || {
+                // SAFETY: row-major m×k, k×n and m×n buffers of exactly those sizes.
+                unsafe {
+                    matrixmultiply::sgemm(
+                        m,
+                        k,
+                        n,
+                        1.0,
+                        a.as_ptr(),
+                        k as isize,
+                        1,
+                        b.as_ptr(),
+                        n as isize,
+                        1,
+                        0.0,
+                        c.as_mut_ptr(),
+                        n as isize,
+                        1,
+                    )
+                }
+            });
             // nalgebra is column-major: the row-major C = A·B is the column-major Cᵀ = Bᵀ·Aᵀ on
             // the same buffers.
             let at = DMatrixView::from_slice(&a, k, m);
@@ -399,7 +422,8 @@ pub fn compare_backends(
             BackendRow {
                 shape: format!("{m}x{k}x{n}"),
                 role: role.into(),
-                matrixmultiply_gmacs: macs / t_mm / 1e9,
+                gemm_gmacs: macs / t_mm / 1e9,
+                matrixmultiply_gmacs: macs / t_raw / 1e9,
                 nalgebra_gmacs: macs / t_na / 1e9,
             }
         })

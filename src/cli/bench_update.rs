@@ -26,7 +26,7 @@ pub struct BenchUpdateArgs {
     /// Seconds per half-round.
     #[arg(long, default_value_t = 0.5)]
     pub secs: f64,
-    /// Also time matrixmultiply against nalgebra on the update's layer shapes.
+    /// Also time our product against matrixmultiply and nalgebra on the update's layer shapes.
     #[arg(long)]
     pub compare_backends: bool,
     /// Print JSON instead of text.
@@ -92,13 +92,13 @@ pub fn run(args: BenchUpdateArgs) -> i32 {
     );
     if let Some(rows) = backends {
         println!(
-            "\n  {:<14} {:<44} {:>15} {:>10}",
-            "m x k x n", "role", "matrixmultiply", "nalgebra"
+            "\n  {:<14} {:<44} {:>15} {:>15} {:>10}",
+            "m x k x n", "role", "wsrl gemm", "matrixmultiply", "nalgebra"
         );
         for r in rows {
             println!(
-                "  {:<14} {:<44} {:>9.2} GMAC/s {:>10.2}",
-                r.shape, r.role, r.matrixmultiply_gmacs, r.nalgebra_gmacs
+                "  {:<14} {:<44} {:>8.2} GMAC/s {:>15.2} {:>10.2}",
+                r.shape, r.role, r.gemm_gmacs, r.matrixmultiply_gmacs, r.nalgebra_gmacs
             );
         }
     }
