@@ -34,9 +34,17 @@ use std::cell::RefCell;
 /// `matrixmultiply`'s k-block length for `f32` (`archparam::S_KC`).
 const KC: usize = 256;
 
+/// C at most this many columns wide (and at least 16 rows) is computed sixteen rows per
+/// vector instead of sixteen columns where A is already stored by columns (the kernel
+/// gradients of the action outputs) or C is 1-2 wide (the critic's output): otherwise they
+/// would use 1-8 of a vector's 16 lanes.
+const NARROW: usize = 8;
+
 thread_local! {
     /// B repacked to rows of contiguous columns when its columns are strided.
     static PACK: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// Aᵀ packed for [`narrow`] when A's rows are contiguous.
+    static PACK_A: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
 /// `C ← A·B + β·C` on raw strided storage if this path applies (AVX-512F, C row-major,
@@ -75,7 +83,13 @@ pub(crate) unsafe fn sgemm(
         c,
         rsc,
     };
-    if csb == 1 {
+    // Transposing a row-major A costs as much as a 3- to 8-wide product saves.
+    let narrow_pays = rsa == 1 || n <= 2;
+    if n <= NARROW && m >= 16 && narrow_pays && (m as isize).saturating_mul(rsc) < i32::MAX as isize
+    {
+        // SAFETY: forwarded.
+        unsafe { narrow(m, ops, csb) };
+    } else if csb == 1 {
         // SAFETY: forwarded; B's rows are read with masked loads that stay inside them.
         unsafe { strips(m, ops) };
     } else {
@@ -97,6 +111,142 @@ pub(crate) unsafe fn sgemm(
         });
     }
     true
+}
+
+/// The narrow-C path: Aᵀ's columns (A's rows) sixteen to a vector, B's elements broadcast.
+/// `ops.b`'s columns are `csb` apart.
+///
+/// # Safety
+/// As [`sgemm`]; `ops.n <= NARROW`.
+unsafe fn narrow(m: usize, ops: Operands, csb: isize) {
+    if ops.rsa == 1 {
+        // Aᵀ is already row-major along A's rows: (p, i) at p·csa + i.
+        // SAFETY: forwarded.
+        return unsafe { narrow_dispatch(m, ops, ops.a, ops.csa, csb) };
+    }
+    PACK_A.with(|p| {
+        let mut p = p.borrow_mut();
+        let k = ops.k;
+        if p.len() < k * m {
+            p.resize(k * m, 0.0);
+        }
+        let p = &mut p[..k * m];
+        // SAFETY: Aᵀ (k × m, element (p, i) at p·csa + i·rsa) lies inside A.
+        unsafe { pack(k, m, ops.a, ops.csa, ops.rsa, p) };
+        // SAFETY: the packed Aᵀ is k × m, row stride m.
+        unsafe { narrow_dispatch(m, ops, p.as_ptr(), m as isize, csb) };
+    });
+}
+
+/// Picks [`narrow_rows`] for C's width: enough row vectors for eight independent chains.
+unsafe fn narrow_dispatch(m: usize, ops: Operands, at: *const f32, rsat: isize, csb: isize) {
+    macro_rules! go {
+        ($n:literal, $rv:literal) => {{
+            let mut i0 = 0;
+            while i0 < m {
+                // SAFETY: rows i0..min(i0 + 16·RV, m) of C (masked beyond m).
+                unsafe { narrow_rows::<$n, $rv>(i0, m, ops, at, rsat, csb) };
+                i0 += 16 * $rv;
+            }
+        }};
+    }
+    match ops.n {
+        1 => go!(1, 8),
+        2 => go!(2, 4),
+        3 => go!(3, 3),
+        4 => go!(4, 2),
+        5 => go!(5, 2),
+        6 => go!(6, 2),
+        7 => go!(7, 2),
+        _ => go!(8, 2),
+    }
+}
+
+/// Rows `i0..i0 + 16·RV` (those < m) of an `N`-column C: accumulators hold sixteen rows of one
+/// column; per k, RV loads of Aᵀ and N broadcasts of B. C is read and written with
+/// gathers and scatters; the store rule is the module doc's.
+#[target_feature(enable = "avx512f")]
+unsafe fn narrow_rows<const N: usize, const RV: usize>(
+    i0: usize,
+    m: usize,
+    ops: Operands,
+    at: *const f32,
+    rsat: isize,
+    csb: isize,
+) {
+    let Operands {
+        k,
+        b,
+        rsb,
+        beta,
+        c,
+        rsc,
+        ..
+    } = ops;
+    let mask = |v: usize| -> __mmask16 {
+        let lo = i0 + 16 * v;
+        if lo >= m {
+            0
+        } else if m - lo >= 16 {
+            0xffff
+        } else {
+            (1u16 << (m - lo)) - 1
+        }
+    };
+    let lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    let betav = _mm512_set1_ps(beta);
+    for k0 in (0..k).step_by(KC) {
+        let k1 = (k0 + KC).min(k);
+        let mut acc = [[_mm512_setzero_ps(); RV]; N];
+        for kk in k0..k1 {
+            let mut av = [_mm512_setzero_ps(); RV];
+            for (v, av) in av.iter_mut().enumerate() {
+                // SAFETY: row kk of Aᵀ, columns i0 + 16v.. masked to those < m.
+                *av = unsafe {
+                    _mm512_maskz_loadu_ps(
+                        mask(v),
+                        at.offset(kk as isize * rsat + (i0 + 16 * v) as isize),
+                    )
+                };
+            }
+            for (j, acc) in acc.iter_mut().enumerate() {
+                // SAFETY: element (kk, j) of B.
+                let bv = _mm512_set1_ps(unsafe { *b.offset(kk as isize * rsb + j as isize * csb) });
+                for v in 0..RV {
+                    acc[v] = _mm512_fmadd_ps(av[v], bv, acc[v]);
+                }
+            }
+        }
+        for (j, acc) in acc.iter().enumerate() {
+            for (v, &acc) in acc.iter().enumerate() {
+                let mk = mask(v);
+                if mk == 0 {
+                    continue;
+                }
+                // element (i0 + 16v + l, j) of C is at c + j + (i0 + 16v + l)·rsc
+                let rows = _mm512_add_epi32(_mm512_set1_epi32((i0 + 16 * v) as i32), lane);
+                let idx = _mm512_mullo_epi32(rows, _mm512_set1_epi32(rsc as i32));
+                // SAFETY: column j of C.
+                let base = unsafe { c.add(j) };
+                let out = if k0 == 0 && beta == 0.0 {
+                    acc
+                } else {
+                    // SAFETY: the masked lanes address rows < m of column j.
+                    let cv = unsafe {
+                        _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), mk, idx, base.cast())
+                    };
+                    let cv = if k0 == 0 {
+                        _mm512_mul_ps(cv, betav)
+                    } else {
+                        cv
+                    };
+                    _mm512_add_ps(cv, acc)
+                };
+                // SAFETY: as for the gather.
+                unsafe { _mm512_mask_i32scatter_ps::<4>(base.cast(), mk, idx, out) };
+            }
+        }
+    }
 }
 
 /// Copies B (k × n, strides `rsb`, `csb`) to `p` row-major. A B with contiguous columns of
@@ -372,6 +522,11 @@ mod tests {
             (127, 33, 97),
             (23, 260, 200),
             (3, 128, 300),
+            // narrow C (computed by rows): tails of rows, k beyond one block
+            (17, 300, 5),
+            (100, 9, 2),
+            (16, 1, 1),
+            (33, 520, 7),
         ] {
             for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
                 for beta in [0.0f32, 1.0, 0.5] {
@@ -412,6 +567,6 @@ mod tests {
                 }
             }
         }
-        assert_eq!(checked, 24 * 4 * 3);
+        assert_eq!(checked, 28 * 4 * 3);
     }
 }
