@@ -12,6 +12,9 @@
 # is called `localhost` whatever the host name; slurmctld and slurmd listen on ports
 # 16817/16818 of 127.0.0.1. See /work/shared/notes/slurm.md for where each setting comes from.
 set -euo pipefail
+# The daemons (munged, slurmctld, slurmd) and runuser live in sbin, which a minimal PATH
+# (a CI runner's, `env -i`) may lack.
+export PATH="$PATH:/usr/sbin:/sbin"
 
 cmd=${1:?usage: slurm-local.sh start|stop DIR}
 dir=${2:?usage: slurm-local.sh start|stop DIR}
