@@ -113,6 +113,26 @@ pub(crate) unsafe fn sgemm(
     true
 }
 
+/// Whether the store rule reads C after the k-block starting at `k0` (not for the first
+/// block when β = 0: C is then only written).
+#[inline(always)]
+fn reads_c(k0: usize, beta: f32) -> bool {
+    !(k0 == 0 && beta == 0.0)
+}
+
+/// `matrixmultiply`'s store rule: what C becomes after a k-block, from the block's
+/// accumulators and C's current values `now` (read when [`reads_c`]): `acc` when there is
+/// nothing to read, `now·β + acc` after the first block, `now + acc` after later ones.
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn stored(acc: __m512, now: Option<__m512>, first_block: bool, betav: __m512) -> __m512 {
+    match now {
+        None => acc,
+        Some(cv) if first_block => _mm512_add_ps(_mm512_mul_ps(cv, betav), acc),
+        Some(cv) => _mm512_add_ps(cv, acc),
+    }
+}
+
 /// The narrow-C path: Aᵀ's columns (A's rows) sixteen to a vector, B's elements broadcast.
 /// `ops.b`'s columns are `csb` apart.
 ///
@@ -228,20 +248,15 @@ unsafe fn narrow_rows<const N: usize, const RV: usize>(
                 let idx = _mm512_mullo_epi32(rows, _mm512_set1_epi32(rsc as i32));
                 // SAFETY: column j of C.
                 let base = unsafe { c.add(j) };
-                let out = if k0 == 0 && beta == 0.0 {
-                    acc
-                } else {
+                let now = if reads_c(k0, beta) {
                     // SAFETY: the masked lanes address rows < m of column j.
-                    let cv = unsafe {
+                    Some(unsafe {
                         _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), mk, idx, base.cast())
-                    };
-                    let cv = if k0 == 0 {
-                        _mm512_mul_ps(cv, betav)
-                    } else {
-                        cv
-                    };
-                    _mm512_add_ps(cv, acc)
+                    })
+                } else {
+                    None
                 };
+                let out = stored(acc, now, k0 == 0, betav);
                 // SAFETY: as for the gather.
                 unsafe { _mm512_mask_i32scatter_ps::<4>(base.cast(), mk, idx, out) };
             }
@@ -456,17 +471,13 @@ unsafe fn rows<const RB: usize, const NV: usize>(r0: usize, ops: Operands) {
             for (v, &acc) in acc.iter().enumerate() {
                 // SAFETY: columns 16v.. of row r0 + i of C, masked to those < n.
                 let p = unsafe { c.offset((r0 + i) as isize * rsc + 16 * v as isize) };
-                let out = if k0 == 0 && beta == 0.0 {
-                    acc
+                let now = if reads_c(k0, beta) {
+                    // SAFETY: as for the store below.
+                    Some(unsafe { _mm512_maskz_loadu_ps(mask(v), p) })
                 } else {
-                    let cv = unsafe { _mm512_maskz_loadu_ps(mask(v), p) };
-                    let cv = if k0 == 0 {
-                        _mm512_mul_ps(cv, betav)
-                    } else {
-                        cv
-                    };
-                    _mm512_add_ps(cv, acc)
+                    None
                 };
+                let out = stored(acc, now, k0 == 0, betav);
                 unsafe { _mm512_mask_storeu_ps(p, mask(v), out) };
             }
         }
