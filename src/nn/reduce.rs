@@ -3,14 +3,16 @@
 //! Every reduction keeps eight partial sums, lane `i` taking elements `i, i+8, i+16, …` in
 //! order, combines them as `((a0+a4)+(a1+a5))+((a2+a6)+(a3+a7))` and then adds the remainder
 //! left to right. The generic versions are plain Rust; the `f32` versions compute exactly the
-//! same operations with explicit AVX intrinsics, four rows at a time.
+//! same operations with explicit AVX intrinsics, eight rows at a time (four for the sweep
+//! that keeps two sums per row). The first forward sweep also adds the bias (written back),
+//! and the backward pass's Σx and Σx·y share one sweep.
 //!
 //! # Why hand-written AVX
 //!
 //! Eight lanes are one AVX register, so a single row is one dependent chain of adds (one
 //! per four cycles); and LLVM's SLP vectoriser turns the eight-lane loop into 4-wide
-//! shuffles besides (measured: ~1 cycle per element). Interleaving four independent rows in
-//! explicit 8-wide registers hides the add latency without changing any row's order of
+//! shuffles besides (measured: ~1 cycle per element). Interleaving eight independent chains in
+//! explicit 8-wide registers keeps both adders busy without changing any row's order of
 //! operations, so results stay bit-identical to the generic code (a test pins this) and
 //! do not depend on how many rows a batch has.
 
@@ -114,7 +116,7 @@ pub(crate) fn sum_dot_rows_generic<T: Real>(
     }
 }
 
-/// `f32` [`Real::bias_sum_rows`]: AVX when the CPU has it (four rows interleaved).
+/// `f32` [`Real::bias_sum_rows`]: AVX when the CPU has it (eight rows interleaved).
 pub(crate) fn bias_sum_rows_f32(x: &mut [f32], n: usize, bias: &[f32], sums: &mut [f32]) {
     assert!(
         x.len() >= sums.len() * n && bias.len() >= n,
