@@ -31,6 +31,8 @@
 use std::arch::x86_64::*;
 use std::cell::RefCell;
 
+use super::simd::first_lanes;
+
 /// `matrixmultiply`'s k-block length for `f32` (`archparam::S_KC`).
 const KC: usize = 256;
 
@@ -41,10 +43,34 @@ const KC: usize = 256;
 const NARROW: usize = 8;
 
 thread_local! {
-    /// B repacked to rows of contiguous columns when its columns are strided.
+    /// An operand repacked row-major: B with strided columns, or Aᵀ for [`narrow`] (one
+    /// product packs at most one of them).
     static PACK: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
-    /// Aᵀ packed for [`narrow`] when A's rows are contiguous.
-    static PACK_A: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on the `rows × cols` matrix at `src` (strides `rs`, `cs`) copied row-major into
+/// this thread's packing buffer.
+///
+/// # Safety
+/// Every element of the matrix must be readable.
+unsafe fn with_packed(
+    rows: usize,
+    cols: usize,
+    src: *const f32,
+    rs: isize,
+    cs: isize,
+    f: impl FnOnce(*const f32),
+) {
+    PACK.with(|p| {
+        let mut p = p.borrow_mut();
+        if p.len() < rows * cols {
+            p.resize(rows * cols, 0.0);
+        }
+        let p = &mut p[..rows * cols];
+        // SAFETY: forwarded; `p` holds rows × cols.
+        unsafe { pack(rows, cols, src, rs, cs, p) };
+        f(p.as_ptr());
+    });
 }
 
 /// `C ← A·B + β·C` on raw strided storage if this path applies (AVX-512F, C row-major,
@@ -93,22 +119,17 @@ pub(crate) unsafe fn sgemm(
         // SAFETY: forwarded; B's rows are read with masked loads that stay inside them.
         unsafe { strips(m, ops) };
     } else {
-        PACK.with(|p| {
-            let mut p = p.borrow_mut();
-            if p.len() < k * n {
-                p.resize(k * n, 0.0);
-            }
-            let p = &mut p[..k * n];
-            // SAFETY: every (kk, j) read is an element of B; `p` holds k × n.
-            unsafe { pack(k, n, b, rsb, csb, p) };
-            let packed = Operands {
-                b: p.as_ptr(),
+        let run = |packed: *const f32| {
+            let ops = Operands {
+                b: packed,
                 rsb: n as isize,
                 ..ops
             };
             // SAFETY: the packed B is k × n, row stride n.
-            unsafe { strips(m, packed) };
-        });
+            unsafe { strips(m, ops) };
+        };
+        // SAFETY: every (kk, j) read is an element of B.
+        unsafe { with_packed(k, n, b, rsb, csb, run) };
     }
     true
 }
@@ -144,18 +165,10 @@ unsafe fn narrow(m: usize, ops: Operands, csb: isize) {
         // SAFETY: forwarded.
         return unsafe { narrow_dispatch(m, ops, ops.a, ops.csa, csb) };
     }
-    PACK_A.with(|p| {
-        let mut p = p.borrow_mut();
-        let k = ops.k;
-        if p.len() < k * m {
-            p.resize(k * m, 0.0);
-        }
-        let p = &mut p[..k * m];
-        // SAFETY: Aᵀ (k × m, element (p, i) at p·csa + i·rsa) lies inside A.
-        unsafe { pack(k, m, ops.a, ops.csa, ops.rsa, p) };
-        // SAFETY: the packed Aᵀ is k × m, row stride m.
-        unsafe { narrow_dispatch(m, ops, p.as_ptr(), m as isize, csb) };
-    });
+    // SAFETY: the packed Aᵀ is k × m, row stride m.
+    let run = |at: *const f32| unsafe { narrow_dispatch(m, ops, at, m as isize, csb) };
+    // SAFETY: Aᵀ (k × m, element (p, i) at p·csa + i·rsa) lies inside A.
+    unsafe { with_packed(ops.k, m, ops.a, ops.csa, ops.rsa, run) };
 }
 
 /// Picks [`narrow_rows`] for C's width: enough row vectors for eight independent chains.
@@ -203,16 +216,7 @@ unsafe fn narrow_rows<const N: usize, const RV: usize>(
         rsc,
         ..
     } = ops;
-    let mask = |v: usize| -> __mmask16 {
-        let lo = i0 + 16 * v;
-        if lo >= m {
-            0
-        } else if m - lo >= 16 {
-            0xffff
-        } else {
-            (1u16 << (m - lo)) - 1
-        }
-    };
+    let mask = |v: usize| -> __mmask16 { first_lanes(m.saturating_sub(i0 + 16 * v)) };
     let lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     let betav = _mm512_set1_ps(beta);
     for k0 in (0..k).step_by(KC) {
@@ -438,12 +442,7 @@ unsafe fn rows<const RB: usize, const NV: usize>(r0: usize, ops: Operands) {
         rsc,
     } = ops;
     // lanes of the last vector that hold columns < n
-    let tail = n - 16 * (NV - 1);
-    let last: __mmask16 = if tail >= 16 {
-        0xffff
-    } else {
-        (1u16 << tail) - 1
-    };
+    let last: __mmask16 = first_lanes(n - 16 * (NV - 1));
     let mask = |v: usize| if v + 1 == NV { last } else { 0xffff };
     let betav = _mm512_set1_ps(beta);
     for k0 in (0..k).step_by(KC) {

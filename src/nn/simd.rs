@@ -77,3 +77,14 @@ pub(crate) fn has_avx512() -> bool {
         && std::arch::is_x86_feature_detected!("avx512bw")
         && std::arch::is_x86_feature_detected!("avx512dq")
 }
+
+/// The mask of the first `min(count, 16)` lanes of a 16-lane vector: the part of a vector
+/// that lies inside a row, a column or a slice with `count` elements left.
+#[inline(always)]
+pub(crate) fn first_lanes(count: usize) -> u16 {
+    if count >= 16 {
+        0xffff
+    } else {
+        (1u16 << count) - 1
+    }
+}

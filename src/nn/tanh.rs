@@ -133,6 +133,7 @@ pub(crate) fn tanh_slice(x: &[f32], out: &mut [f32]) {
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
+    use super::super::simd::first_lanes;
     use super::{INV_LN2, LN2_HI, LN2_LO, Q};
     use std::arch::x86_64::*;
 
@@ -143,11 +144,7 @@ mod avx512 {
         let n = x.len();
         let mut i = 0;
         while i < n {
-            let m: __mmask16 = if n - i >= 16 {
-                0xffff
-            } else {
-                (1u16 << (n - i)) - 1
-            };
+            let m: __mmask16 = first_lanes(n - i);
             // SAFETY: the masked lanes are i..min(i + 16, n), inside both slices.
             unsafe {
                 let v = _mm512_maskz_loadu_ps(m, x.as_ptr().add(i));
