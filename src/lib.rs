@@ -15,3 +15,8 @@ pub mod nn;
 pub mod report;
 pub mod spec;
 pub mod store;
+
+/// Cache-line-aligned buffers for the whole process, so the kernels' vector accesses never
+/// straddle two lines (see [`nn::alloc`]).
+#[global_allocator]
+static ALLOCATOR: nn::alloc::CacheLineAligned = nn::alloc::CacheLineAligned;

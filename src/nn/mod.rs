@@ -8,6 +8,7 @@
 //! allocate nothing of their own: they run in workspaces preallocated for a batch size.
 mod actor;
 mod adam;
+pub mod alloc;
 mod critic;
 mod dense;
 pub mod gemm;
