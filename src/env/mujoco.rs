@@ -168,17 +168,22 @@ impl Sim {
     }
 
     /// gym's `do_simulation`: writes `ctrl` to `data.ctrl` unclamped (MuJoCo clamps only the
-    /// force it derives from it), runs `frame_skip` `mj_step`s, then `mj_rnePostConstraint`.
+    /// force it derives from it), runs `frame_skip` `mj_step`s, then `mj_rnePostConstraint`
+    /// for the robots whose rules read contact forces.
     ///
     /// MuJoCo 1.5 (gym v2's engine) computed `cacc`, `cfrc_int` and `cfrc_ext` inside every
     /// step; MuJoCo >= 2 only does so when a sensor needs them, which left gym's contact
-    /// forces all zero. The explicit call restores them, as gymnasium does.
+    /// forces all zero. The explicit call restores them, as gymnasium does. Nothing else
+    /// reads them, and the next step does not depend on them, so Walker2d and HalfCheetah
+    /// skip the call.
     pub fn do_simulation(&mut self, ctrl: &[f64]) {
         self.data.ctrl_mut().copy_from_slice(ctrl);
         for _ in 0..self.robot.frame_skip() {
             self.data.step();
         }
-        self.data.rne_post_constraint();
+        if self.robot.reads_contact_forces() {
+            self.data.rne_post_constraint();
+        }
     }
 
     /// Length of [`Sim::save_physics`]' output.

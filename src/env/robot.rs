@@ -110,6 +110,13 @@ impl Robot {
         }
     }
 
+    /// Whether the v2 rules read the contact forces `cfrc_ext` (Ant and Humanoid observe
+    /// them; Ant's and Humanoid's rewards charge for them), which MuJoCo >= 2 computes only
+    /// on request.
+    pub fn reads_contact_forces(self) -> bool {
+        matches!(self, Robot::Ant | Robot::Humanoid)
+    }
+
     /// Names of the joints the actuators drive, in MuJoCo actuator order; checked against the
     /// loaded model (Walker2d and Ant actuators have no names of their own).
     pub fn actuator_names(self) -> &'static [&'static str] {
