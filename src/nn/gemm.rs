@@ -94,6 +94,23 @@ pub trait Real:
     fn sum_dot_rows(x: &[Self], y: &[Self], n: usize, sums: &mut [Self], dots: &mut [Self]) {
         super::reduce::sum_dot_rows_generic(x, y, n, sums, dots)
     }
+    /// Layer norm's last forward sweep over the rows of `x` (width `n`, contiguous), row `i`
+    /// going to row `r0 + i` of `h`: `x̂ = (x − mean[i])·rstd[i]` written back into `x`,
+    /// then `h = relu(γ·x̂ + β)`. `f32` overrides it with an AVX-512 kernel of the same bits.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn ln_normalize_rows(
+        x: &mut [Self],
+        n: usize,
+        mean: &[Self],
+        rstd: &[Self],
+        gamma: &[Self],
+        beta: &[Self],
+        h: &mut MatMut<'_, Self>,
+        r0: usize,
+    ) {
+        super::layer_norm::normalize_rows_generic(x, n, mean, rstd, gamma, beta, h, r0)
+    }
     /// `C ← α·A·B + β·C` on raw strided storage (`matrixmultiply::{s,d}gemm`).
     ///
     /// # Safety
@@ -152,6 +169,19 @@ impl Real for f32 {
     #[inline(always)]
     fn sum_dot_rows(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
         super::reduce::sum_dot_rows_f32(x, y, n, sums, dots)
+    }
+    #[inline(always)]
+    fn ln_normalize_rows(
+        x: &mut [f32],
+        n: usize,
+        mean: &[f32],
+        rstd: &[f32],
+        gamma: &[f32],
+        beta: &[f32],
+        h: &mut MatMut<'_, f32>,
+        r0: usize,
+    ) {
+        super::layer_norm::normalize_rows_f32(x, n, mean, rstd, gamma, beta, h, r0)
     }
     #[inline(always)]
     unsafe fn gemm_raw(

@@ -82,14 +82,122 @@ fn forward_impl<T: Real>(
             *m *= inv_n;
         }
         T::sq_dev_rows(block, n, &mean[..q], &mut var[..q]);
-        for (i, z) in block.chunks_exact_mut(n).enumerate() {
-            let (m, rs) = (mean[i], T::ONE / (var[i] * inv_n + eps).sqrt());
-            rstd[r0 + i] = rs;
-            let out = h.row_mut(r0 + i);
-            for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
-                let xh = (*z - m) * rs;
-                *z = xh;
-                *o = (g * xh + b).relu();
+        let rs = &mut rstd[r0..r0 + q];
+        for (rs, &v) in rs.iter_mut().zip(&var[..q]) {
+            *rs = T::ONE / (v * inv_n + eps).sqrt();
+        }
+        T::ln_normalize_rows(block, n, &mean[..q], rs, gamma, beta, &mut h, r0);
+    }
+}
+
+/// Generic [`Real::ln_normalize_rows`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn normalize_rows_generic<T: Real>(
+    x: &mut [T],
+    n: usize,
+    mean: &[T],
+    rstd: &[T],
+    gamma: &[T],
+    beta: &[T],
+    h: &mut MatMut<'_, T>,
+    r0: usize,
+) {
+    for (i, z) in x.chunks_exact_mut(n).enumerate() {
+        let (m, rs) = (mean[i], rstd[i]);
+        let out = h.row_mut(r0 + i);
+        for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
+            let xh = (*z - m) * rs;
+            *z = xh;
+            *o = (g * xh + b).relu();
+        }
+    }
+}
+
+/// `f32` [`Real::ln_normalize_rows`]: sixteen lanes with explicit AVX-512 where the CPU has
+/// it. The compiled generic loop spent ~55 cycles on a 128-wide row (runtime alias checks
+/// and a scalar tail per row), twice what the same operations take written out.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn normalize_rows_f32(
+    x: &mut [f32],
+    n: usize,
+    mean: &[f32],
+    rstd: &[f32],
+    gamma: &[f32],
+    beta: &[f32],
+    h: &mut MatMut<'_, f32>,
+    r0: usize,
+) {
+    let rows = mean.len();
+    assert!(
+        x.len() >= rows * n && rstd.len() >= rows && gamma.len() >= n && beta.len() >= n,
+        "ln_normalize_rows: lengths"
+    );
+    assert!(
+        h.cols() == n && r0 + rows <= h.rows(),
+        "ln_normalize_rows: output"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::has_avx512() {
+        // SAFETY: the CPU has AVX-512F; lengths were checked above.
+        return unsafe { avx512::normalize_rows(x, n, mean, rstd, gamma, beta, h, r0) };
+    }
+    normalize_rows_generic(x, n, mean, rstd, gamma, beta, h, r0)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::MatMut;
+    use crate::nn::simd::first_lanes;
+    use std::arch::x86_64::*;
+
+    /// [`super::normalize_rows_generic`] sixteen columns at a time, the same operations per
+    /// element: `(x − m)·rs`, then `γ·x̂ + β` (no fused multiply-add) and `max(y, +0)`,
+    /// which returns +0 for NaN and ±0 exactly as `relu` does.
+    ///
+    /// # Safety
+    /// AVX-512F; `x` holds `mean.len()` rows of `n`, `rstd`, `gamma`, `beta` are long
+    /// enough, rows `r0..r0 + mean.len()` of `h` exist and have `n` columns.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn normalize_rows(
+        x: &mut [f32],
+        n: usize,
+        mean: &[f32],
+        rstd: &[f32],
+        gamma: &[f32],
+        beta: &[f32],
+        h: &mut MatMut<'_, f32>,
+        r0: usize,
+    ) {
+        let zero = _mm512_setzero_ps();
+        for (i, z) in x.chunks_exact_mut(n).take(mean.len()).enumerate() {
+            let (m, rs) = (_mm512_set1_ps(mean[i]), _mm512_set1_ps(rstd[i]));
+            let (z, out) = (z.as_mut_ptr(), h.row_mut(r0 + i).as_mut_ptr());
+            let full = n / 16 * 16;
+            for j in (0..full).step_by(16) {
+                // SAFETY: columns j..j + 16 < n of this row, of γ and of β.
+                unsafe {
+                    let xh = _mm512_mul_ps(_mm512_sub_ps(_mm512_loadu_ps(z.add(j)), m), rs);
+                    _mm512_storeu_ps(z.add(j), xh);
+                    let g = _mm512_loadu_ps(gamma.as_ptr().add(j));
+                    let b = _mm512_loadu_ps(beta.as_ptr().add(j));
+                    let y = _mm512_add_ps(_mm512_mul_ps(g, xh), b);
+                    _mm512_storeu_ps(out.add(j), _mm512_max_ps(y, zero));
+                }
+            }
+            if full < n {
+                let (j, mk) = (full, first_lanes(n - full));
+                // SAFETY: columns j.. masked to those < n of this row, of γ and of β.
+                unsafe {
+                    let xh =
+                        _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(mk, z.add(j)), m), rs);
+                    _mm512_mask_storeu_ps(z.add(j), mk, xh);
+                    let g = _mm512_maskz_loadu_ps(mk, gamma.as_ptr().add(j));
+                    let b = _mm512_maskz_loadu_ps(mk, beta.as_ptr().add(j));
+                    let y = _mm512_add_ps(_mm512_mul_ps(g, xh), b);
+                    _mm512_mask_storeu_ps(out.add(j), mk, _mm512_max_ps(y, zero));
+                }
             }
         }
     }
@@ -225,6 +333,38 @@ mod tests {
             (pre, h, d, db, dg, dbeta)
         };
         assert_eq!(run(true), run(false));
+    }
+
+    #[test]
+    fn vector_normalize_sweep_matches_the_generic_one_bit_for_bit() {
+        // Widths with and without a partial last vector; values that hit relu's edge cases
+        // (±0 and NaN after the affine map) besides ordinary ones.
+        for n in [1usize, 5, 16, 37, 64, 128] {
+            let rows = 9;
+            let specials = [0.0f32, -0.0, f32::NAN, 1e-30, -3.5];
+            let x: Vec<f32> = (0..rows * n)
+                .map(|i| match i % 11 {
+                    0..=4 => specials[i % 11],
+                    _ => ((i * 7919) % 1013) as f32 / 97.0 - 5.0,
+                })
+                .collect();
+            let mean: Vec<f32> = (0..rows).map(|r| [0.0, -0.0, 0.3][r % 3]).collect();
+            let rstd: Vec<f32> = (0..rows).map(|r| 0.5 + r as f32 * 0.25).collect();
+            let gamma: Vec<f32> = (0..n).map(|i| [1.0, -1.0, 0.0, 2.5][i % 4]).collect();
+            let beta: Vec<f32> = (0..n).map(|i| [0.0, -0.0, 0.1][i % 3]).collect();
+            let run = |vector: bool| {
+                let (mut xv, mut h) = (x.clone(), vec![7.0f32; (rows + 1) * n]);
+                let mut hv = MatMut::new(&mut h, rows + 1, n);
+                if vector {
+                    normalize_rows_f32(&mut xv, n, &mean, &rstd, &gamma, &beta, &mut hv, 1);
+                } else {
+                    normalize_rows_generic(&mut xv, n, &mean, &rstd, &gamma, &beta, &mut hv, 1);
+                }
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                (bits(&xv), bits(&h))
+            };
+            assert_eq!(run(true), run(false), "width {n}");
+        }
     }
 
     #[test]
