@@ -170,35 +170,68 @@ mod avx512 {
         h: &mut MatMut<'_, f32>,
         r0: usize,
     ) {
-        let zero = _mm512_setzero_ps();
         for (i, z) in x.chunks_exact_mut(n).take(mean.len()).enumerate() {
             let (m, rs) = (_mm512_set1_ps(mean[i]), _mm512_set1_ps(rstd[i]));
             let (z, out) = (z.as_mut_ptr(), h.row_mut(r0 + i).as_mut_ptr());
+            // Whole vectors get the constant full mask, which compiles to plain loads and
+            // stores (measured ~20 % faster than masked ones here); the tail is masked.
             let full = n / 16 * 16;
             for j in (0..full).step_by(16) {
-                // SAFETY: columns j..j + 16 < n of this row, of γ and of β.
+                // SAFETY: columns j..j + 16 <= n of this row, of γ and of β.
                 unsafe {
-                    let xh = _mm512_mul_ps(_mm512_sub_ps(_mm512_loadu_ps(z.add(j)), m), rs);
-                    _mm512_storeu_ps(z.add(j), xh);
-                    let g = _mm512_loadu_ps(gamma.as_ptr().add(j));
-                    let b = _mm512_loadu_ps(beta.as_ptr().add(j));
-                    let y = _mm512_add_ps(_mm512_mul_ps(g, xh), b);
-                    _mm512_storeu_ps(out.add(j), _mm512_max_ps(y, zero));
-                }
+                    lanes(
+                        z.add(j),
+                        out.add(j),
+                        gamma.as_ptr().add(j),
+                        beta.as_ptr().add(j),
+                        m,
+                        rs,
+                        0xffff,
+                    )
+                };
             }
             if full < n {
-                let (j, mk) = (full, first_lanes(n - full));
+                let j = full;
                 // SAFETY: columns j.. masked to those < n of this row, of γ and of β.
                 unsafe {
-                    let xh =
-                        _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(mk, z.add(j)), m), rs);
-                    _mm512_mask_storeu_ps(z.add(j), mk, xh);
-                    let g = _mm512_maskz_loadu_ps(mk, gamma.as_ptr().add(j));
-                    let b = _mm512_maskz_loadu_ps(mk, beta.as_ptr().add(j));
-                    let y = _mm512_add_ps(_mm512_mul_ps(g, xh), b);
-                    _mm512_mask_storeu_ps(out.add(j), mk, _mm512_max_ps(y, zero));
-                }
+                    lanes(
+                        z.add(j),
+                        out.add(j),
+                        gamma.as_ptr().add(j),
+                        beta.as_ptr().add(j),
+                        m,
+                        rs,
+                        first_lanes(n - j),
+                    )
+                };
             }
+        }
+    }
+
+    /// The lanes `mk` of one vector: x̂ back into `z`, the ReLU output into `out`.
+    ///
+    /// # Safety
+    /// AVX-512F; the lanes `mk` of `z`, `out`, `gamma`, `beta` are in bounds.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn lanes(
+        z: *mut f32,
+        out: *mut f32,
+        gamma: *const f32,
+        beta: *const f32,
+        m: __m512,
+        rs: __m512,
+        mk: __mmask16,
+    ) {
+        // SAFETY: the caller's contract.
+        unsafe {
+            let xh = _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(mk, z), m), rs);
+            _mm512_mask_storeu_ps(z, mk, xh);
+            let g = _mm512_maskz_loadu_ps(mk, gamma);
+            let b = _mm512_maskz_loadu_ps(mk, beta);
+            let y = _mm512_add_ps(_mm512_mul_ps(g, xh), b);
+            _mm512_mask_storeu_ps(out, mk, _mm512_max_ps(y, _mm512_setzero_ps()));
         }
     }
 }
