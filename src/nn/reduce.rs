@@ -123,9 +123,15 @@ pub(crate) fn bias_sum_rows_f32(x: &mut [f32], n: usize, bias: &[f32], sums: &mu
         "bias_sum_rows: lengths"
     );
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX; lengths were checked above.
-        return unsafe { avx::rows(Op::BiasSum(bias), x.as_mut_ptr(), n, sums, &mut []) };
+    {
+        if super::simd::has_avx512() {
+            // SAFETY: the CPU has AVX-512F; lengths were checked above.
+            return unsafe { avx::bias_sum_rows_512(x.as_mut_ptr(), n, bias, sums) };
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX; lengths were checked above.
+            return unsafe { avx::rows(Op::BiasSum(bias), x.as_mut_ptr(), n, sums, &mut []) };
+        }
     }
     bias_sum_rows_generic(x, n, bias, sums)
 }
@@ -208,6 +214,79 @@ mod avx {
         while r < rows {
             unsafe { block::<1>(op, x, n, r, out, out2) };
             r += 1;
+        }
+    }
+
+    /// [`Op::BiasSum`] with sixteen-lane loads, bias adds and stores: the eight-lane sums take
+    /// each vector's low half, then its high half, the same chunks in the same order. The
+    /// eight-lane version was bound by its stores, twice as many.
+    ///
+    /// # Safety
+    /// AVX-512F; `x` holds `sums.len()` rows of `n`, `bias` has `n` entries.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn bias_sum_rows_512(x: *mut f32, n: usize, bias: &[f32], sums: &mut [f32]) {
+        let rows = sums.len();
+        let mut r = 0;
+        while r + 8 <= rows {
+            // SAFETY: rows r..r + 8 exist.
+            unsafe { bias_sum_block_512::<8>(x, n, bias, r, sums) };
+            r += 8;
+        }
+        while r < rows {
+            // SAFETY: row r exists.
+            unsafe { bias_sum_block_512::<1>(x, n, bias, r, sums) };
+            r += 1;
+        }
+    }
+
+    /// Rows `r..r + Q` of [`bias_sum_rows_512`].
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn bias_sum_block_512<const Q: usize>(
+        x: *mut f32,
+        n: usize,
+        bias: &[f32],
+        r: usize,
+        sums: &mut [f32],
+    ) {
+        let (full16, full8) = (n / 16 * 16, n / 8 * 8);
+        let mut acc = [_mm256_setzero_ps(); Q];
+        let mut j = 0;
+        while j < full16 {
+            // SAFETY: columns j..j + 16 <= n of the bias and of rows r..r + Q.
+            unsafe {
+                let bv = _mm512_loadu_ps(bias.as_ptr().add(j));
+                for (i, acc) in acc.iter_mut().enumerate() {
+                    let p = x.add((r + i) * n + j);
+                    let z = _mm512_add_ps(_mm512_loadu_ps(p), bv);
+                    _mm512_storeu_ps(p, z);
+                    let high = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(z)));
+                    *acc = _mm256_add_ps(_mm256_add_ps(*acc, _mm512_castps512_ps256(z)), high);
+                }
+            }
+            j += 16;
+        }
+        if j < full8 {
+            // SAFETY: columns j..j + 8 <= n, as above.
+            unsafe {
+                let bv = _mm256_loadu_ps(bias.as_ptr().add(j));
+                for (i, acc) in acc.iter_mut().enumerate() {
+                    let p = x.add((r + i) * n + j);
+                    let z = _mm256_add_ps(_mm256_loadu_ps(p), bv);
+                    _mm256_storeu_ps(p, z);
+                    *acc = _mm256_add_ps(*acc, z);
+                }
+            }
+        }
+        for (i, &acc) in acc.iter().enumerate() {
+            let mut s = combine8(acc);
+            for (jj, &b) in bias.iter().enumerate().take(n).skip(full8) {
+                // SAFETY: element jj < n of row r + i.
+                let v = unsafe { &mut *x.add((r + i) * n + jj) };
+                *v += b;
+                s += *v;
+            }
+            sums[r + i] = s;
         }
     }
 
@@ -333,7 +412,7 @@ mod tests {
     #[test]
     fn f32_kernels_match_the_generic_order_bit_for_bit() {
         // widths with and without a remainder, row counts with and without a partial group
-        for n in [2, 7, 8, 29, 64, 128] {
+        for n in [2, 7, 8, 24, 29, 40, 64, 128] {
             for rows in [1, 3, 4, 5, 9] {
                 let x = data(rows * n, n);
                 let y = data(rows * n, n + 1);
