@@ -31,6 +31,8 @@ use std::fmt::Debug;
 use std::iter::Sum;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
+use super::layer_norm::RowScale;
+
 /// A floating-point scalar the networks can run in: `f32` for training (the original ran TF
 /// float32), `f64` for gradient checks.
 pub trait Real:
@@ -98,18 +100,14 @@ pub trait Real:
     /// going to row `r0 + i` of `h`: `x̂ = (x − mean[i])·rstd[i]` written back into `x`,
     /// then `h = relu(γ·x̂ + β)`. `f32` overrides it with an AVX-512 kernel of the same bits.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     fn ln_normalize_rows(
         x: &mut [Self],
         n: usize,
-        mean: &[Self],
-        rstd: &[Self],
-        gamma: &[Self],
-        beta: &[Self],
+        s: RowScale<'_, Self>,
         h: &mut MatMut<'_, Self>,
         r0: usize,
     ) {
-        super::layer_norm::normalize_rows_generic(x, n, mean, rstd, gamma, beta, h, r0)
+        super::layer_norm::normalize_rows_generic(x, n, s, h, r0)
     }
     /// `C ← α·A·B + β·C` on raw strided storage (`matrixmultiply::{s,d}gemm`).
     ///
@@ -174,14 +172,11 @@ impl Real for f32 {
     fn ln_normalize_rows(
         x: &mut [f32],
         n: usize,
-        mean: &[f32],
-        rstd: &[f32],
-        gamma: &[f32],
-        beta: &[f32],
+        s: RowScale<'_, f32>,
         h: &mut MatMut<'_, f32>,
         r0: usize,
     ) {
-        super::layer_norm::normalize_rows_f32(x, n, mean, rstd, gamma, beta, h, r0)
+        super::layer_norm::normalize_rows_f32(x, n, s, h, r0)
     }
     #[inline(always)]
     unsafe fn gemm_raw(

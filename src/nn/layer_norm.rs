@@ -86,27 +86,43 @@ fn forward_impl<T: Real>(
         for (rs, &v) in rs.iter_mut().zip(&var[..q]) {
             *rs = T::ONE / (v * inv_n + eps).sqrt();
         }
-        T::ln_normalize_rows(block, n, &mean[..q], rs, gamma, beta, &mut h, r0);
+        let scale = RowScale {
+            mean: &mean[..q],
+            rstd: rs,
+            gamma,
+            beta,
+        };
+        T::ln_normalize_rows(block, n, scale, &mut h, r0);
     }
+}
+
+/// What layer norm's normalize sweep applies to a block of rows: each row's statistics
+/// and each column's gain and bias.
+#[derive(Clone, Copy, Debug)]
+pub struct RowScale<'a, T> {
+    /// The rows' means.
+    pub mean: &'a [T],
+    /// The rows' `1/sqrt(var + ε)`.
+    pub rstd: &'a [T],
+    /// γ, one per column.
+    pub gamma: &'a [T],
+    /// β, one per column.
+    pub beta: &'a [T],
 }
 
 /// Generic [`Real::ln_normalize_rows`].
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn normalize_rows_generic<T: Real>(
     x: &mut [T],
     n: usize,
-    mean: &[T],
-    rstd: &[T],
-    gamma: &[T],
-    beta: &[T],
+    s: RowScale<'_, T>,
     h: &mut MatMut<'_, T>,
     r0: usize,
 ) {
     for (i, z) in x.chunks_exact_mut(n).enumerate() {
-        let (m, rs) = (mean[i], rstd[i]);
+        let (m, rs) = (s.mean[i], s.rstd[i]);
         let out = h.row_mut(r0 + i);
-        for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
+        for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(s.gamma).zip(s.beta) {
             let xh = (*z - m) * rs;
             *z = xh;
             *o = (g * xh + b).relu();
@@ -117,20 +133,16 @@ pub(crate) fn normalize_rows_generic<T: Real>(
 /// `f32` [`Real::ln_normalize_rows`]: sixteen lanes with explicit AVX-512 where the CPU has
 /// it. The compiled generic loop spent ~55 cycles on a 128-wide row (runtime alias checks
 /// and a scalar tail per row), twice what the same operations take written out.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn normalize_rows_f32(
     x: &mut [f32],
     n: usize,
-    mean: &[f32],
-    rstd: &[f32],
-    gamma: &[f32],
-    beta: &[f32],
+    s: RowScale<'_, f32>,
     h: &mut MatMut<'_, f32>,
     r0: usize,
 ) {
-    let rows = mean.len();
+    let rows = s.mean.len();
     assert!(
-        x.len() >= rows * n && rstd.len() >= rows && gamma.len() >= n && beta.len() >= n,
+        x.len() >= rows * n && s.rstd.len() >= rows && s.gamma.len() >= n && s.beta.len() >= n,
         "ln_normalize_rows: lengths"
     );
     assert!(
@@ -140,14 +152,14 @@ pub(crate) fn normalize_rows_f32(
     #[cfg(target_arch = "x86_64")]
     if super::simd::has_avx512() {
         // SAFETY: the CPU has AVX-512F; lengths were checked above.
-        return unsafe { avx512::normalize_rows(x, n, mean, rstd, gamma, beta, h, r0) };
+        return unsafe { avx512::normalize_rows(x, n, s, h, r0) };
     }
-    normalize_rows_generic(x, n, mean, rstd, gamma, beta, h, r0)
+    normalize_rows_generic(x, n, s, h, r0)
 }
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::MatMut;
+    use super::{MatMut, RowScale};
     use crate::nn::simd::first_lanes;
     use std::arch::x86_64::*;
 
@@ -156,22 +168,19 @@ mod avx512 {
     /// which returns +0 for NaN and ±0 exactly as `relu` does.
     ///
     /// # Safety
-    /// AVX-512F; `x` holds `mean.len()` rows of `n`, `rstd`, `gamma`, `beta` are long
-    /// enough, rows `r0..r0 + mean.len()` of `h` exist and have `n` columns.
+    /// AVX-512F; `x` holds `s.mean.len()` rows of `n`, the other slices of `s` are long
+    /// enough, rows `r0..r0 + s.mean.len()` of `h` exist and have `n` columns.
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn normalize_rows(
         x: &mut [f32],
         n: usize,
-        mean: &[f32],
-        rstd: &[f32],
-        gamma: &[f32],
-        beta: &[f32],
+        s: RowScale<'_, f32>,
         h: &mut MatMut<'_, f32>,
         r0: usize,
     ) {
-        for (i, z) in x.chunks_exact_mut(n).take(mean.len()).enumerate() {
-            let (m, rs) = (_mm512_set1_ps(mean[i]), _mm512_set1_ps(rstd[i]));
+        let (gamma, beta) = (s.gamma, s.beta);
+        for (i, z) in x.chunks_exact_mut(n).take(s.mean.len()).enumerate() {
+            let (m, rs) = (_mm512_set1_ps(s.mean[i]), _mm512_set1_ps(s.rstd[i]));
             let (z, out) = (z.as_mut_ptr(), h.row_mut(r0 + i).as_mut_ptr());
             // Whole vectors get the constant full mask, which compiles to plain loads and
             // stores (measured ~20 % faster than masked ones here); the tail is masked.
@@ -388,10 +397,16 @@ mod tests {
             let run = |vector: bool| {
                 let (mut xv, mut h) = (x.clone(), vec![7.0f32; (rows + 1) * n]);
                 let mut hv = MatMut::new(&mut h, rows + 1, n);
+                let s = RowScale {
+                    mean: &mean,
+                    rstd: &rstd,
+                    gamma: &gamma,
+                    beta: &beta,
+                };
                 if vector {
-                    normalize_rows_f32(&mut xv, n, &mean, &rstd, &gamma, &beta, &mut hv, 1);
+                    normalize_rows_f32(&mut xv, n, s, &mut hv, 1);
                 } else {
-                    normalize_rows_generic(&mut xv, n, &mean, &rstd, &gamma, &beta, &mut hv, 1);
+                    normalize_rows_generic(&mut xv, n, s, &mut hv, 1);
                 }
                 let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
                 (bits(&xv), bits(&h))
