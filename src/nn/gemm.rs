@@ -31,8 +31,6 @@ use std::fmt::Debug;
 use std::iter::Sum;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-use super::layer_norm::RowScale;
-
 /// A floating-point scalar the networks can run in: `f32` for training (the original ran TF
 /// float32), `f64` for gradient checks.
 pub trait Real:
@@ -96,19 +94,6 @@ pub trait Real:
     fn sum_dot_rows(x: &[Self], y: &[Self], n: usize, sums: &mut [Self], dots: &mut [Self]) {
         super::reduce::sum_dot_rows_generic(x, y, n, sums, dots)
     }
-    /// Layer norm's last forward sweep over the rows of `x` (width `n`, contiguous), row `i`
-    /// going to row `r0 + i` of `h`: `x̂ = (x − mean[i])·rstd[i]` written back into `x`,
-    /// then `h = relu(γ·x̂ + β)`. `f32` overrides it with an AVX-512 kernel of the same bits.
-    #[inline(always)]
-    fn ln_normalize_rows(
-        x: &mut [Self],
-        n: usize,
-        s: RowScale<'_, Self>,
-        h: &mut MatMut<'_, Self>,
-        r0: usize,
-    ) {
-        super::layer_norm::normalize_rows_generic(x, n, s, h, r0)
-    }
     /// `C ← α·A·B + β·C` on raw strided storage (`matrixmultiply::{s,d}gemm`).
     ///
     /// # Safety
@@ -167,16 +152,6 @@ impl Real for f32 {
     #[inline(always)]
     fn sum_dot_rows(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
         super::reduce::sum_dot_rows_f32(x, y, n, sums, dots)
-    }
-    #[inline(always)]
-    fn ln_normalize_rows(
-        x: &mut [f32],
-        n: usize,
-        s: RowScale<'_, f32>,
-        h: &mut MatMut<'_, f32>,
-        r0: usize,
-    ) {
-        super::layer_norm::normalize_rows_f32(x, n, s, h, r0)
     }
     #[inline(always)]
     unsafe fn gemm_raw(

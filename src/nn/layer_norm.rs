@@ -82,165 +82,15 @@ fn forward_impl<T: Real>(
             *m *= inv_n;
         }
         T::sq_dev_rows(block, n, &mean[..q], &mut var[..q]);
-        let rs = &mut rstd[r0..r0 + q];
-        for (rs, &v) in rs.iter_mut().zip(&var[..q]) {
-            *rs = T::ONE / (v * inv_n + eps).sqrt();
-        }
-        let scale = RowScale {
-            mean: &mean[..q],
-            rstd: rs,
-            gamma,
-            beta,
-        };
-        T::ln_normalize_rows(block, n, scale, &mut h, r0);
-    }
-}
-
-/// What layer norm's normalize sweep applies to a block of rows: each row's statistics
-/// and each column's gain and bias.
-#[derive(Clone, Copy, Debug)]
-pub struct RowScale<'a, T> {
-    /// The rows' means.
-    pub mean: &'a [T],
-    /// The rows' `1/sqrt(var + ε)`.
-    pub rstd: &'a [T],
-    /// γ, one per column.
-    pub gamma: &'a [T],
-    /// β, one per column.
-    pub beta: &'a [T],
-}
-
-/// Generic [`Real::ln_normalize_rows`].
-#[inline(always)]
-pub(crate) fn normalize_rows_generic<T: Real>(
-    x: &mut [T],
-    n: usize,
-    s: RowScale<'_, T>,
-    h: &mut MatMut<'_, T>,
-    r0: usize,
-) {
-    for (i, z) in x.chunks_exact_mut(n).enumerate() {
-        let (m, rs) = (s.mean[i], s.rstd[i]);
-        let out = h.row_mut(r0 + i);
-        for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(s.gamma).zip(s.beta) {
-            let xh = (*z - m) * rs;
-            *z = xh;
-            *o = (g * xh + b).relu();
-        }
-    }
-}
-
-/// `f32` [`Real::ln_normalize_rows`]: sixteen lanes with explicit AVX-512 where the CPU has
-/// it. The compiled generic loop spent ~55 cycles on a 128-wide row (runtime alias checks
-/// and a scalar tail per row), twice what the same operations take written out.
-pub(crate) fn normalize_rows_f32(
-    x: &mut [f32],
-    n: usize,
-    s: RowScale<'_, f32>,
-    h: &mut MatMut<'_, f32>,
-    r0: usize,
-) {
-    let rows = s.mean.len();
-    assert!(
-        x.len() >= rows * n && s.rstd.len() >= rows && s.gamma.len() >= n && s.beta.len() >= n,
-        "ln_normalize_rows: lengths"
-    );
-    assert!(
-        h.cols() == n && r0 + rows <= h.rows(),
-        "ln_normalize_rows: output"
-    );
-    #[cfg(target_arch = "x86_64")]
-    if super::simd::has_avx512() {
-        // SAFETY: the CPU has AVX-512F; lengths were checked above.
-        return unsafe { avx512::normalize_rows(x, n, s, h, r0) };
-    }
-    normalize_rows_generic(x, n, s, h, r0)
-}
-
-#[cfg(target_arch = "x86_64")]
-mod avx512 {
-    use super::{MatMut, RowScale};
-    use crate::nn::simd::first_lanes;
-    use std::arch::x86_64::*;
-
-    /// [`super::normalize_rows_generic`] sixteen columns at a time, the same operations per
-    /// element: `(x − m)·rs`, then `γ·x̂ + β` (no fused multiply-add) and `max(y, +0)`,
-    /// which returns +0 for NaN and ±0 exactly as `relu` does.
-    ///
-    /// # Safety
-    /// AVX-512F; `x` holds `s.mean.len()` rows of `n`, the other slices of `s` are long
-    /// enough, rows `r0..r0 + s.mean.len()` of `h` exist and have `n` columns.
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn normalize_rows(
-        x: &mut [f32],
-        n: usize,
-        s: RowScale<'_, f32>,
-        h: &mut MatMut<'_, f32>,
-        r0: usize,
-    ) {
-        let (gamma, beta) = (s.gamma, s.beta);
-        for (i, z) in x.chunks_exact_mut(n).take(s.mean.len()).enumerate() {
-            let (m, rs) = (_mm512_set1_ps(s.mean[i]), _mm512_set1_ps(s.rstd[i]));
-            let (z, out) = (z.as_mut_ptr(), h.row_mut(r0 + i).as_mut_ptr());
-            // Whole vectors get the constant full mask, which compiles to plain loads and
-            // stores (measured ~20 % faster than masked ones here); the tail is masked.
-            let full = n / 16 * 16;
-            for j in (0..full).step_by(16) {
-                // SAFETY: columns j..j + 16 <= n of this row, of γ and of β.
-                unsafe {
-                    lanes(
-                        z.add(j),
-                        out.add(j),
-                        gamma.as_ptr().add(j),
-                        beta.as_ptr().add(j),
-                        m,
-                        rs,
-                        0xffff,
-                    )
-                };
+        for (i, z) in block.chunks_exact_mut(n).enumerate() {
+            let (m, rs) = (mean[i], T::ONE / (var[i] * inv_n + eps).sqrt());
+            rstd[r0 + i] = rs;
+            let out = h.row_mut(r0 + i);
+            for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
+                let xh = (*z - m) * rs;
+                *z = xh;
+                *o = (g * xh + b).relu();
             }
-            if full < n {
-                let j = full;
-                // SAFETY: columns j.. masked to those < n of this row, of γ and of β.
-                unsafe {
-                    lanes(
-                        z.add(j),
-                        out.add(j),
-                        gamma.as_ptr().add(j),
-                        beta.as_ptr().add(j),
-                        m,
-                        rs,
-                        first_lanes(n - j),
-                    )
-                };
-            }
-        }
-    }
-
-    /// The lanes `mk` of one vector: x̂ back into `z`, the ReLU output into `out`.
-    ///
-    /// # Safety
-    /// AVX-512F; the lanes `mk` of `z`, `out`, `gamma`, `beta` are in bounds.
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn lanes(
-        z: *mut f32,
-        out: *mut f32,
-        gamma: *const f32,
-        beta: *const f32,
-        m: __m512,
-        rs: __m512,
-        mk: __mmask16,
-    ) {
-        // SAFETY: the caller's contract.
-        unsafe {
-            let xh = _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(mk, z), m), rs);
-            _mm512_mask_storeu_ps(z, mk, xh);
-            let g = _mm512_maskz_loadu_ps(mk, gamma);
-            let b = _mm512_maskz_loadu_ps(mk, beta);
-            let y = _mm512_add_ps(_mm512_mul_ps(g, xh), b);
-            _mm512_mask_storeu_ps(out, mk, _mm512_max_ps(y, _mm512_setzero_ps()));
         }
     }
 }
@@ -375,44 +225,6 @@ mod tests {
             (pre, h, d, db, dg, dbeta)
         };
         assert_eq!(run(true), run(false));
-    }
-
-    #[test]
-    fn vector_normalize_sweep_matches_the_generic_one_bit_for_bit() {
-        // Widths with and without a partial last vector; values that hit relu's edge cases
-        // (±0 and NaN after the affine map) besides ordinary ones.
-        for n in [1usize, 5, 16, 37, 64, 128] {
-            let rows = 9;
-            let specials = [0.0f32, -0.0, f32::NAN, 1e-30, -3.5];
-            let x: Vec<f32> = (0..rows * n)
-                .map(|i| match i % 11 {
-                    0..=4 => specials[i % 11],
-                    _ => ((i * 7919) % 1013) as f32 / 97.0 - 5.0,
-                })
-                .collect();
-            let mean: Vec<f32> = (0..rows).map(|r| [0.0, -0.0, 0.3][r % 3]).collect();
-            let rstd: Vec<f32> = (0..rows).map(|r| 0.5 + r as f32 * 0.25).collect();
-            let gamma: Vec<f32> = (0..n).map(|i| [1.0, -1.0, 0.0, 2.5][i % 4]).collect();
-            let beta: Vec<f32> = (0..n).map(|i| [0.0, -0.0, 0.1][i % 3]).collect();
-            let run = |vector: bool| {
-                let (mut xv, mut h) = (x.clone(), vec![7.0f32; (rows + 1) * n]);
-                let mut hv = MatMut::new(&mut h, rows + 1, n);
-                let s = RowScale {
-                    mean: &mean,
-                    rstd: &rstd,
-                    gamma: &gamma,
-                    beta: &beta,
-                };
-                if vector {
-                    normalize_rows_f32(&mut xv, n, s, &mut hv, 1);
-                } else {
-                    normalize_rows_generic(&mut xv, n, s, &mut hv, 1);
-                }
-                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-                (bits(&xv), bits(&h))
-            };
-            assert_eq!(run(true), run(false), "width {n}");
-        }
     }
 
     #[test]
