@@ -4,8 +4,9 @@
 //! order, combines them as `((a0+a4)+(a1+a5))+((a2+a6)+(a3+a7))` and then adds the remainder
 //! left to right. The generic versions are plain Rust; the `f32` versions compute exactly the
 //! same operations with explicit AVX intrinsics, eight rows at a time (four for the sweep
-//! that keeps two sums per row). The first forward sweep also adds the bias (written back),
-//! and the backward pass's Σx and Σx·y share one sweep.
+//! that keeps two sums per row). The first forward sweep also adds the bias (written back;
+//! on AVX-512 machines with 16-lane loads and stores, the sums still eight-lane), and the
+//! backward pass's Σx and Σx·y share one sweep.
 //!
 //! # Why hand-written AVX
 //!
