@@ -11,46 +11,19 @@
 /// be `#[inline(always)]` so that it is compiled into each version. (`fn name(..)` without a
 /// type parameter works the same.)
 macro_rules! simd_dispatch {
-    ($(#[$m:meta])* $vis:vis fn $name:ident <$T:ident> ($($arg:ident : $ty:ty),* $(,)?) => $imp:ident) => {
+    ($(#[$m:meta])* $vis:vis fn $name:ident $(<$T:ident>)? ($($arg:ident : $ty:ty),* $(,)?) => $imp:ident) => {
         $(#[$m])*
-        $vis fn $name<$T: $crate::nn::gemm::Real>($($arg: $ty),*) {
+        $vis fn $name$(<$T: $crate::nn::gemm::Real>)?($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
                 #[allow(clippy::too_many_arguments)]
-                unsafe fn avx512<$T: $crate::nn::gemm::Real>($($arg: $ty),*) {
+                unsafe fn avx512$(<$T: $crate::nn::gemm::Real>)?($($arg: $ty),*) {
                     $imp($($arg),*)
                 }
                 #[target_feature(enable = "avx2")]
                 #[allow(clippy::too_many_arguments)]
-                unsafe fn avx2<$T: $crate::nn::gemm::Real>($($arg: $ty),*) {
-                    $imp($($arg),*)
-                }
-                if $crate::nn::simd::has_avx512() {
-                    // SAFETY: the CPU supports the features `avx512` is compiled with.
-                    return unsafe { avx512($($arg),*) };
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports AVX2, the only requirement of `avx2`.
-                    return unsafe { avx2($($arg),*) };
-                }
-            }
-            $imp($($arg),*)
-        }
-    };
-    ($(#[$m:meta])* $vis:vis fn $name:ident ($($arg:ident : $ty:ty),* $(,)?) => $imp:ident) => {
-        $(#[$m])*
-        $vis fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
-                #[allow(clippy::too_many_arguments)]
-                unsafe fn avx512($($arg: $ty),*) {
-                    $imp($($arg),*)
-                }
-                #[target_feature(enable = "avx2")]
-                #[allow(clippy::too_many_arguments)]
-                unsafe fn avx2($($arg: $ty),*) {
+                unsafe fn avx2$(<$T: $crate::nn::gemm::Real>)?($($arg: $ty),*) {
                     $imp($($arg),*)
                 }
                 if $crate::nn::simd::has_avx512() {
