@@ -34,9 +34,22 @@ pub struct ReplayMemory {
     terminals: Vec<f32>,
 }
 
+/// An empty vector with room for `rows x width` values if the system grants it.
+fn reserved(rows: usize, width: usize) -> Vec<f32> {
+    let mut v = Vec::new();
+    // Refused (or overflowing) reservations are not an error: `push` grows the vector instead.
+    let _ = v.try_reserve_exact(rows.saturating_mul(width));
+    v
+}
+
 impl ReplayMemory {
-    /// Empty memory for `capacity` transitions. Storage grows on demand up to the capacity, so
-    /// a short run does not reserve the gigabytes a full one needs.
+    /// Empty memory for `capacity` transitions. The whole capacity is reserved at once, so
+    /// filling it never copies what is held. The reservation is address space, not memory: the
+    /// system maps a page when it is first written, so a short run stays small. A capacity the
+    /// system refuses to reserve falls back to growing on demand.
+    ///
+    /// (Grown on demand always, the vectors were copied at every doubling, each copy into
+    /// freshly faulted pages; that was ~2 % of an Ant-v2 `bench train`.)
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
         ReplayMemory {
             capacity,
@@ -45,11 +58,11 @@ impl ReplayMemory {
             start: 0,
             len: 0,
             total_added: 0,
-            obs0: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-            obs1: Vec::new(),
-            terminals: Vec::new(),
+            obs0: reserved(capacity, obs_dim),
+            actions: reserved(capacity, act_dim),
+            rewards: reserved(capacity, 1),
+            obs1: reserved(capacity, obs_dim),
+            terminals: reserved(capacity, 1),
         }
     }
 
@@ -248,6 +261,39 @@ mod tests {
         }
         assert!(!seen[0] && !seen[49]);
         assert!(seen[1..49].iter().all(|&s| s), "every middle entry drawn");
+    }
+
+    #[test]
+    fn filling_never_moves_what_is_held() {
+        let mut m = ReplayMemory::new(1000, 3, 2);
+        m.push(&[1.0; 3], &[1.0; 2], 1.0, &[1.0; 3], false);
+        let (obs0, obs1) = (m.obs0.as_ptr(), m.obs1.as_ptr());
+        for k in 0..1500 {
+            let x = k as f32;
+            m.push(&[x; 3], &[x; 2], x, &[x; 3], false);
+        }
+        assert_eq!((m.obs0.as_ptr(), m.obs1.as_ptr()), (obs0, obs1));
+    }
+
+    #[test]
+    fn a_capacity_too_large_to_reserve_still_works() {
+        let mut m = ReplayMemory::new(usize::MAX / 4, 3, 2);
+        for k in 0..10 {
+            let x = k as f32;
+            m.push(&[x; 3], &[x; 2], x, &[x; 3], k == 9);
+        }
+        let (mut b, mut idx) = (Batch::default(), Vec::new());
+        m.sample(
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(4),
+            8,
+            &mut idx,
+            &mut b,
+        );
+        assert!(
+            b.obs0.iter().all(|&x| (1.0..=8.0).contains(&x)),
+            "{:?}",
+            b.obs0
+        );
     }
 
     #[test]
