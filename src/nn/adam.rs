@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::simd::simd_dispatch;
+use super::subnormal::{LANES, any_below};
 
 /// Adam state for one network. Serialisable for checkpoints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -129,11 +130,91 @@ fn update(p: &mut f32, g: f32, m: &mut f32, v: &mut f32, k: StepConsts) {
     *p += (-k.a) * *m / (v.sqrt() + k.eps);
 }
 
+/// The soft update of one target parameter toward `p`.
 #[inline(always)]
-fn step_impl(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
-    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+fn track(t: &mut f32, p: f32, keep: f32, tau: f32) {
+    *t = keep * *t + tau * p;
+}
+
+/// Adam on one chunk of at most [`LANES`] parameters, then (with `target`) the soft update
+/// of their targets. A full chunk with a parameter or gradient near the subnormal range
+/// takes the exact path ([`super::subnormal`]); the bits are the same either way.
+#[inline(always)]
+fn step_chunk(
+    p: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    target: Option<(&mut [f32], f32)>,
+    k: StepConsts,
+) {
+    // g² lands in the subnormals for |g| < 2^-63; the other products need |x| < ~2^-113.
+    let near = any_below::<100>(p) | any_below::<56>(g);
+    #[cfg(target_arch = "x86_64")]
+    if near && p.len() == LANES && super::simd::has_avx512() {
+        // SAFETY: the CPU has AVX-512 (checked just above).
+        unsafe { exact::step(p, g, m, v, target, k) };
+        return;
+    }
+    let _ = near;
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
         update(p, g, m, v, k);
     }
+    if let Some((t, tau)) = target {
+        let keep = 1.0 - tau;
+        for (t, &p) in t.iter_mut().zip(p.iter()) {
+            track(t, p, keep, tau);
+        }
+    }
+}
+
+/// [`update`] and [`track`] on sixteen lanes, every operation in f64 rounded to f32.
+#[cfg(target_arch = "x86_64")]
+mod exact {
+    use super::StepConsts;
+    use crate::nn::subnormal::exact::F32x16;
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn step(
+        p: &mut [f32],
+        g: &[f32],
+        m: &mut [f32],
+        v: &mut [f32],
+        target: Option<(&mut [f32], f32)>,
+        k: StepConsts,
+    ) {
+        let c = F32x16::splat;
+        let g = F32x16::load(g);
+        let m1 = c(k.b1).mul(F32x16::load(m)).add(c(k.c1).mul(g));
+        let v1 = c(k.b2).mul(F32x16::load(v)).add(c(k.c2).mul(g.mul(g)));
+        let step = c(-k.a).mul(m1).div(v1.sqrt().add(c(k.eps)));
+        let p1 = F32x16::load(p).add(step);
+        m1.store(m);
+        v1.store(v);
+        p1.store(p);
+        if let Some((t, tau)) = target {
+            let t1 = c(1.0 - tau).mul(F32x16::load(t)).add(c(tau).mul(p1));
+            t1.store(t);
+        }
+    }
+}
+
+#[inline(always)]
+fn step_impl(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
+    let n = params.len() / LANES * LANES;
+    let (p, pt) = params.split_at_mut(n);
+    let (g, gt) = grads.split_at(n);
+    let (m, mt) = m.split_at_mut(n);
+    let (v, vt) = v.split_at_mut(n);
+    for (((p, g), m), v) in p
+        .chunks_exact_mut(LANES)
+        .zip(g.chunks_exact(LANES))
+        .zip(m.chunks_exact_mut(LANES))
+        .zip(v.chunks_exact_mut(LANES))
+    {
+        step_chunk(p, g, m, v, None, k);
+    }
+    step_chunk(pt, gt, mt, vt, None, k);
 }
 
 #[inline(always)]
@@ -146,11 +227,22 @@ fn step_track_impl(
     tau: f32,
     k: StepConsts,
 ) {
-    let keep = 1.0 - tau;
-    for ((((p, &g), m), v), t) in params.iter_mut().zip(grads).zip(m).zip(v).zip(target) {
-        update(p, g, m, v, k);
-        *t = keep * *t + tau * *p;
+    let n = params.len() / LANES * LANES;
+    let (p, pt) = params.split_at_mut(n);
+    let (g, gt) = grads.split_at(n);
+    let (m, mt) = m.split_at_mut(n);
+    let (v, vt) = v.split_at_mut(n);
+    let (t, tt) = target.split_at_mut(n);
+    for ((((p, g), m), v), t) in p
+        .chunks_exact_mut(LANES)
+        .zip(g.chunks_exact(LANES))
+        .zip(m.chunks_exact_mut(LANES))
+        .zip(v.chunks_exact_mut(LANES))
+        .zip(t.chunks_exact_mut(LANES))
+    {
+        step_chunk(p, g, m, v, Some((t, tau)), k);
     }
+    step_chunk(pt, gt, mt, vt, Some((tt, tau)), k);
 }
 
 simd_dispatch!(
@@ -215,6 +307,57 @@ mod tests {
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!((bits(&pa), bits(&ta)), (bits(&pb), bits(&tb)));
         assert_eq!(a, b);
+    }
+
+    /// The chunked step (either path) against [`update`] and [`track`] one parameter at a
+    /// time, on values across the whole f32 range, subnormals included.
+    #[test]
+    fn chunks_give_the_bits_of_the_one_parameter_rule() {
+        use crate::nn::subnormal::tests::any_f32;
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 16 * 400 + 7;
+        for round in 0..20 {
+            // Some chunks entirely tiny (as the critic's decayed weights are), others mixed.
+            let mut draw = |i: usize| {
+                let x = any_f32(&mut rng);
+                if (i / 16).is_multiple_of(3) {
+                    x * 1e-30
+                } else {
+                    x
+                }
+            };
+            let p: Vec<f32> = (0..n).map(&mut draw).collect();
+            let g: Vec<f32> = (0..n).map(&mut draw).collect();
+            let m: Vec<f32> = (0..n).map(&mut draw).collect();
+            let v: Vec<f32> = (0..n).map(|i| draw(i).abs()).collect();
+            let t: Vec<f32> = (0..n).map(&mut draw).collect();
+            let k = StepConsts {
+                a: rng.random_range(1e-5..1e-2),
+                b1: 0.9,
+                b2: 0.999,
+                c1: 0.1,
+                c2: 1.0 - 0.999f32,
+                eps: 1e-8,
+            };
+            let tau = if round % 2 == 0 { 0.01 } else { 0.3 };
+            let (mut p1, mut m1, mut v1, mut t1) = (p.clone(), m.clone(), v.clone(), t.clone());
+            step_track_simd(&mut p1, &g, &mut m1, &mut v1, &mut t1, tau, k);
+            let (mut p2, mut m2, mut v2, mut t2) = (p, m, v, t);
+            for i in 0..n {
+                update(&mut p2[i], g[i], &mut m2[i], &mut v2[i], k);
+                track(&mut t2[i], p2[i], 1.0 - tau, tau);
+            }
+            let bits = |x: &[f32]| {
+                x.iter()
+                    .map(|v| if v.is_nan() { u32::MAX } else { v.to_bits() })
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&p1), bits(&p2), "params, round {round}");
+            assert_eq!(bits(&m1), bits(&m2), "m, round {round}");
+            assert_eq!(bits(&v1), bits(&v2), "v, round {round}");
+            assert_eq!(bits(&t1), bits(&t2), "targets, round {round}");
+        }
     }
 
     #[test]

@@ -19,6 +19,7 @@ mod reduce;
 #[cfg(target_arch = "x86_64")]
 mod sgemm;
 pub(crate) mod simd;
+mod subnormal;
 mod tanh;
 
 #[cfg(test)]

@@ -11,6 +11,9 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use super::simd::simd_dispatch;
+#[cfg(target_arch = "x86_64")]
+use super::subnormal::exact::F32x16;
+use super::subnormal::{LANES, any_below};
 
 /// What a variable is, which decides its initialiser and who may touch it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -240,11 +243,35 @@ pub fn add_l2_grad(
     }
 }
 
+/// `y += c·x` on one chunk of at most [`LANES`] values; a full chunk with an `x` near the
+/// subnormal range (weights that only the L2 term moves decay there) takes the exact path
+/// of [`super::subnormal`], same bits.
 #[inline(always)]
-fn add_scaled_impl(y: &mut [f32], x: &[f32], c: f32) {
+fn add_scaled_chunk(y: &mut [f32], x: &[f32], c: f32) {
+    #[cfg(target_arch = "x86_64")]
+    if y.len() == LANES && any_below::<100>(x) && super::simd::has_avx512() {
+        #[target_feature(enable = "avx512f")]
+        fn exact(y: &mut [f32], x: &[f32], c: f32) {
+            let y1 = F32x16::load(y).add(F32x16::splat(c).mul(F32x16::load(x)));
+            y1.store(y);
+        }
+        // SAFETY: the CPU has AVX-512 (checked just above).
+        unsafe { exact(y, x, c) };
+        return;
+    }
     for (y, &x) in y.iter_mut().zip(x) {
         *y += c * x;
     }
+}
+
+#[inline(always)]
+fn add_scaled_impl(y: &mut [f32], x: &[f32], c: f32) {
+    let n = y.len() / LANES * LANES;
+    let ((y, yt), (x, xt)) = (y.split_at_mut(n), x.split_at(n));
+    for (y, x) in y.chunks_exact_mut(LANES).zip(x.chunks_exact(LANES)) {
+        add_scaled_chunk(y, x, c);
+    }
+    add_scaled_chunk(yt, xt, c);
 }
 
 simd_dispatch!(
@@ -315,6 +342,39 @@ mod tests {
                 } else {
                     assert_eq!(dst[i], src[i], "{}", info.name);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn add_scaled_gives_the_bits_of_the_plain_loop_across_the_f32_range() {
+        use crate::nn::subnormal::tests::any_f32;
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 16 * 300 + 5;
+        for c in [1e-2f32, 0.37, -3.0] {
+            // Every third chunk tiny, as decayed weights are.
+            let x: Vec<f32> = (0..n)
+                .map(|i| {
+                    any_f32(&mut rng)
+                        * if (i / 16usize).is_multiple_of(3) {
+                            1e-30
+                        } else {
+                            1.0
+                        }
+                })
+                .collect();
+            let y0: Vec<f32> = (0..n).map(|_| any_f32(&mut rng)).collect();
+            let mut y = y0.clone();
+            add_scaled(&mut y, &x, c);
+            for i in 0..n {
+                let want = y0[i] + c * x[i];
+                assert!(
+                    want.to_bits() == y[i].to_bits() || (want.is_nan() && y[i].is_nan()),
+                    "{} + {c} * {:e}",
+                    y0[i],
+                    x[i]
+                );
             }
         }
     }
