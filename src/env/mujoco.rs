@@ -13,7 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase, MjtState, MjtTrn};
+use mujoco_rs::prelude::{MjData, MjModel, MjtDisableBit, MjtObjBase, MjtState, MjtTrn};
 
 use super::{EnvError, Robot};
 
@@ -98,10 +98,11 @@ impl Sim {
                 reason: "no such file".into(),
             });
         }
-        let model = MjModel::from_xml(path).map_err(|e| EnvError::Model {
+        let mut model = MjModel::from_xml(path).map_err(|e| EnvError::Model {
             path: path.to_path_buf(),
             reason: e.to_string(),
         })?;
+        skip_island_discovery(&mut model);
         check_model(robot, &model).map_err(|reason| EnvError::Mismatch {
             path: path.to_path_buf(),
             robot,
@@ -218,6 +219,18 @@ impl Sim {
                 robot: self.robot,
                 reason: e.to_string(),
             })
+    }
+}
+
+/// Turns off MuJoCo 3's constraint-island discovery for a model with a single kinematic tree
+/// (every robot here). Islands group the trees that constraints connect; with one tree there
+/// is at most one island, so discovering it only costs time (`mj_island` was ~1 % of an
+/// Ant-v2 training step; ~1.5 % in all). MuJoCo 1.5, which the original ran, had no islands.
+/// The physics is unchanged: the golden runs' bits and the parity test's zero observation
+/// difference against gymnasium (islands on) hold with it.
+fn skip_island_discovery(model: &mut MjModel) {
+    if model.ffi().ntree == 1 {
+        model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ISLAND as i32;
     }
 }
 

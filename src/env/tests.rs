@@ -78,6 +78,17 @@ fn every_robot_loads_with_its_dimensions() {
 }
 
 #[test]
+fn every_robot_is_one_tree_solved_without_island_discovery() {
+    for robot in Robot::ALL {
+        let env = make_env(robot, None).unwrap_or_else(|e| panic!("{e}"));
+        let m = env.sim().model().ffi();
+        assert_eq!(m.ntree, 1, "{robot}");
+        let island = mujoco_rs::prelude::MjtDisableBit::mjDSBL_ISLAND as i32;
+        assert_ne!(m.opt.disableflags & island, 0, "{robot}");
+    }
+}
+
+#[test]
 fn time_limit_truncates_at_exactly_1000_steps() {
     let mut env = make_env(Robot::HalfCheetah, None).unwrap();
     let mut obs = vec![0.0; env.obs_dim()];
