@@ -173,6 +173,7 @@ impl UpdateState {
         critic_loss /= n as f32;
         self.critic.backward(
             &self.critic_p,
+            &mb.obs0,
             &mut self.critic_ws,
             &self.d_q,
             &mut self.grads_c,
@@ -202,6 +203,7 @@ impl UpdateState {
         );
         self.actor.backward(
             &self.actor_p,
+            &mb.obs0,
             &mut self.actor_ws,
             &self.d_act,
             &mut self.grads_a,

@@ -142,6 +142,7 @@ impl Learner {
         }
         self.critic.backward(
             &s.critic,
+            &batch.obs0,
             &mut self.critic_ws,
             &self.d_q[..n],
             &mut self.critic_grads,
@@ -176,6 +177,7 @@ impl Learner {
         );
         self.actor.backward(
             &s.actor,
+            &batch.obs0,
             &mut self.actor_ws,
             &self.d_actions[..n * self.actor.act_dim()],
             &mut self.actor_grads,

@@ -171,7 +171,9 @@ pub struct ActorWorkspaceOf<T> {
     cap: usize,
     n: usize,
     n_params: usize,
-    obs: Vec<T>,
+    /// Address and length of the last forward pass's observations, which the backward pass
+    /// reads again (they are not copied: see [`ActorOf::backward`]).
+    obs_at: (usize, usize),
     trunk: Vec<HiddenBufs<T>>,
     ctrls: Vec<CtrlBufs<T>>,
     pre: Vec<T>,
@@ -338,7 +340,7 @@ impl<T: Real> ActorOf<T> {
             cap,
             n: 0,
             n_params: self.n_params,
-            obs: vec![T::ZERO; cap * self.obs_dim()],
+            obs_at: (0, 0),
             trunk: self
                 .trunk
                 .iter()
@@ -371,15 +373,15 @@ impl<T: Real> ActorOf<T> {
             *ws = self.workspace(n);
         }
         ws.n = n;
+        ws.obs_at = (obs.as_ptr() as usize, obs.len());
         let ActorWorkspaceOf {
-            obs: ws_obs,
             trunk,
             ctrls,
             pre,
             act,
             ..
         } = ws;
-        ws_obs[..n * d].copy_from_slice(obs);
+        let ws_obs = obs;
         let p = params;
         for (i, l) in self.trunk.iter().enumerate() {
             let (done, rest) = trunk.split_at_mut(i);
@@ -465,12 +467,14 @@ impl<T: Real> ActorOf<T> {
         act
     }
 
-    /// Backward pass after [`Self::forward`] on the same `params` and `ws`: given
-    /// `d_actions = dL/d(actions)` (`batch × act_dim`), **overwrites** `grads` (length
+    /// Backward pass after [`Self::forward`] on the same `params`, `obs` (the same slice: it
+    /// is read again instead of copied by the forward pass; a different one panics) and `ws`:
+    /// given `d_actions = dL/d(actions)` (`batch × act_dim`), **overwrites** `grads` (length
     /// [`Self::num_params`]) with dL/dθ.
     pub fn backward(
         &self,
         params: &[T],
+        obs: &[T],
         ws: &mut ActorWorkspaceOf<T>,
         d_actions: &[T],
         grads: &mut [T],
@@ -483,8 +487,12 @@ impl<T: Real> ActorOf<T> {
         );
         let (n, d, a) = (ws.n, self.obs_dim(), self.act_dim());
         assert_eq!(d_actions.len(), n * a, "d_actions must be batch x act_dim");
+        assert_eq!(
+            (obs.as_ptr() as usize, obs.len()),
+            ws.obs_at,
+            "backward needs the observations of the forward pass"
+        );
         let ActorWorkspaceOf {
-            obs,
             trunk,
             ctrls,
             act,

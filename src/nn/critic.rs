@@ -38,7 +38,9 @@ pub struct CriticWorkspaceOf<T> {
     cap: usize,
     n: usize,
     n_params: usize,
-    obs: Vec<T>,
+    /// Address and length of the last forward pass's observations (see
+    /// [`CriticOf::backward`]).
+    obs_at: (usize, usize),
     pre1: Vec<T>,
     rstd1: Vec<T>,
     d1: Vec<T>,
@@ -123,7 +125,7 @@ impl<T: Real> CriticOf<T> {
             cap,
             n: 0,
             n_params: self.n_params,
-            obs: vec![T::ZERO; cap * self.obs_dim],
+            obs_at: (0, 0),
             pre1: vec![T::ZERO; cap * w],
             rstd1: vec![T::ZERO; cap],
             d1: vec![T::ZERO; cap * w],
@@ -162,12 +164,12 @@ impl<T: Real> CriticOf<T> {
         }
         ws.n = n;
         let p = params;
-        ws.obs[..n * d].copy_from_slice(obs);
+        ws.obs_at = (obs.as_ptr() as usize, obs.len());
         let cw = w + a;
         hidden_forward(
             &self.l1,
             p,
-            MatRef::new(&ws.obs[..n * d], n, d),
+            MatRef::new(obs, n, d),
             self.eps,
             &mut ws.pre1,
             &mut ws.rstd1,
@@ -285,12 +287,15 @@ impl<T: Real> CriticOf<T> {
         );
     }
 
-    /// Backward pass after [`Self::forward`]: given `d_q = dL/dq` (`batch`), **overwrites**
-    /// `grads` (length [`Self::num_params`]) with dL/dθ and, if `d_actions` is given, writes
-    /// dL/d(actions) (`batch × act_dim`) into it. No L2 term: see [`super::add_l2_grad`].
+    /// Backward pass after [`Self::forward`] with the same `obs` (the same slice: it is read
+    /// again instead of copied by the forward pass; a different one panics): given `d_q =
+    /// dL/dq` (`batch`), **overwrites** `grads` (length [`Self::num_params`]) with dL/dθ and,
+    /// if `d_actions` is given, writes dL/d(actions) (`batch × act_dim`) into it. No L2 term:
+    /// see [`super::add_l2_grad`].
     pub fn backward(
         &self,
         params: &[T],
+        obs: &[T],
         ws: &mut CriticWorkspaceOf<T>,
         d_q: &[T],
         grads: &mut [T],
@@ -304,6 +309,11 @@ impl<T: Real> CriticOf<T> {
         );
         let (n, d, a, w) = (ws.n, self.obs_dim, self.act_dim, self.width);
         assert_eq!(d_q.len(), n, "d_q must have batch entries");
+        assert_eq!(
+            (obs.as_ptr() as usize, obs.len()),
+            ws.obs_at,
+            "backward needs the observations of the forward pass"
+        );
         let p = params;
         let cw = w + a;
         self.backward_top(p, ws, d_q, Some(grads));
@@ -330,7 +340,7 @@ impl<T: Real> CriticOf<T> {
             &self.l1,
             p,
             grads,
-            MatRef::new(&ws.obs[..n * d], n, d),
+            MatRef::new(obs, n, d),
             &ws.pre1,
             &ws.rstd1,
             MatRef::strided(&ws.cat[..n * cw], n, w, cw),

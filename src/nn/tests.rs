@@ -203,7 +203,8 @@ impl ActorCase {
         self.actor
             .forward(&self.theta, &self.obs, self.batch, &mut ws);
         let mut g = vec![f64::NAN; self.actor.num_params()];
-        self.actor.backward(&self.theta, &mut ws, &self.c, &mut g);
+        self.actor
+            .backward(&self.theta, &self.obs, &mut ws, &self.c, &mut g);
         assert!(
             g.iter().all(|x| x.is_finite()),
             "backward left entries unwritten"
@@ -411,7 +412,7 @@ fn critic_with_new_actions_reuses_layer_one_exactly() {
         let mut ws = cr.workspace(case.batch);
         cr.forward(&case.theta, &case.obs, &case.act, case.batch, &mut ws);
         let mut g = vec![0.0; cr.num_params()];
-        cr.backward(&case.theta, &mut ws, &case.c, &mut g, None);
+        cr.backward(&case.theta, &case.obs, &mut ws, &case.c, &mut g, None);
         let reused = cr
             .forward_new_actions(&case.theta, &other, &mut ws)
             .to_vec();
@@ -435,7 +436,14 @@ fn critic_gradients_match_finite_differences() {
             cr.forward(&case.theta, &case.obs, &case.act, case.batch, &mut ws);
             let mut g = vec![f64::NAN; cr.num_params()];
             let mut da = vec![f64::NAN; case.batch * cr.act_dim()];
-            cr.backward(&case.theta, &mut ws, &case.c, &mut g, Some(&mut da));
+            cr.backward(
+                &case.theta,
+                &case.obs,
+                &mut ws,
+                &case.c,
+                &mut g,
+                Some(&mut da),
+            );
             assert!(g.iter().chain(&da).all(|x| x.is_finite()));
             // backward_actions gives the same action gradient
             let mut da2 = vec![f64::NAN; da.len()];
@@ -559,7 +567,7 @@ fn shared_controller_gradient_is_the_sum_of_per_limb_gradients() {
         // shared gradient = Σ over the copies
         let g = case.grad();
         let mut rg = vec![0.0; ref_actor.num_params()];
-        ref_actor.backward(&ref_theta, &mut rws, &case.c, &mut rg);
+        ref_actor.backward(&ref_theta, &case.obs, &mut rws, &case.c, &mut rg);
         let mut n_shared = 0;
         for info in case.actor.params_info() {
             let names = unshared_names(&info.name, groups_of(&info.name));
@@ -604,7 +612,7 @@ fn f32_networks_agree_with_f64() {
             assert!((*x as f64 - y).abs() < 1e-4);
         }
         let mut g32 = vec![0.0f32; a32.num_params()];
-        a32.backward(&theta, &mut ws, &c, &mut g32);
+        a32.backward(&theta, &obs, &mut ws, &c, &mut g32);
         let scale = g64.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for (x, y) in g32.iter().zip(&g64) {
             assert!(
@@ -647,14 +655,24 @@ fn workspaces_grow_and_shrink_without_changing_results() {
     assert_eq!(first2, want[..2 * a]);
     // and gradients of a sub-batch match a fresh workspace
     let mut g1 = vec![0.0; case.actor.num_params()];
-    case.actor
-        .backward(&case.theta, &mut big, &case.c[..2 * a], &mut g1);
+    case.actor.backward(
+        &case.theta,
+        &case.obs[..2 * d],
+        &mut big,
+        &case.c[..2 * a],
+        &mut g1,
+    );
     let mut fresh = case.actor.workspace(2);
     case.actor
         .forward(&case.theta, &case.obs[..2 * d], 2, &mut fresh);
     let mut g2 = vec![0.0; case.actor.num_params()];
-    case.actor
-        .backward(&case.theta, &mut fresh, &case.c[..2 * a], &mut g2);
+    case.actor.backward(
+        &case.theta,
+        &case.obs[..2 * d],
+        &mut fresh,
+        &case.c[..2 * a],
+        &mut g2,
+    );
     assert_eq!(g1, g2);
 }
 
@@ -694,4 +712,33 @@ fn init_params_of_real_networks() {
             .iter()
             .all(|a| a.abs() < 0.1)
     );
+}
+
+/// The backward passes read the forward pass's observations again instead of a copy, so
+/// handing them other observations must fail loudly rather than give wrong gradients.
+#[test]
+#[should_panic(expected = "observations of the forward pass")]
+fn actor_backward_refuses_other_observations() {
+    let case = ActorCase::new(Arch::Baseline, Robot::HalfCheetah, true, 1e-12, 3, 1);
+    let mut ws = case.actor.workspace(case.batch);
+    case.actor
+        .forward(&case.theta, &case.obs, case.batch, &mut ws);
+    let copy = case.obs.clone();
+    let mut g = vec![0.0; case.actor.num_params()];
+    case.actor
+        .backward(&case.theta, &copy, &mut ws, &case.c, &mut g);
+}
+
+/// As [`actor_backward_refuses_other_observations`], for the critic.
+#[test]
+#[should_panic(expected = "observations of the forward pass")]
+fn critic_backward_refuses_other_observations() {
+    let case = CriticCase::new(Robot::HalfCheetah, true, 3, 2);
+    let mut ws = case.critic.workspace(case.batch);
+    case.critic
+        .forward(&case.theta, &case.obs, &case.act, case.batch, &mut ws);
+    let copy = case.obs.clone();
+    let mut g = vec![0.0; case.critic.num_params()];
+    case.critic
+        .backward(&case.theta, &copy, &mut ws, &case.c, &mut g, None);
 }
