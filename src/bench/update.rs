@@ -17,7 +17,7 @@ use crate::arch::{Arch, ArchError, layout};
 use crate::ddpg::DdpgConfig;
 use crate::env::Robot;
 use crate::nn::gemm::{self, MatMut, MatRef};
-use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, add_l2_grad, soft_update};
+use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, add_l2_grad};
 
 /// A sampled minibatch, row-major.
 #[derive(Clone, Debug)]
@@ -208,11 +208,11 @@ impl UpdateState {
             &self.d_act,
             &mut self.grads_a,
         );
-        // (4) Adam, actor then critic; (5) soft target updates
-        self.adam_a.step(&mut self.actor_p, &self.grads_a);
-        self.adam_c.step(&mut self.critic_p, &self.grads_c);
-        soft_update(&mut self.actor_t, &self.actor_p, tau);
-        soft_update(&mut self.critic_t, &self.critic_p, tau);
+        // (4) Adam, actor then critic, each with (5) its soft target update (as the learner)
+        let (pa, ga, ta) = (&mut self.actor_p, &self.grads_a, &mut self.actor_t);
+        self.adam_a.step_and_track(pa, ga, ta, tau);
+        let (pc, gc, tc) = (&mut self.critic_p, &self.grads_c, &mut self.critic_t);
+        self.adam_c.step_and_track(pc, gc, tc, tau);
         (critic_loss, actor_loss)
     }
 }

@@ -48,15 +48,9 @@ impl Adam {
         }
     }
 
-    /// One step: `params -= α_t · m / (sqrt(v) + ε)`.
-    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
-        let k = self.advance(params.len(), grads.len());
-        step_simd(params, grads, &mut self.m, &mut self.v, k);
-    }
-
-    /// One step, then the soft update `target ← (1 − τ)·target + τ·params` of the target
-    /// network toward the new parameters, in the same pass (same results as [`Self::step`]
-    /// followed by [`super::soft_update`]; one sweep over the parameters fewer).
+    /// One step, `params -= α_t · m / (sqrt(v) + ε)`, then the soft update `target ← (1 −
+    /// τ)·target + τ·params` of the target network toward the new parameters, in the same pass
+    /// (the same results as a step followed by [`super::soft_update`], one sweep fewer).
     pub fn step_and_track(
         &mut self,
         params: &mut [f32],
@@ -200,24 +194,6 @@ mod exact {
 }
 
 #[inline(always)]
-fn step_impl(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
-    let n = params.len() / LANES * LANES;
-    let (p, pt) = params.split_at_mut(n);
-    let (g, gt) = grads.split_at(n);
-    let (m, mt) = m.split_at_mut(n);
-    let (v, vt) = v.split_at_mut(n);
-    for (((p, g), m), v) in p
-        .chunks_exact_mut(LANES)
-        .zip(g.chunks_exact(LANES))
-        .zip(m.chunks_exact_mut(LANES))
-        .zip(v.chunks_exact_mut(LANES))
-    {
-        step_chunk(p, g, m, v, None, k);
-    }
-    step_chunk(pt, gt, mt, vt, None, k);
-}
-
-#[inline(always)]
 fn step_track_impl(
     params: &mut [f32],
     grads: &[f32],
@@ -246,12 +222,6 @@ fn step_track_impl(
 }
 
 simd_dispatch!(
-    /// [`step_impl`] in the widest vectors the CPU has.
-    fn step_simd(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts)
-        => step_impl
-);
-
-simd_dispatch!(
     /// [`step_track_impl`] in the widest vectors the CPU has.
     fn step_track_simd(
         params: &mut [f32],
@@ -268,11 +238,17 @@ simd_dispatch!(
 mod tests {
     use super::*;
 
+    /// A step whose target is thrown away.
+    fn step(adam: &mut Adam, p: &mut [f32], g: &[f32]) {
+        let mut target = p.to_vec();
+        adam.step_and_track(p, g, &mut target, 0.0);
+    }
+
     #[test]
     fn first_steps_match_hand_computation() {
         let mut adam = Adam::new(2, 1e-3);
         let mut p = vec![1.0f32, -2.0];
-        adam.step(&mut p, &[0.5, -4.0]);
+        step(&mut adam, &mut p, &[0.5, -4.0]);
         // t=1: m = 0.1g, v = 0.001g², α_1 = 1e-3·sqrt(0.001)/0.1; step = α_1·0.1g/(sqrt(0.001)|g| + 1e-8)
         for (i, g) in [0.5f64, -4.0].into_iter().enumerate() {
             let a1 = 1e-3 * 0.001f64.sqrt() / 0.1;
@@ -282,7 +258,7 @@ mod tests {
         }
         // second step with g = 0: m decays, v decays
         let before = p.clone();
-        adam.step(&mut p, &[0.0, 0.0]);
+        step(&mut adam, &mut p, &[0.0, 0.0]);
         assert_eq!(adam.t(), 2);
         assert!((adam.m()[0] - 0.9 * 0.05).abs() < 1e-8);
         assert!((adam.v()[1] - 0.999 * 0.016).abs() < 1e-8);
@@ -300,7 +276,7 @@ mod tests {
         let (mut pa, mut pb, mut ta, mut tb) = (p0.clone(), p0, t0.clone(), t0);
         for s in 0..3 {
             let g: Vec<f32> = (0..n).map(|i| ((i * 7 + s) as f32 * 0.3).cos()).collect();
-            a.step(&mut pa, &g);
+            step(&mut a, &mut pa, &g);
             super::super::soft_update(&mut ta, &pa, 0.01);
             b.step_and_track(&mut pb, &g, &mut tb, 0.01);
         }
@@ -364,7 +340,7 @@ mod tests {
     fn state_round_trips_through_serde() {
         let mut adam = Adam::new(3, 1e-4);
         let mut p = vec![0.1f32, 0.2, 0.3];
-        adam.step(&mut p, &[1.0, -1.0, 0.5]);
+        step(&mut adam, &mut p, &[1.0, -1.0, 0.5]);
         let json = serde_json::to_string(&adam).unwrap();
         let back: Adam = serde_json::from_str(&json).unwrap();
         assert_eq!(back, adam);
