@@ -6,11 +6,14 @@
 //! of ~1 (`scripts/subnormal-cost.c`). Additions, subtractions and f32 <-> f64 conversions
 //! do not. Weights that only the critic's L2 term moves decay into that range and stay
 //! there: the first-layer rows of observation entries that are always 0 (~1,800 of Ant-v2's
-//! 12,161 critic parameters). Adam's critic step took 5x as long as without them, ~4 % of
-//! an Ant-v2 training step. Flushing them to zero (FTZ/DAZ) would change the results.
+//! 12,161 critic parameters). Adam's critic step took 6x as long as with flush-to-zero and
+//! denormals-are-zero set (FTZ/DAZ), ~4 % of an Ant-v2 training step; setting them would
+//! change the results. The products that read these weights multiply them by observations
+//! that are exactly 0, and FTZ/DAZ left their time unchanged.
 //!
 //! # How
-//! The exact path does every f32 operation in f64 and rounds the result to f32 ([`r`]).
+//! The exact path ([`exact::F32x16`]) does every f32 operation in f64 and rounds the result
+//! to f32.
 //! An f32 product, sum, quotient or square root computed in f64 and then rounded to f32 is
 //! the correctly rounded f32 result, subnormal results included: f64's 53 bits are at least
 //! 2 x 24 + 2 (Figueroa, "When is double rounding innocuous?", 1995). f32 subnormals are
