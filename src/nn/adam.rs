@@ -130,35 +130,32 @@ fn track(t: &mut f32, p: f32, keep: f32, tau: f32) {
     *t = keep * *t + tau * p;
 }
 
-/// Adam on one chunk of at most [`LANES`] parameters, then (with `target`) the soft update
-/// of their targets. A full chunk with a parameter or gradient near the subnormal range
-/// takes the exact path ([`super::subnormal`]); the bits are the same either way.
+/// Adam on one chunk of at most [`LANES`] parameters, then the soft update of their targets
+/// `t`. A full chunk with a parameter or gradient near the subnormal range takes the exact
+/// path ([`super::subnormal`]); the bits are the same either way.
 #[inline(always)]
 fn step_chunk(
     p: &mut [f32],
     g: &[f32],
     m: &mut [f32],
     v: &mut [f32],
-    target: Option<(&mut [f32], f32)>,
+    t: &mut [f32],
+    tau: f32,
     k: StepConsts,
 ) {
     // g² lands in the subnormals for |g| < 2^-63; the other products need |x| < ~2^-113.
-    let near = any_below::<100>(p) | any_below::<56>(g);
     #[cfg(target_arch = "x86_64")]
-    if near && p.len() == LANES && super::simd::has_avx512() {
+    if p.len() == LANES && (any_below::<100>(p) | any_below::<56>(g)) && super::simd::has_avx512() {
         // SAFETY: the CPU has AVX-512 (checked just above).
-        unsafe { exact::step(p, g, m, v, target, k) };
+        unsafe { exact::step(p, g, m, v, t, tau, k) };
         return;
     }
-    let _ = near;
     for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
         update(p, g, m, v, k);
     }
-    if let Some((t, tau)) = target {
-        let keep = 1.0 - tau;
-        for (t, &p) in t.iter_mut().zip(p.iter()) {
-            track(t, p, keep, tau);
-        }
+    let keep = 1.0 - tau;
+    for (t, &p) in t.iter_mut().zip(p.iter()) {
+        track(t, p, keep, tau);
     }
 }
 
@@ -174,7 +171,8 @@ mod exact {
         g: &[f32],
         m: &mut [f32],
         v: &mut [f32],
-        target: Option<(&mut [f32], f32)>,
+        t: &mut [f32],
+        tau: f32,
         k: StepConsts,
     ) {
         let c = F32x16::splat;
@@ -186,10 +184,8 @@ mod exact {
         m1.store(m);
         v1.store(v);
         p1.store(p);
-        if let Some((t, tau)) = target {
-            let t1 = c(1.0 - tau).mul(F32x16::load(t)).add(c(tau).mul(p1));
-            t1.store(t);
-        }
+        let t1 = c(1.0 - tau).mul(F32x16::load(t)).add(c(tau).mul(p1));
+        t1.store(t);
     }
 }
 
@@ -216,9 +212,9 @@ fn step_track_impl(
         .zip(v.chunks_exact_mut(LANES))
         .zip(t.chunks_exact_mut(LANES))
     {
-        step_chunk(p, g, m, v, Some((t, tau)), k);
+        step_chunk(p, g, m, v, t, tau, k);
     }
-    step_chunk(pt, gt, mt, vt, Some((tt, tau)), k);
+    step_chunk(pt, gt, mt, vt, tt, tau, k);
 }
 
 simd_dispatch!(
