@@ -381,12 +381,11 @@ impl<T: Real> ActorOf<T> {
             act,
             ..
         } = ws;
-        let ws_obs = obs;
         let p = params;
         for (i, l) in self.trunk.iter().enumerate() {
             let (done, rest) = trunk.split_at_mut(i);
             let x = match done.last() {
-                None => MatRef::new(&ws_obs[..n * d], n, d),
+                None => MatRef::new(obs, n, d),
                 Some(prev) => MatRef::new(&prev.h[..n * l.fan_in], n, l.fan_in),
             };
             let cur = &mut rest[0];
@@ -401,7 +400,7 @@ impl<T: Real> ActorOf<T> {
             );
         }
         let x_t = match trunk.last() {
-            None => MatRef::new(&ws_obs[..n * d], n, d),
+            None => MatRef::new(obs, n, d),
             Some(t) => MatRef::new(&t.h[..n * t_width(&self.trunk)], n, t_width(&self.trunk)),
         };
         let pre = &mut pre[..n * a];
