@@ -17,9 +17,10 @@
 //! The golden runs pin this: their snapshots were recorded with the system allocator.
 //!
 //! The bounds: smaller allocations (strings, small vectors) gain nothing and would pay for
-//! the aligned path. Larger ones are replay memories. Those are gathered row by row, and
-//! their zeroed or grown allocations should stay lazily mapped by the system allocator
-//! instead of being touched by the memset an aligned zeroed allocation needs.
+//! the aligned path. Larger ones are replay memories. Those are gathered row by row and
+//! reserved whole (`ReplayMemory::new`), so they should stay lazily mapped by the system
+//! allocator, growing in place by `mremap` if a reservation was refused, instead of being
+//! touched by the memset an aligned zeroed allocation needs or copied by an aligned move.
 use std::alloc::{GlobalAlloc, Layout, System};
 
 /// Allocations of at least this many bytes are cache-line aligned...
