@@ -1,5 +1,5 @@
-//! The replay memory (`memory.py`, ddpg-spec §9): five parallel FIFO ring buffers of raw
-//! f32 transitions, sampled with replacement from all but the oldest and newest entry.
+//! The replay memory (`memory.py`, ddpg-spec §9): a FIFO ring buffer of raw f32
+//! transitions, sampled with replacement from all but the oldest and newest entry.
 
 use rand::Rng;
 
@@ -27,11 +27,13 @@ pub struct ReplayMemory {
     start: usize,
     len: usize,
     total_added: u64,
-    obs0: Vec<f32>,
-    actions: Vec<f32>,
-    rewards: Vec<f32>,
-    obs1: Vec<f32>,
-    terminals: Vec<f32>,
+    /// One row of `stride` floats per transition: `[obs0 | obs1 | action | reward |
+    /// terminal]`. A sampled transition is then one contiguous run of cache lines, which the
+    /// hardware prefetcher follows; stored as five parallel arrays (the original's layout),
+    /// each transition was three scattered runs, and gathering an Ant-v2 batch from a
+    /// cache-cold memory took 1.5-1.8x as long.
+    rows: Vec<f32>,
+    stride: usize,
 }
 
 /// An empty vector with room for `rows x width` values if the system grants it.
@@ -51,6 +53,7 @@ impl ReplayMemory {
     /// (Grown on demand always, the vectors were copied at every doubling, each copy into
     /// freshly faulted pages; that was ~2 % of an Ant-v2 `bench train`.)
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
+        let stride = 2 * obs_dim + act_dim + 2;
         ReplayMemory {
             capacity,
             obs_dim,
@@ -58,11 +61,8 @@ impl ReplayMemory {
             start: 0,
             len: 0,
             total_added: 0,
-            obs0: reserved(capacity, obs_dim),
-            actions: reserved(capacity, act_dim),
-            rewards: reserved(capacity, 1),
-            obs1: reserved(capacity, obs_dim),
-            terminals: reserved(capacity, 1),
+            rows: reserved(capacity, stride),
+            stride,
         }
     }
 
@@ -90,25 +90,24 @@ impl ReplayMemory {
         obs1: &[f32],
         terminal: bool,
     ) {
-        let (d, a) = (self.obs_dim, self.act_dim);
         let t = if terminal { 1.0 } else { 0.0 };
-        if self.len < self.capacity {
+        let i = if self.len < self.capacity {
             // Still filling: the slot is the next one in storage order (start == 0).
-            self.obs0.extend_from_slice(obs0);
-            self.actions.extend_from_slice(action);
-            self.rewards.push(reward);
-            self.obs1.extend_from_slice(obs1);
-            self.terminals.push(t);
+            self.rows.resize((self.len + 1) * self.stride, 0.0);
             self.len += 1;
+            self.len - 1
         } else {
             let i = self.start;
-            self.obs0[i * d..(i + 1) * d].copy_from_slice(obs0);
-            self.actions[i * a..(i + 1) * a].copy_from_slice(action);
-            self.rewards[i] = reward;
-            self.obs1[i * d..(i + 1) * d].copy_from_slice(obs1);
-            self.terminals[i] = t;
             self.start = (self.start + 1) % self.capacity;
-        }
+            i
+        };
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let row = &mut self.rows[i * self.stride..(i + 1) * self.stride];
+        row[..d].copy_from_slice(obs0);
+        row[d..2 * d].copy_from_slice(obs1);
+        row[2 * d..2 * d + a].copy_from_slice(action);
+        row[2 * d + a] = reward;
+        row[2 * d + a + 1] = t;
         self.total_added += 1;
     }
 
@@ -138,7 +137,7 @@ impl ReplayMemory {
         let d = self.obs_dim;
         out.clear();
         for &i in idx.iter() {
-            out.extend_from_slice(&self.obs0[i * d..(i + 1) * d]);
+            out.extend_from_slice(&self.row(i)[..d]);
         }
     }
 
@@ -158,22 +157,25 @@ impl ReplayMemory {
             if let Some(&ahead) = idx.get(j + PREFETCH_AHEAD) {
                 self.prefetch_row(ahead);
             }
-            b.obs0.extend_from_slice(&self.obs0[i * d..(i + 1) * d]);
-            b.actions
-                .extend_from_slice(&self.actions[i * a..(i + 1) * a]);
-            b.rewards.push(self.rewards[i]);
-            b.obs1.extend_from_slice(&self.obs1[i * d..(i + 1) * d]);
-            b.terminals.push(self.terminals[i]);
+            let row = self.row(i);
+            b.obs0.extend_from_slice(&row[..d]);
+            b.obs1.extend_from_slice(&row[d..2 * d]);
+            b.actions.extend_from_slice(&row[2 * d..2 * d + a]);
+            b.rewards.push(row[2 * d + a]);
+            b.terminals.push(row[2 * d + a + 1]);
         }
     }
 
-    /// Hints the cache to load transition `i`'s observations and action.
+    /// Transition `i`'s row.
+    #[inline(always)]
+    fn row(&self, i: usize) -> &[f32] {
+        &self.rows[i * self.stride..(i + 1) * self.stride]
+    }
+
+    /// Hints the cache to load transition `i`.
     #[inline(always)]
     fn prefetch_row(&self, i: usize) {
-        let (d, a) = (self.obs_dim, self.act_dim);
-        prefetch(&self.obs0[i * d..(i + 1) * d]);
-        prefetch(&self.obs1[i * d..(i + 1) * d]);
-        prefetch(&self.actions[i * a..(i + 1) * a]);
+        prefetch(self.row(i));
     }
 
     /// The transitions appended since the first `since` ones, oldest first, as columns
@@ -264,15 +266,53 @@ mod tests {
     }
 
     #[test]
+    fn a_sampled_transition_keeps_its_fields_together() {
+        let mut m = ReplayMemory::new(50, 3, 2);
+        for k in 0..80u32 {
+            let x = k as f32;
+            m.push(
+                &[x, x, x],
+                &[-x, -x],
+                10.0 * x,
+                &[x + 0.5; 3],
+                k.is_multiple_of(3),
+            );
+        }
+        let (mut b, mut idx) = (Batch::default(), Vec::new());
+        m.sample(
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(5),
+            64,
+            &mut idx,
+            &mut b,
+        );
+        for j in 0..64 {
+            let x = b.obs0[3 * j];
+            assert!((31.0..=78.0).contains(&x), "{x}");
+            assert_eq!(&b.obs0[3 * j..3 * j + 3], &[x; 3]);
+            assert_eq!(&b.obs1[3 * j..3 * j + 3], &[x + 0.5; 3]);
+            assert_eq!(&b.actions[2 * j..2 * j + 2], &[-x; 2]);
+            assert_eq!(b.rewards[j], 10.0 * x);
+            assert_eq!(
+                b.terminals[j],
+                if (x as u32).is_multiple_of(3) {
+                    1.0
+                } else {
+                    0.0
+                }
+            );
+        }
+    }
+
+    #[test]
     fn filling_never_moves_what_is_held() {
         let mut m = ReplayMemory::new(1000, 3, 2);
         m.push(&[1.0; 3], &[1.0; 2], 1.0, &[1.0; 3], false);
-        let (obs0, obs1) = (m.obs0.as_ptr(), m.obs1.as_ptr());
+        let rows = m.rows.as_ptr();
         for k in 0..1500 {
             let x = k as f32;
             m.push(&[x; 3], &[x; 2], x, &[x; 3], false);
         }
-        assert_eq!((m.obs0.as_ptr(), m.obs1.as_ptr()), (obs0, obs1));
+        assert_eq!(m.rows.as_ptr(), rows);
     }
 
     #[test]
