@@ -217,16 +217,39 @@ pub fn perturb(infos: &[ParamInfo], src: &[f32], dst: &mut [f32], sigma: f64, rn
 }
 
 /// The critic's L2 term (§5.1): `coeff · Σ ½‖W‖²` over Kernel variables, the output-layer
-/// kernel only if `include_output` (the original includes it). Accumulated in f64.
+/// kernel only if `include_output` (the original includes it). Accumulated in f64: each
+/// variable's sum in element order, then the sums in table order.
 pub fn l2_loss(infos: &[ParamInfo], params: &[f32], coeff: f64, include_output: bool) -> f64 {
+    let vars: Vec<&[f32]> = l2_vars(infos, include_output)
+        .map(|info| &params[info.range()])
+        .collect();
     let mut s = 0.0f64;
-    for info in l2_vars(infos, include_output) {
-        s += params[info.range()]
-            .iter()
-            .map(|&w| (w as f64) * (w as f64))
-            .sum::<f64>();
+    for group in vars.chunks(4) {
+        for sum in sums_of_squares(group) {
+            s += sum;
+        }
     }
     coeff * 0.5 * s
+}
+
+/// `Σ w²` (f64) of each of up to four slices, each strictly in element order.
+///
+/// A sum in order is one chain of dependent adds, four cycles each: the critic's first
+/// kernel alone (7,104 weights for Ant-v2) is ~28k cycles of waiting. Summing the slices side
+/// by side overlaps their chains without changing any of them, so the bits stay those of
+/// one slice after the other.
+fn sums_of_squares(vars: &[&[f32]]) -> [f64; 4] {
+    assert!(vars.len() <= 4, "sums_of_squares: at most four slices");
+    let mut acc = [0.0f64; 4];
+    let longest = vars.iter().map(|v| v.len()).max().unwrap_or(0);
+    for i in 0..longest {
+        for (a, v) in acc.iter_mut().zip(vars) {
+            if let Some(&w) = v.get(i) {
+                *a += f64::from(w) * f64::from(w);
+            }
+        }
+    }
+    acc
 }
 
 /// Adds the gradient of [`l2_loss`], `coeff · W`, to `grads`.
@@ -290,6 +313,26 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn sums_of_squares_side_by_side_are_the_sums_one_after_another() {
+        let slices: Vec<Vec<f32>> = [7, 1, 0, 12, 5]
+            .iter()
+            .map(|&n| (0..n).map(|i| 1.0 / (i as f32 + 0.3) - 0.7).collect())
+            .collect();
+        let views: Vec<&[f32]> = slices.iter().map(Vec::as_slice).collect();
+        for group in views.chunks(4) {
+            let got = sums_of_squares(group);
+            for (j, v) in group.iter().enumerate() {
+                let mut want = 0.0f64;
+                for &w in v.iter() {
+                    want += f64::from(w) * f64::from(w);
+                }
+                assert_eq!(got[j].to_bits(), want.to_bits(), "slice {j}");
+            }
+            assert!(got[group.len()..].iter().all(|&x| x == 0.0));
+        }
+    }
 
     fn table() -> Vec<ParamInfo> {
         let mut b = ParamTableBuilder::default();
