@@ -224,32 +224,35 @@ pub fn l2_loss(infos: &[ParamInfo], params: &[f32], coeff: f64, include_output: 
         .map(|info| &params[info.range()])
         .collect();
     let mut s = 0.0f64;
-    for group in vars.chunks(4) {
-        for sum in sums_of_squares(group) {
-            s += sum;
-        }
+    for pair in vars.chunks(2) {
+        let (a, b) = sums_of_squares(pair[0], pair.get(1).copied().unwrap_or(&[]));
+        s += a;
+        s += b;
     }
     coeff * 0.5 * s
 }
 
-/// `Σ w²` (f64) of each of up to four slices, each strictly in element order.
+/// `(Σ a², Σ b²)` in f64, each strictly in element order.
 ///
 /// A sum in order is one chain of dependent adds, four cycles each: the critic's first
-/// kernel alone (7,104 weights for Ant-v2) is ~28k cycles of waiting. Summing the slices side
-/// by side overlaps their chains without changing any of them, so the bits stay those of
-/// one slice after the other.
-fn sums_of_squares(vars: &[&[f32]]) -> [f64; 4] {
-    assert!(vars.len() <= 4, "sums_of_squares: at most four slices");
-    let mut acc = [0.0f64; 4];
-    let longest = vars.iter().map(|v| v.len()).max().unwrap_or(0);
-    for i in 0..longest {
-        for (a, v) in acc.iter_mut().zip(vars) {
-            if let Some(&w) = v.get(i) {
-                *a += f64::from(w) * f64::from(w);
-            }
-        }
+/// kernel alone (7,104 weights for Ant-v2) is ~28k cycles of waiting. Summing two slices side
+/// by side overlaps their chains without changing either, so the bits stay those of one
+/// slice after the other.
+fn sums_of_squares(a: &[f32], b: &[f32]) -> (f64, f64) {
+    let sq = |w: f32| f64::from(w) * f64::from(w);
+    let n = a.len().min(b.len());
+    let (mut sa, mut sb) = (0.0f64, 0.0f64);
+    for (&x, &y) in a[..n].iter().zip(&b[..n]) {
+        sa += sq(x);
+        sb += sq(y);
     }
-    acc
+    for &x in &a[n..] {
+        sa += sq(x);
+    }
+    for &y in &b[n..] {
+        sb += sq(y);
+    }
+    (sa, sb)
 }
 
 /// Adds the gradient of [`l2_loss`], `coeff · W`, to `grads`.
@@ -321,16 +324,18 @@ mod tests {
             .map(|&n| (0..n).map(|i| 1.0 / (i as f32 + 0.3) - 0.7).collect())
             .collect();
         let views: Vec<&[f32]> = slices.iter().map(Vec::as_slice).collect();
-        for group in views.chunks(4) {
-            let got = sums_of_squares(group);
-            for (j, v) in group.iter().enumerate() {
-                let mut want = 0.0f64;
-                for &w in v.iter() {
-                    want += f64::from(w) * f64::from(w);
-                }
-                assert_eq!(got[j].to_bits(), want.to_bits(), "slice {j}");
+        let one_by_one = |v: &[f32]| {
+            let mut s = 0.0f64;
+            for &w in v {
+                s += f64::from(w) * f64::from(w);
             }
-            assert!(got[group.len()..].iter().all(|&x| x == 0.0));
+            s.to_bits()
+        };
+        for a in &views {
+            for b in &views {
+                let (sa, sb) = sums_of_squares(a, b);
+                assert_eq!((sa.to_bits(), sb.to_bits()), (one_by_one(a), one_by_one(b)));
+            }
         }
     }
 
