@@ -1,6 +1,6 @@
 //! Running mean/std observation normalisation (`mpi_running_mean_std.py`, ddpg-spec §3).
 
-use crate::nn::simd::{first_lanes, simd_dispatch};
+use crate::nn::simd::simd_dispatch;
 use serde::{Deserialize, Serialize};
 
 /// Running statistics in f64 with the original's prior (sum 0, sumsq 0.01, count 0.01), and
@@ -67,21 +67,6 @@ impl ObsNormalizer {
             out.copy_from_slice(obs);
             return;
         }
-        assert_eq!(obs.len(), out.len(), "normalize: lengths");
-        #[cfg(target_arch = "x86_64")]
-        if crate::nn::simd::has_avx512() {
-            // SAFETY: the CPU has AVX-512F; `obs` and `out` are as long as each other.
-            return unsafe {
-                avx512::normalize(
-                    &self.mean,
-                    &self.std,
-                    self.clip,
-                    obs.as_ptr(),
-                    out.as_mut_ptr(),
-                    obs.len(),
-                )
-            };
-        }
         normalize_rows(&self.mean, &self.std, self.clip, obs, out);
     }
 
@@ -89,12 +74,6 @@ impl ObsNormalizer {
     pub fn normalize_in_place(&self, obs: &mut [f32]) {
         if !self.enabled {
             return;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if crate::nn::simd::has_avx512() {
-            let p = obs.as_mut_ptr();
-            // SAFETY: the CPU has AVX-512F; reading and writing the same slice is allowed.
-            return unsafe { avx512::normalize(&self.mean, &self.std, self.clip, p, p, obs.len()) };
         }
         normalize_rows_in_place(&self.mean, &self.std, self.clip, obs);
     }
@@ -142,58 +121,6 @@ simd_dispatch!(
         => normalize_rows_in_place_impl
 );
 
-/// The normalisation in AVX-512 registers, a row at a time, its last partial vector
-/// masked.
-///
-/// # Why by hand
-/// The compiled loop covers a row sixteen lanes at a time but leaves the rest of the row to
-/// scalar code: 15 of Ant-v2's 111 entries, each a scalar division. A masked vector does them
-/// at once. The operations are the same (a true division, correctly rounded like the scalar
-/// one, then the clamp), so the bits are too.
-#[cfg(target_arch = "x86_64")]
-mod avx512 {
-    use super::first_lanes;
-    use std::arch::x86_64::*;
-
-    /// `dst[k] = clamp((src[k] - mean[k % d]) / std[k % d], -clip, clip)` for `k < len`,
-    /// `d = mean.len()`. `src` may be `dst`.
-    ///
-    /// # Safety
-    /// AVX-512F; `src` and `dst` address `len` floats, `len` a multiple of `d`, and `std`
-    /// is as long as `mean`.
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn normalize(
-        mean: &[f32],
-        std: &[f32],
-        clip: f32,
-        src: *const f32,
-        dst: *mut f32,
-        len: usize,
-    ) {
-        let d = mean.len();
-        assert!(
-            std.len() == d && d > 0 && len.is_multiple_of(d),
-            "normalize: lengths"
-        );
-        let (lo, hi) = (_mm512_set1_ps(-clip), _mm512_set1_ps(clip));
-        for r in (0..len).step_by(d) {
-            for c in (0..d).step_by(16) {
-                let k = first_lanes(d - c);
-                // SAFETY: the mask keeps every access inside row `r` and inside `mean`/`std`.
-                unsafe {
-                    let x = _mm512_maskz_loadu_ps(k, src.add(r + c));
-                    let m = _mm512_maskz_loadu_ps(k, mean.as_ptr().add(c));
-                    let s = _mm512_mask_loadu_ps(_mm512_set1_ps(1.0), k, std.as_ptr().add(c));
-                    let y = _mm512_div_ps(_mm512_sub_ps(x, m), s);
-                    // `f32::clamp` keeps a NaN; max/min return their second operand then.
-                    let y = _mm512_min_ps(hi, _mm512_max_ps(lo, y));
-                    _mm512_mask_storeu_ps(dst.add(r + c), k, y);
-                }
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,32 +143,6 @@ mod tests {
         let mut out = [0.0];
         n.normalize(&[100.0], &mut out);
         assert_eq!(out[0], 5.0);
-    }
-
-    #[test]
-    fn every_dispatched_path_gives_the_generic_bits() {
-        for d in [1, 15, 16, 17, 111] {
-            let mut n = ObsNormalizer::new(d, 5.0, true);
-            for k in 0..40 {
-                let x: Vec<f32> = (0..d)
-                    .map(|i| ((k * 31 + i * 17) % 23) as f32 * 0.37 - 3.0)
-                    .collect();
-                n.update(&x);
-            }
-            let obs: Vec<f32> = (0..7 * d)
-                .map(|i| ((i * 7919) % 1013) as f32 / 23.0 - 20.0)
-                .chain([f32::NAN, -0.0, f32::INFINITY].into_iter().cycle().take(d))
-                .collect();
-            let mut want = vec![0.0; obs.len()];
-            normalize_rows_impl(&n.mean, &n.std, n.clip, &obs, &mut want);
-            let mut out = vec![0.0; obs.len()];
-            n.normalize(&obs, &mut out);
-            let mut in_place = obs.clone();
-            n.normalize_in_place(&mut in_place);
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&out), bits(&want), "d = {d}");
-            assert_eq!(bits(&in_place), bits(&want), "d = {d} in place");
-        }
     }
 
     #[test]
