@@ -82,13 +82,9 @@ fn forward_impl<T: Real>(
             *m *= inv_n;
         }
         T::sq_dev_rows(block, n, &mean[..q], &mut var[..q]);
-        // A loop of its own, so the block's square roots and divisions run as vectors
-        // (correctly rounded like the scalar ones) instead of one row at a time.
-        for (rs, &v) in rstd[r0..r0 + q].iter_mut().zip(&var[..q]) {
-            *rs = T::ONE / (v * inv_n + eps).sqrt();
-        }
         for (i, z) in block.chunks_exact_mut(n).enumerate() {
-            let (m, rs) = (mean[i], rstd[r0 + i]);
+            let (m, rs) = (mean[i], T::ONE / (var[i] * inv_n + eps).sqrt());
+            rstd[r0 + i] = rs;
             let out = h.row_mut(r0 + i);
             for (((z, o), &g), &b) in z.iter_mut().zip(out.iter_mut()).zip(gamma).zip(beta) {
                 let xh = (*z - m) * rs;
