@@ -1,8 +1,9 @@
 //! Training throughput: env steps per second of the full DDPG schedule (rollouts of the
 //! perturbed actor, 25 gradient steps per 50-step cycle, noise adaptation), evaluation left
-//! out, on one thread. The same run also times its parts, so the figure can be read.
+//! out, on one thread. The core's multiply-add peak is measured just before and after, so the
+//! figure can be read against the speed of the core it ran on ([`super::peak`]).
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
@@ -25,7 +26,15 @@ pub struct TrainBench {
     pub steps_per_s: f64,
     /// Gradient steps per second over the same time.
     pub updates_per_s: f64,
+    /// The core's f32 multiply-add peak just before the timed run, in G/s (`None` without
+    /// vector FMA).
+    pub core_peak_gmacs_before: Option<f64>,
+    /// The same just after it.
+    pub core_peak_gmacs_after: Option<f64>,
 }
+
+/// How long each peak measurement runs.
+const PEAK_TIME: Duration = Duration::from_millis(300);
 
 struct Count;
 impl RunSink for Count {
@@ -51,9 +60,11 @@ pub fn bench_train(robot: Robot, arch: Arch, steps: u64) -> Result<TrainBench, T
         seed: 0,
     })?;
     t.train(1, &mut Count)?;
+    let before = super::peak::fma_peak(PEAK_TIME);
     let start = Instant::now();
     t.train(1 + epochs, &mut Count)?;
     let seconds = start.elapsed().as_secs_f64();
+    let after = super::peak::fma_peak(PEAK_TIME);
     let timed = u64::from(epochs) * per_epoch;
     Ok(TrainBench {
         env: robot.id().into(),
@@ -62,5 +73,7 @@ pub fn bench_train(robot: Robot, arch: Arch, steps: u64) -> Result<TrainBench, T
         seconds,
         steps_per_s: timed as f64 / seconds,
         updates_per_s: f64::from(epochs) * updates_per_epoch / seconds,
+        core_peak_gmacs_before: before.map(|x| x / 1e9),
+        core_peak_gmacs_after: after.map(|x| x / 1e9),
     })
 }

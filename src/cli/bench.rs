@@ -120,6 +120,11 @@ pub fn run_train(args: BenchTrainArgs) -> i32 {
                 "{} {}: {:.0} env steps/s ({:.0} gradient steps/s), {} steps in {:.1} s, one thread, evaluation off",
                 b.env, b.arch, b.steps_per_s, b.updates_per_s, b.steps, b.seconds
             );
+            if let (Some(x), Some(y)) = (b.core_peak_gmacs_before, b.core_peak_gmacs_after) {
+                println!(
+                    "core's f32 multiply-add peak: {x:.1} G/s before, {y:.1} G/s after (a shared core shows as a low or moving peak)"
+                );
+            }
             0
         }
         Err(e) => {
