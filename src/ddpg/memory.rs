@@ -31,7 +31,7 @@ pub struct ReplayMemory {
     /// terminal]`. A sampled transition is then one contiguous run of cache lines, which the
     /// hardware prefetcher follows; stored as five parallel arrays (the original's layout),
     /// each transition was three scattered runs, and gathering an Ant-v2 batch from a
-    /// cache-cold memory took 1.5-1.8x as long.
+    /// cache-cold memory took 1.5-2.6x as long.
     rows: Vec<f32>,
     stride: usize,
 }
