@@ -220,12 +220,10 @@ pub fn perturb(infos: &[ParamInfo], src: &[f32], dst: &mut [f32], sigma: f64, rn
 /// kernel only if `include_output` (the original includes it). Accumulated in f64: each
 /// variable's sum in element order, then the sums in table order.
 pub fn l2_loss(infos: &[ParamInfo], params: &[f32], coeff: f64, include_output: bool) -> f64 {
-    let vars: Vec<&[f32]> = l2_vars(infos, include_output)
-        .map(|info| &params[info.range()])
-        .collect();
+    let mut vars = l2_vars(infos, include_output).map(|info| &params[info.range()]);
     let mut s = 0.0f64;
-    for pair in vars.chunks(2) {
-        let (a, b) = sums_of_squares(pair[0], pair.get(1).copied().unwrap_or(&[]));
+    while let Some(first) = vars.next() {
+        let (a, b) = sums_of_squares(first, vars.next().unwrap_or(&[]));
         s += a;
         s += b;
     }
