@@ -48,6 +48,10 @@ description = "100 epochs (100k env steps) and the first 3 seeds: a trend in hou
 epochs = 100
 max_seeds = 3
 
+[profile.verdict]
+description = "100 epochs (100k env steps) and all the file's seeds (10 in the paper files): the reproduction verdict's scale"
+epochs = 100
+
 [profile.smoke]
 description = "2 epochs and the first 2 seeds: does every cell run end to end (about 1-3 s per epoch)"
 epochs = 2

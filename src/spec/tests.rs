@@ -40,7 +40,7 @@ fn one_hash(text: &str) -> CellHash {
 #[test]
 fn builtin_profiles_parse_and_defaults_are_valid() {
     let e = resolve(BASE);
-    assert_eq!(e.profiles, ["paper", "quick", "smoke"]);
+    assert_eq!(e.profiles, ["paper", "quick", "smoke", "verdict"]);
     assert_eq!(e.profile, "paper");
     resolve::check_ddpg(&DdpgConfig::default()).unwrap();
     let c = &e.cells[0];
@@ -432,7 +432,12 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
     // smoke.toml is figure 3 at another default scale: at paper scale, the same cells.
     let smoke_at_paper = resolve_file(&shipped("smoke.toml"), Some("paper")).unwrap();
     assert_eq!(hashes(&smoke_at_paper), hashes(&f3));
-    for p in ["paper", "quick", "smoke"] {
+    for p in ["paper", "quick", "smoke", "verdict"] {
         resolve_file(&shipped("paper/figure3.toml"), Some(p)).unwrap();
     }
+    // The verdict profile is the quick cells with every seed: the same hashes, 10 seeds.
+    let quick = resolve_file(&shipped("paper/figure3.toml"), Some("quick")).unwrap();
+    let verdict = resolve_file(&shipped("paper/figure3.toml"), Some("verdict")).unwrap();
+    assert_eq!(hashes(&verdict), hashes(&quick));
+    assert!(verdict.cells.iter().all(|c| c.seeds.len() == 10 && c.spec.epochs == 100));
 }
