@@ -49,6 +49,10 @@ reproduce PROFILE="paper": build
     {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}}
     {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
 
+# Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
+reference CSV="../shared/reference/original-runs.csv": build
+    {{bin}} import-baselines --write-reference reference/original-runs.parquet {{CSV}}
+
 # Slurm: submit, scancel, resubmit against a real one-node Slurm here (installs it if missing; ~1 min).
 test-slurm BIN=(CARGO_TARGET_DIR / "debug/wsrl"): setup
     cargo build --quiet

@@ -291,6 +291,35 @@ fn frame_runs(df: &DataFrame) -> Result<Vec<ExternalRun>, String> {
     Ok(out)
 }
 
+/// zstd level of [`write_compact_parquet`] (the highest: the file is written once, read often).
+pub const COMPACT_ZSTD_LEVEL: i32 = 22;
+
+/// Writes `df` to `path` atomically as one compact Parquet file, for data that ships with the
+/// project rather than lives in a store (`reference/original-runs.parquet`): a single row group
+/// (so each column has one dictionary), zstd at [`COMPACT_ZSTD_LEVEL`], serialised column by
+/// column in order, so the same frame always gives the same bytes.
+pub fn write_compact_parquet(path: &Path, df: &mut DataFrame) -> Result<(), StoreError> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        atomic::ensure_dir(dir)?;
+    }
+    let parquet = |source: PolarsError| StoreError::Parquet {
+        path: path.to_path_buf(),
+        source,
+    };
+    let level = polars::polars_utils::compression::ZstdLevel::try_new(COMPACT_ZSTD_LEVEL)
+        .map_err(parquet)?;
+    let rows = df.height().max(1);
+    atomic::write_with(path, |w| {
+        ParquetWriter::new(w)
+            .with_compression(ParquetCompression::Zstd(Some(level)))
+            .with_row_group_size(Some(rows))
+            .set_parallel(false)
+            .finish(df)
+            .map(|_| ())
+            .map_err(parquet)
+    })
+}
+
 /// Writes source `name` (replacing a previous import of it): the rows first, then
 /// `source.json`, each atomically.
 pub(crate) fn write_source(
