@@ -25,10 +25,10 @@ setup-venv: setup
 build: setup
     cargo build --release --quiet
 
-# Run the smoke grid and write its HTML report to reports/smoke/.
+# Run the smoke grid and write its HTML report to reports/smoke/, the original runs' same epochs beside ours.
 demo: build
     {{bin}} grid run experiments/smoke.toml
-    {{bin}} report experiments/smoke.toml --out reports/smoke
+    {{bin}} report experiments/smoke.toml --out reports/smoke --compare original
     @echo "report: {{root}}/reports/smoke/index.html"
 
 # Screenshot a report page in headless Chromium (default: the smoke report) to DIR/shot.png.
@@ -42,10 +42,9 @@ test: setup-venv
     cargo test --quiet --no-fail-fast 2>&1
     just test-slurm
 
-# The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale).
+# The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale), against the shipped original runs.
 reproduce PROFILE="paper": build
     {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}} --dry-run
-    if [ -f ../shared/reference/original-runs.csv ]; then {{bin}} import-baselines ../shared/reference/original-runs.csv; fi
     {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}}
     {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
 

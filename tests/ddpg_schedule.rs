@@ -5,18 +5,20 @@
 //! most 20; when every early distance is above delta = 0.2, sigma is exactly 0.2 / 1.01^18 =
 //! 0.16720346 and 0.2 / 1.01^38 = 0.13703067.
 //!
-//! What the original runs show (`original-runs.csv`, 25 train steps): Humanoid is at exactly
+//! What the original runs show (`reference/original-runs.parquet`, 25 train steps): Humanoid is at exactly
 //! those two values in all 73 runs; the other robots are there in most runs but not all (Ant
 //! epoch 2: 35 of 69 at 0.137, the rest a few increases above it), because once the actor's
 //! tanh saturates, some distances fall below delta. So the exact values are pinned for
 //! Humanoid, and for every robot our sigma must be one the original runs reached.
 
 use std::collections::BTreeSet;
-use std::path::PathBuf;
+use std::sync::OnceLock;
 
+use wsrl::analysis::import;
 use wsrl::arch::Arch;
 use wsrl::ddpg::{DdpgConfig, MemorySink, RunSetup, Trainer, rng::original_seed};
 use wsrl::env::Robot;
+use wsrl::store::ExternalRun;
 
 /// sigma = 0.2 * 1.01^k: returns k, asserting it is an integer.
 fn exponent(sigma: f64) -> i32 {
@@ -28,25 +30,28 @@ fn exponent(sigma: f64) -> i32 {
     k.round() as i32
 }
 
-/// The sigma values (4 significant digits, as the CSV rounds them) the original 25-train-step
-/// runs of `robot` had after `epoch`.
+/// The sigma values (4 significant digits, as the extraction rounds them) the original
+/// 25-train-step runs of `robot` had after `epoch`, from the shipped
+/// `reference/original-runs.parquet`.
 fn original_sigmas(robot: Robot, epoch: u32) -> Option<BTreeSet<String>> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/original-runs.csv");
-    let mut rdr = csv::Reader::from_path(&p).ok()?;
-    let h = rdr.headers().ok()?.clone();
-    let col = |n: &str| h.iter().position(|x| x == n);
-    let (e, ts, ep, sg) = (
-        col("env")?,
-        col("train_steps")?,
-        col("epoch")?,
-        col("param_noise_stddev")?,
-    );
-    let epoch = epoch.to_string();
+    static RUNS: OnceLock<Option<Vec<ExternalRun>>> = OnceLock::new();
+    let runs = RUNS
+        .get_or_init(|| {
+            let path = import::reference_path();
+            match import::import_path(&path) {
+                Ok(imported) => Some(imported.runs),
+                Err(e) => {
+                    eprintln!("the original runs: {e}");
+                    None
+                }
+            }
+        })
+        .as_ref()?;
     Some(
-        rdr.records()
-            .flatten()
-            .filter(|r| &r[e] == robot.short_name() && &r[ts] == "25" && r[ep] == epoch)
-            .map(|r| r[sg].to_string())
+        runs.iter()
+            .filter(|r| r.env == robot && r.train_steps == 25)
+            .filter_map(|r| r.epochs.iter().find(|e| e.epoch == epoch))
+            .map(|e| four_digits(e.param_noise_sigma))
             .collect(),
     )
 }
@@ -108,7 +113,7 @@ fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
                 );
             }
             _ => eprintln!(
-                "skipped the comparison with the original runs: ../shared/reference/original-runs.csv is absent"
+                "skipped the comparison with the original runs: reference/original-runs.parquet cannot be read"
             ),
         }
     }

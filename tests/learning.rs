@@ -1,61 +1,49 @@
 //! Learning checks: real training, 3 seeds x 100 epochs (100k steps), compared with the
-//! original runs in `../shared/reference/original-runs.csv`. Long: `just learn-check` runs them
+//! original runs in the shipped `reference/original-runs.parquet`. Long: `just learn-check` runs them
 //! (`--ignored`, release build). Each must reach 40% of the original's across-seed mean of eval
 //! return over epochs 51-100.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
+use wsrl::analysis::import;
 use wsrl::arch::Arch;
 use wsrl::ddpg::{DdpgConfig, MemorySink, RunSetup, Trainer, rng::original_seed};
 use wsrl::env::Robot;
+use wsrl::store::ExternalRun;
 
 const SEEDS: [u32; 3] = [0, 1, 2];
 const EPOCHS: u32 = 100;
 
-fn reference_csv() -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/original-runs.csv");
-    p.exists().then_some(p)
+/// The original runs, from the shipped `reference/original-runs.parquet`.
+fn original_runs() -> Option<Vec<ExternalRun>> {
+    let path = import::reference_path();
+    match import::import_path(&path) {
+        Ok(imported) => Some(imported.runs),
+        Err(e) => {
+            eprintln!("the original runs: {e}");
+            None
+        }
+    }
 }
 
 /// Per-seed mean eval return over epochs 51..=100 of the original 1M, 25-train-step runs.
-fn original_window_means(csv: &PathBuf, robot: Robot, arch: Arch) -> BTreeMap<u32, f64> {
-    let mut rdr = csv::Reader::from_path(csv).expect("reference csv opens");
-    let headers = rdr.headers().expect("header").clone();
-    let col = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .expect("column present")
-    };
-    let (env, a, budget, ts, seed, epoch, ret) = (
-        col("env"),
-        col("arch"),
-        col("timesteps_budget"),
-        col("train_steps"),
-        col("seed"),
-        col("epoch"),
-        col("eval_return"),
-    );
-    let mut sums: BTreeMap<u32, (f64, u32)> = BTreeMap::new();
-    for row in rdr.records() {
-        let row = row.expect("row parses");
-        if &row[env] != robot.short_name()
-            || &row[a] != arch.id()
-            || &row[budget] != "1000000"
-            || &row[ts] != "25"
-        {
-            continue;
-        }
-        let e: u32 = row[epoch].parse().expect("epoch");
-        if (51..=100).contains(&e) {
-            let s = sums.entry(row[seed].parse().expect("seed")).or_default();
-            s.0 += row[ret].parse::<f64>().expect("eval_return");
-            s.1 += 1;
-        }
-    }
-    sums.into_iter()
-        .map(|(k, (s, n))| (k, s / f64::from(n)))
+fn original_window_means(runs: &[ExternalRun], robot: Robot, arch: Arch) -> BTreeMap<u32, f64> {
+    runs.iter()
+        .filter(|r| {
+            r.env == robot && r.arch == arch && r.budget_steps == 1_000_000 && r.train_steps == 25
+        })
+        .map(|r| {
+            let window: Vec<f64> = r
+                .epochs
+                .iter()
+                .filter(|e| (51..=100).contains(&e.epoch))
+                .map(|e| e.eval_return)
+                .collect();
+            (
+                r.seed_index,
+                window.iter().sum::<f64>() / window.len() as f64,
+            )
+        })
         .collect()
 }
 
@@ -83,13 +71,11 @@ fn ours(robot: Robot, arch: Arch) -> Vec<f64> {
 }
 
 fn check(robot: Robot, arch: Arch) {
-    let Some(csv) = reference_csv() else {
-        eprintln!(
-            "skipped: ../shared/reference/original-runs.csv is absent, nothing to compare with"
-        );
+    let Some(runs) = original_runs() else {
+        eprintln!("skipped: the original runs cannot be read, nothing to compare with");
         return;
     };
-    let orig = original_window_means(&csv, robot, arch);
+    let orig = original_window_means(&runs, robot, arch);
     let orig_mean = orig.values().sum::<f64>() / orig.len() as f64;
     let (lo, hi) = orig
         .values()
@@ -132,12 +118,12 @@ fn humanoid_baseline_learns() {
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn ant_baseline_and_commander2_controller2_side_by_side() {
-    let csv = reference_csv();
+    let runs = original_runs();
     for arch in [Arch::Baseline, Arch::Commander2Controller2] {
         let ours = ours(Robot::Ant, arch);
         assert!(ours.iter().all(|x| x.is_finite()));
-        if let Some(csv) = &csv {
-            let orig = original_window_means(csv, Robot::Ant, arch);
+        if let Some(runs) = &runs {
+            let orig = original_window_means(runs, Robot::Ant, arch);
             let m = orig.values().sum::<f64>() / orig.len() as f64;
             eprintln!(
                 "Ant {arch}: ours {ours:.0?} vs original mean {m:.0}, per seed {:.0?}",

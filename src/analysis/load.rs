@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use polars::prelude::*;
 use serde::Serialize;
 
-use super::original;
+use super::{import, original};
 use crate::arch::Arch;
 use crate::env::Robot;
 use crate::spec::{CellHash, CellSpec, Experiment};
@@ -21,7 +21,8 @@ pub type EvalSeries = BTreeMap<(Source, String), Vec<(u32, f64, f64)>>;
 pub enum Source {
     /// Trained by this project (the store's runs).
     Ours,
-    /// The original authors' runs (imported external source `original`).
+    /// The original authors' runs (the store's external source `original`, or the shipped
+    /// `reference/original-runs.parquet`).
     Original,
 }
 
@@ -135,7 +136,7 @@ pub struct Dataset {
     /// eval_return, rollout_return, actor_loss, critic_loss, q_mean, param_noise_sigma,
     /// param_noise_distance, wall_s, partial`. Diagnostics the original did not log are null.
     pub frame: DataFrame,
-    /// The original source's provenance, when compared with and imported.
+    /// The original runs' provenance, when compared with and found (imported or shipped).
     pub original: Option<ExternalSource>,
     /// Whether the original runs were asked for.
     pub compare_original: bool,
@@ -149,6 +150,9 @@ pub enum LoadError {
     /// The store failed.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// The shipped original runs cannot be read.
+    #[error("the original runs: {0}")]
+    Reference(#[from] import::ImportError),
     /// Polars failed building the frame.
     #[error("building the runs frame: {0}")]
     Frame(#[from] PolarsError),
@@ -386,6 +390,34 @@ fn original_run(cell: &ReportCell, r: &ExternalRun, fb: &mut FrameBuilder) -> Ru
     info
 }
 
+/// The original runs: the store's imported external source `original` when there is one (an
+/// import replaces the shipped copy), else the shipped [`import::REFERENCE_FILE`] found by
+/// [`import::reference_path`]. The inner `Err` says, for the page, that neither is there.
+fn original_runs(
+    store: &Store,
+) -> Result<Result<(ExternalSource, Vec<ExternalRun>), String>, LoadError> {
+    if let Some(found) = store.read_external(import::ORIGINAL_SOURCE)? {
+        return Ok(Ok(found));
+    }
+    let path = import::reference_path();
+    match import::import_reference_parquet(&path) {
+        Ok(imported) => Ok(Ok((imported.source(&path), imported.runs))),
+        Err(import::ImportError::Io { source, .. })
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            Ok(Err(format!(
+                "--compare original: no original runs: none imported into the store {}, and no \
+                 shipped copy at {} (set ${} to reference/original-runs.parquet of the \
+                 repository, or import with `wsrl import-baselines PATH`)",
+                store.root().display(),
+                path.display(),
+                import::REFERENCE_ENV
+            )))
+        }
+        Err(e) => Err(LoadError::Reference(e)),
+    }
+}
+
 /// Loads every run of the experiments' cells from `store`, and with `compare_original` the
 /// original runs each cell is compared with ([`original::pool`]).
 pub fn load(
@@ -408,8 +440,8 @@ pub fn load(
     }
     let mut original_meta = None;
     if compare_original {
-        match store.read_external(super::import::ORIGINAL_SOURCE)? {
-            Some((meta, ext)) => {
+        match original_runs(store)? {
+            Ok((meta, ext)) => {
                 for c in &cells {
                     let mut pool = original::pool(&ext, &c.spec);
                     pool.sort_by_key(|r| (r.seed_index, r.budget_steps));
@@ -419,10 +451,7 @@ pub fn load(
                 }
                 original_meta = Some(meta);
             }
-            None => warnings.push(format!(
-                "--compare original: no original runs in the store {} (import them with `wsrl import-baselines ../shared/reference/original-runs.csv`)",
-                store.root().display()
-            )),
+            Err(missing) => warnings.push(missing),
         }
     }
     Ok(Dataset {
