@@ -82,6 +82,24 @@ pub enum StoreError {
         /// The full hash found.
         found: String,
     },
+    /// The store is a packed results folder (`PACKED.json` at its root, see `pack.rs`):
+    /// nothing is ever written into it but by `wsrl store pack`.
+    #[error(
+        "{}: is a packed results folder (read-only); run into a store and `wsrl store pack` again",
+        path.display()
+    )]
+    ReadOnly {
+        /// The packed folder.
+        path: PathBuf,
+    },
+    /// Packing or unpacking would overwrite results that differ; nothing was changed.
+    #[error("{}: {problem}", path.display())]
+    Conflict {
+        /// The folder written into.
+        path: PathBuf,
+        /// Which runs conflict, and how.
+        problem: String,
+    },
     /// The checkpoint state could not be encoded.
     #[error("{}: cannot encode checkpoint state: {problem}", path.display())]
     Encode {
@@ -104,6 +122,8 @@ impl StoreError {
             | StoreError::Locked { path, .. }
             | StoreError::AlreadyDone { path, .. }
             | StoreError::CellMismatch { path, .. }
+            | StoreError::ReadOnly { path }
+            | StoreError::Conflict { path, .. }
             | StoreError::Encode { path, .. } => path,
         }
     }

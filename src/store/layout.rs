@@ -18,6 +18,9 @@
 //!     logs/<job>_<task>.out             Slurm's output files of the tasks
 //!   external/<source>/                  runs we did not produce (see `external.rs`)
 //!     records.parquet, source.json
+//!   PACKED.json                         only in a packed results folder (see `pack.rs`),
+//!                                       which holds the done runs' cell.json, manifest.json
+//!                                       and records.parquet only; read-only
 //! ```
 
 use std::path::{Path, PathBuf};

@@ -7,6 +7,9 @@
 //! far; [`RunHandle::finish`], [`RunHandle::fail`] or [`RunHandle::suspend`] end the session.
 //! Every file is written atomically (`atomic.rs`): a crash at any point leaves the previous
 //! complete state, which the next session detects and resumes from.
+//!
+//! A store's finished results can be packed ([`pack()`]) into a read-only folder without
+//! checkpoints or replay, to commit to git; the same reader serves both.
 
 mod atomic;
 pub mod checkpoint;
@@ -15,6 +18,7 @@ pub mod external;
 pub mod layout;
 pub mod lock;
 pub mod manifest;
+pub mod pack;
 pub mod records;
 mod submission;
 
@@ -31,6 +35,7 @@ pub use external::{EXTERNAL_DIR, ExternalEpoch, ExternalRun, ExternalSource};
 pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV};
 pub use lock::{LockInfo, RunLock};
 pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};
+pub use pack::{PACKED_FILE, PackOptions, PackReport, PackedMarker, RunFilter, pack, unpack};
 pub use submission::SUBMISSIONS_DIR;
 
 use crate::ddpg::EpochRecord;
@@ -202,13 +207,15 @@ impl Store {
 
     /// Starts a session on run `seed_index` of `cell`: creates its directories, writes
     /// `cell.json` if new, takes the run's lock and records the session in the manifest.
-    /// `mujoco_version` is what the caller's MuJoCo reports. A done run is refused.
+    /// `mujoco_version` is what the caller's MuJoCo reports. A done run is refused, and so
+    /// is every run of a packed results folder ([`Store::check_writable`]).
     pub fn begin_run(
         &self,
         cell: &CellSpec,
         seed_index: u32,
         mujoco_version: &str,
     ) -> Result<RunHandle, StoreError> {
+        self.check_writable()?;
         let hash = self.write_cell(cell)?;
         let cdir = self.cell_dir(&hash);
         let dir = cdir.join(layout::seed_dir_name(seed_index));
@@ -277,6 +284,7 @@ impl Store {
     /// Creates the cell's directory and its `cell.json` unless present (as [`Store::begin_run`]
     /// does), so that a later process can find the cell by its hash alone. Returns the hash.
     pub fn write_cell(&self, cell: &CellSpec) -> Result<CellHash, StoreError> {
+        self.check_writable()?;
         let hash = cell.hash();
         let cdir = self.cell_dir(&hash);
         atomic::ensure_dir(&cdir)?;
@@ -345,6 +353,7 @@ impl Store {
         seed_index: u32,
         held: &LockInfo,
     ) -> Result<bool, StoreError> {
+        self.check_writable()?;
         lock::break_lock(&self.run_dir(hash, seed_index).join(lock::LOCK_FILE), held)
     }
 
@@ -405,6 +414,7 @@ impl Store {
         source: &ExternalSource,
         runs: &[ExternalRun],
     ) -> Result<(), StoreError> {
+        self.check_writable()?;
         external::write_source(&self.root, source, runs)
     }
 

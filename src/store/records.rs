@@ -99,12 +99,23 @@ pub(crate) fn write_records(path: &Path, records: &[EpochRecord]) -> Result<(), 
 /// Reads a records file back.
 pub(crate) fn read_records(path: &Path) -> Result<Vec<EpochRecord>, StoreError> {
     let file = File::open(path).map_err(io(path, "open"))?;
-    let df = ParquetReader::new(file)
-        .finish()
-        .map_err(|source| StoreError::Parquet {
-            path: path.to_path_buf(),
-            source,
-        })?;
+    decode(ParquetReader::new(file), path)
+}
+
+/// Decodes the bytes of a records file read from `path` (so that what is checked is what is
+/// then copied, byte for byte).
+pub(crate) fn decode_records(bytes: &[u8], path: &Path) -> Result<Vec<EpochRecord>, StoreError> {
+    decode(ParquetReader::new(std::io::Cursor::new(bytes)), path)
+}
+
+fn decode<R: polars::io::mmap::MmapBytesReader>(
+    reader: ParquetReader<R>,
+    path: &Path,
+) -> Result<Vec<EpochRecord>, StoreError> {
+    let df = reader.finish().map_err(|source| StoreError::Parquet {
+        path: path.to_path_buf(),
+        source,
+    })?;
     frame_records(&df).map_err(|problem| StoreError::Corrupt {
         path: path.to_path_buf(),
         problem,

@@ -56,6 +56,7 @@ impl Store {
     /// Creates the directory `sub` inside submission `name` (for the scheduler's logs) and
     /// returns it.
     pub fn create_submission_subdir(&self, name: &str, sub: &str) -> Result<PathBuf, StoreError> {
+        self.check_writable()?;
         let dir = self.submission_path(name, Some(sub))?;
         atomic::ensure_dir(&dir)?;
         Ok(dir)
@@ -69,6 +70,7 @@ impl Store {
         file: &str,
         bytes: &[u8],
     ) -> Result<PathBuf, StoreError> {
+        self.check_writable()?;
         let path = self.submission_path(name, Some(file))?;
         atomic::ensure_dir(&self.submission_path(name, None)?)?;
         atomic::write_bytes(&path, bytes)?;

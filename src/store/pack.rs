@@ -1,0 +1,1127 @@
+//! Packed results: a store's finished runs without their checkpoints and replay, in a folder
+//! small enough to commit to git, which every reader opens as it opens a store
+//! ([`Store::open`]; `wsrl report`, `audit`, `diff`, `grid status`).
+//!
+//! ```text
+//! results/<name>/                      a packed folder (`wsrl store pack runs results/<name>`)
+//!   PACKED.json                        the marker: format, when and by what code, counts
+//!   <12-hex cell hash>/
+//!     cell.json                        copied byte for byte
+//!     seed-<i>/
+//!       manifest.json                  copied byte for byte (fingerprints, sessions, code)
+//!       records.parquet                copied byte for byte
+//!   external/<source>/                 only with `--external`: copied byte for byte
+//!     records.parquet, source.json
+//! ```
+//!
+//! What is packed: every run whose manifest says done and whose records hold all its epochs.
+//! Partial, running, failed and unreadable runs are left out and counted in the
+//! [`PackReport`], so packing a store whose grid is still running packs what is finished;
+//! pack again later to add the rest. Locks, checkpoints, replay segments, temporary files and
+//! Slurm submissions are never copied.
+//!
+//! `PACKED.json` makes the folder read-only: [`Store::check_writable`] refuses every write
+//! (`begin_run`, `write_cell`, `write_external`, submissions, lock breaking) with
+//! [`StoreError::ReadOnly`]. Only [`pack`] writes into it, and only adds:
+//!
+//! - a run not yet there is added;
+//! - a run there whose `records.parquet` is byte-identical is left as it is;
+//! - a run there whose records differ is a [`StoreError::Conflict`] naming it, and nothing is
+//!   changed, unless [`PackOptions::replace`] is set;
+//! - runs in the folder that the store no longer has are kept.
+//!
+//! External sources (the imported original runs, 3.2 MB) are copied only when asked
+//! ([`PackOptions::external`]): the original runs ship with the repository in `reference/`,
+//! and `--compare original` reads that copy when a store has none. When copied, they follow
+//! the same rule, compared by their `records.parquet`.
+//!
+//! Crash safety: everything is planned (and conflicts refused) before the first write. Each
+//! run is written into a temporary directory beside its final place (`.seed-<i>.<host>.<pid>.
+//! <n>.tmp`), every file atomically, and the directory is then renamed into place, so a run
+//! appears whole or not at all; a replaced run is moved aside first. A new folder gets its
+//! marker before anything else (so it is read-only, and recognised as packed, from the start)
+//! and every pack rewrites the marker last, with the counts of what is on disk. A killed pack
+//! leaves at most temporary files and directories, which readers never look at and the next
+//! pack removes. A pack that changes nothing leaves the marker as it was, so re-packing a
+//! store whose runs are all there already changes no byte of the folder. One pack at a time:
+//! a pack holds a `lock` at the folder's root while it writes (a run's lock, [`RunLock`],
+//! taken over when its process is gone), removed when it ends.
+//!
+//! [`unpack`] goes the other way: it copies a packed folder's runs into a store, where
+//! `grid status` counts them done and `grid run` skips them (a done run is never extended: a
+//! longer budget is another cell). Packing that store again finds the same bytes, so
+//! published results, new seeds run beside them, and a fresh pack compose.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use super::atomic::{self, TMP_SUFFIX};
+use super::error::{StoreError, io};
+use super::external::{EXTERNAL_RECORDS_FILE, EXTERNAL_SOURCE_FILE, source_dir};
+use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
+use super::lock::RunLock;
+use super::manifest::{CodeVersion, Manifest, RunStatus, now_rfc3339};
+use super::{CellFile, EXTERNAL_DIR, RunState, Store, checkpoint, records};
+use crate::ddpg::EpochRecord;
+
+/// The marker file at the root of a packed folder.
+pub const PACKED_FILE: &str = "PACKED.json";
+/// Version of the [`PackedMarker`] format.
+pub const PACKED_FORMAT: u32 = 1;
+
+const ABOUT: &str = "Results packed by `wsrl store pack`: the manifests and per-epoch records of \
+finished runs, without checkpoints or replay. Read-only: `wsrl report`, `audit`, `diff` and \
+`grid status` read it as a store (--store THIS_FOLDER); to add runs, run them into a store and \
+`wsrl store pack` that store into this folder again.";
+
+/// `PACKED.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PackedMarker {
+    /// [`PACKED_FORMAT`].
+    pub format: u32,
+    /// What the folder is, in words.
+    pub about: String,
+    /// When it was last packed into (RFC 3339, UTC).
+    pub packed: String,
+    /// The code of that pack.
+    pub code: CodeVersion,
+    /// Cells in the folder.
+    pub cells: usize,
+    /// Runs in the folder.
+    pub runs: usize,
+    /// External sources in the folder, by name.
+    pub external: Vec<String>,
+    /// Bytes of every file in the folder but this one.
+    pub bytes: u64,
+    /// Every pack that changed the folder, the first first.
+    pub history: Vec<PackEntry>,
+}
+
+/// One pack into a folder.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PackEntry {
+    /// When (RFC 3339, UTC).
+    pub packed: String,
+    /// The store packed, as given.
+    pub from: String,
+    /// The code that packed it.
+    pub code: CodeVersion,
+    /// The `--only` filters, as given.
+    pub only: Vec<String>,
+    /// Runs added.
+    pub added: usize,
+    /// Runs replaced (`--replace`).
+    pub replaced: usize,
+    /// Runs already there, byte-identical.
+    pub unchanged: usize,
+    /// Runs of the store left out because they are not done (or cannot be read).
+    pub left_out: usize,
+    /// External sources added or replaced.
+    pub external: Vec<String>,
+}
+
+/// `--only KEY=VALUE`: keep runs whose `env`, `arch`, `seed` (index) or `cell` (hash prefix)
+/// is VALUE (the keys of `wsrl grid run --only`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RunFilter {
+    key: FilterKey,
+    value: String,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum FilterKey {
+    Env,
+    Arch,
+    Seed,
+    Cell,
+}
+
+impl FromStr for RunFilter {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| format!("--only {s}: expected KEY=VALUE"))?;
+        let key = match k.trim().to_ascii_lowercase().as_str() {
+            "env" => FilterKey::Env,
+            "arch" => FilterKey::Arch,
+            "seed" => FilterKey::Seed,
+            "cell" => FilterKey::Cell,
+            _ => {
+                return Err(format!(
+                    "--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"
+                ));
+            }
+        };
+        let value = v.trim().to_string();
+        let known = match key {
+            FilterKey::Env => crate::env::Robot::from_id(&value).is_some(),
+            FilterKey::Arch => crate::arch::Arch::from_id(&value).is_some(),
+            FilterKey::Seed => value.parse::<u32>().is_ok(),
+            FilterKey::Cell => !value.is_empty() && value.bytes().all(|b| b.is_ascii_hexdigit()),
+        };
+        if !known {
+            return Err(format!("--only {s}: '{value}' is not a valid {k}"));
+        }
+        Ok(RunFilter { key, value })
+    }
+}
+
+impl std::fmt::Display for RunFilter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let k = match self.key {
+            FilterKey::Env => "env",
+            FilterKey::Arch => "arch",
+            FilterKey::Seed => "seed",
+            FilterKey::Cell => "cell",
+        };
+        write!(f, "{k}={}", self.value)
+    }
+}
+
+impl RunFilter {
+    /// Whether the run of `m` passes.
+    pub fn matches(&self, m: &Manifest) -> bool {
+        match self.key {
+            FilterKey::Env => crate::env::Robot::from_id(&self.value) == Some(m.cell.env),
+            FilterKey::Arch => crate::arch::Arch::from_id(&self.value) == Some(m.cell.arch),
+            FilterKey::Seed => self.value.parse() == Ok(m.seed_index),
+            FilterKey::Cell => m
+                .cell_hash
+                .to_hex()
+                .starts_with(&self.value.to_ascii_lowercase()),
+        }
+    }
+}
+
+/// How to pack.
+#[derive(Clone, Debug, Default)]
+pub struct PackOptions {
+    /// Keep only runs every filter accepts (none: every done run).
+    pub only: Vec<RunFilter>,
+    /// Overwrite runs (and external sources) already in the folder whose records differ,
+    /// instead of refusing.
+    pub replace: bool,
+    /// Also copy the store's external sources (the imported original runs, 3.2 MB). Left
+    /// out by default: `--compare original` reads the copy shipped in `reference/` when a
+    /// store has none.
+    pub external: bool,
+}
+
+/// A run of the store that was not packed, and why.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct LeftOut {
+    /// `<cell>/seed-<i>`.
+    pub run: String,
+    /// Where it stands (`partial at epoch 3 of 10`, `failed at ...`, `unreadable: ...`).
+    pub state: String,
+}
+
+/// What a pack or unpack did, and what the destination holds afterwards.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct PackReport {
+    /// The folder read.
+    pub from: PathBuf,
+    /// The folder written.
+    pub into: PathBuf,
+    /// Runs added (`<cell>/seed-<i>`).
+    pub added: Vec<String>,
+    /// Runs replaced.
+    pub replaced: Vec<String>,
+    /// Runs already there with byte-identical records, left as they were.
+    pub unchanged: Vec<String>,
+    /// Runs of the source not packed (not done, or unreadable).
+    pub left_out: Vec<LeftOut>,
+    /// Done runs the `--only` filters kept out.
+    pub filtered: usize,
+    /// External sources added or replaced.
+    pub external_written: Vec<String>,
+    /// External sources already there, byte-identical.
+    pub external_unchanged: Vec<String>,
+    /// External sources of the source store not copied (pack without `external`).
+    pub external_left_out: Vec<String>,
+    /// Cells in the destination afterwards.
+    pub cells: usize,
+    /// Done runs in the destination afterwards.
+    pub runs: usize,
+    /// Bytes of the destination's run files (cell.json, manifests, records).
+    pub run_bytes: u64,
+    /// Bytes of the destination's external sources.
+    pub external_bytes: u64,
+    /// Bytes of every file in the destination.
+    pub total_bytes: u64,
+    /// Whether `PACKED.json` was (re)written (pack only).
+    pub marker_written: bool,
+}
+
+impl PackReport {
+    /// Bytes per run (cell.json, manifest and records), 0 without runs.
+    pub fn bytes_per_run(&self) -> u64 {
+        self.run_bytes.checked_div(self.runs as u64).unwrap_or(0)
+    }
+}
+
+impl Store {
+    /// Whether the root holds a `PACKED.json` (a packed results folder).
+    pub fn is_packed(&self) -> bool {
+        self.root.join(PACKED_FILE).exists()
+    }
+
+    /// `Err(StoreError::ReadOnly)` for a packed results folder; every write of the store
+    /// calls this first.
+    pub fn check_writable(&self) -> Result<(), StoreError> {
+        if self.is_packed() {
+            Err(StoreError::ReadOnly {
+                path: self.root.clone(),
+            })
+        } else {
+            Ok(())
+        }
+    }
+
+    /// The marker of a packed folder; `None` if this is not one.
+    pub fn packed_marker(&self) -> Result<Option<PackedMarker>, StoreError> {
+        let path = self.root.join(PACKED_FILE);
+        let Some(m) = super::read_json::<PackedMarker>(&path).map_err(|e| match e {
+            StoreError::Json { path, source } => StoreError::Corrupt {
+                path,
+                problem: format!(
+                    "not a PACKED.json this wsrl reads (format {PACKED_FORMAT}): {source}"
+                ),
+            },
+            e => e,
+        })?
+        else {
+            return Ok(None);
+        };
+        if m.format != PACKED_FORMAT {
+            return Err(StoreError::Corrupt {
+                path,
+                problem: format!("format {}, this wsrl reads {PACKED_FORMAT}", m.format),
+            });
+        }
+        Ok(Some(m))
+    }
+}
+
+/// A done run read from the source: the bytes that will be copied, checked.
+struct SourceRun {
+    name: String,
+    hash_short: String,
+    seed_index: u32,
+    cell_bytes: Vec<u8>,
+    manifest_bytes: Vec<u8>,
+    records_bytes: Vec<u8>,
+    records: Vec<EpochRecord>,
+}
+
+/// An external source read from the source store.
+struct SourceExternal {
+    name: String,
+    records_bytes: Vec<u8>,
+    source_bytes: Vec<u8>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Action {
+    Add,
+    Replace,
+    Unchanged,
+}
+
+fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, StoreError> {
+    match fs::read(path) {
+        Ok(b) => Ok(Some(b)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(io(path, "read")(e)),
+    }
+}
+
+fn run_name(hash_short: &str, seed_index: u32) -> String {
+    format!("{hash_short}/{}", layout::seed_dir_name(seed_index))
+}
+
+/// Reads one listed run of `src` if it is done and whole; otherwise why not.
+fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, String> {
+    let manifest_path = dir.join(MANIFEST_FILE);
+    let manifest_bytes = read_bytes(&manifest_path)
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| format!("{}: vanished", manifest_path.display()))?;
+    // What is copied is what is checked: parse these very bytes.
+    let parsed: Manifest = serde_json::from_slice(&manifest_bytes)
+        .map_err(|e| format!("{}: invalid JSON: {e}", manifest_path.display()))?;
+    if parsed.status != RunStatus::Done {
+        return Err(format!("no longer done ({:?})", parsed.status));
+    }
+    if parsed.cell_hash != m.cell_hash || parsed.seed_index != m.seed_index {
+        return Err(format!("{}: changed while read", manifest_path.display()));
+    }
+    let records_path = dir.join(RECORDS_FILE);
+    let records_bytes = read_bytes(&records_path)
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| format!("done, but {} is missing", records_path.display()))?;
+    let records =
+        records::decode_records(&records_bytes, &records_path).map_err(|e| e.to_string())?;
+    if records.len() != parsed.cell.epochs as usize || parsed.epochs_done != parsed.cell.epochs {
+        return Err(format!(
+            "done, but {} holds {} of {} epochs",
+            records_path.display(),
+            records.len(),
+            parsed.cell.epochs
+        ));
+    }
+    let hash_short = parsed.cell_hash.short();
+    let cell_path = src.cell_dir(&parsed.cell_hash).join(CELL_FILE);
+    let cell_bytes = match read_bytes(&cell_path).map_err(|e| e.to_string())? {
+        Some(b) => {
+            let c: CellFile = serde_json::from_slice(&b)
+                .map_err(|e| format!("{}: invalid JSON: {e}", cell_path.display()))?;
+            if c.hash != parsed.cell_hash {
+                return Err(format!(
+                    "{} holds cell {}, the run's manifest {}",
+                    cell_path.display(),
+                    c.hash.to_hex(),
+                    parsed.cell_hash.to_hex()
+                ));
+            }
+            b
+        }
+        // begin_run always writes it; should it be gone, the manifest holds the same cell.
+        None => {
+            let mut b = serde_json::to_vec_pretty(&CellFile {
+                hash: parsed.cell_hash,
+                cell: parsed.cell.clone(),
+            })
+            .map_err(|e| e.to_string())?;
+            b.push(b'\n');
+            b
+        }
+    };
+    Ok(SourceRun {
+        name: run_name(&hash_short, parsed.seed_index),
+        hash_short,
+        seed_index: parsed.seed_index,
+        cell_bytes,
+        manifest_bytes,
+        records_bytes,
+        records,
+    })
+}
+
+/// The done runs of `src` that pass `only`, the runs left out, and how many were filtered.
+fn collect_runs(
+    src: &Store,
+    only: &[RunFilter],
+) -> Result<(Vec<SourceRun>, Vec<LeftOut>, usize), StoreError> {
+    let mut runs = Vec::new();
+    let mut left_out = Vec::new();
+    let mut filtered = 0;
+    for s in src.list()? {
+        let name = run_name(&s.cell_dir, s.seed_index);
+        let Some(m) = &s.manifest else {
+            left_out.push(LeftOut {
+                run: name,
+                state: s.state.to_string(),
+            });
+            continue;
+        };
+        if !only.iter().all(|f| f.matches(m)) {
+            if matches!(s.state, RunState::Done { .. }) {
+                filtered += 1;
+            }
+            continue;
+        }
+        if !matches!(s.state, RunState::Done { .. }) {
+            left_out.push(LeftOut {
+                run: name,
+                state: s.state.to_string(),
+            });
+            continue;
+        }
+        match read_done_run(src, &s.dir, m) {
+            Ok(r) => runs.push(r),
+            Err(problem) => left_out.push(LeftOut {
+                run: name,
+                state: format!("unreadable: {problem}"),
+            }),
+        }
+    }
+    Ok((runs, left_out, filtered))
+}
+
+/// Every complete external source of `root` (a `source.json` marks a complete import).
+fn collect_externals(root: &Path) -> Result<Vec<SourceExternal>, StoreError> {
+    let mut out = Vec::new();
+    let mut dirs = checkpoint::list_dir(&root.join(EXTERNAL_DIR))?;
+    dirs.sort();
+    for (name, dir) in dirs {
+        if name.starts_with('.') || !dir.is_dir() {
+            continue;
+        }
+        let Some(source_bytes) = read_bytes(&dir.join(EXTERNAL_SOURCE_FILE))? else {
+            continue; // an interrupted import: not a source
+        };
+        let records_path = dir.join(EXTERNAL_RECORDS_FILE);
+        let records_bytes = read_bytes(&records_path)?.ok_or_else(|| StoreError::Corrupt {
+            path: records_path.clone(),
+            problem: "missing, though source.json is there".into(),
+        })?;
+        // Check that it reads (both files, their schema) before copying it.
+        super::external::read_source(root, &name)?;
+        out.push(SourceExternal {
+            name,
+            records_bytes,
+            source_bytes,
+        });
+    }
+    Ok(out)
+}
+
+/// Names of the complete external sources of `root`, sorted.
+fn external_names(root: &Path) -> Result<Vec<String>, StoreError> {
+    let mut names: Vec<String> = checkpoint::list_dir(&root.join(EXTERNAL_DIR))?
+        .into_iter()
+        .filter(|(n, p)| !n.starts_with('.') && p.join(EXTERNAL_SOURCE_FILE).is_file())
+        .map(|(n, _)| n)
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// How the records of a run differ, for a conflict message.
+fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) -> String {
+    let Ok(theirs) = records::decode_records(theirs_bytes, path) else {
+        return "the records there cannot be read".into();
+    };
+    if ours.len() != theirs.len() {
+        return format!("{} epochs there, {} in the store", theirs.len(), ours.len());
+    }
+    let key = |r: &EpochRecord| {
+        let mut r = r.clone();
+        r.wall_s = 0.0;
+        bincode::serde::encode_to_vec(&r, bincode::config::standard()).unwrap_or_default()
+    };
+    match ours.iter().zip(&theirs).find(|(a, b)| key(a) != key(b)) {
+        Some((a, _)) => format!("records differ from epoch {} on", a.epoch),
+        None => "records differ in wall-clock times only (another run of the same code)".into(),
+    }
+}
+
+/// Absolute form of `p` with symlinks resolved as far as it exists.
+fn resolved(p: &Path) -> PathBuf {
+    let abs = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    let mut existing = abs.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(c) = existing.canonicalize() {
+            let mut out = c;
+            for part in rest.iter().rev() {
+                out.push(part);
+            }
+            return out;
+        }
+        match (existing.parent(), existing.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                existing = parent;
+            }
+            _ => return abs,
+        }
+    }
+}
+
+fn check_apart(from: &Path, into: &Path) -> Result<(), StoreError> {
+    let (a, b) = (resolved(from), resolved(into));
+    if a.starts_with(&b) || b.starts_with(&a) {
+        return Err(StoreError::Invalid {
+            path: into.to_path_buf(),
+            problem: format!(
+                "is {} {}: pack into a folder apart from the store",
+                if a == b {
+                    "the same folder as"
+                } else {
+                    "nested with"
+                },
+                from.display()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Removes the temporary files and directories interrupted packs left in `dir`'s tree.
+fn remove_temp_entries(dir: &Path) -> Result<(), StoreError> {
+    for (name, path) in checkpoint::list_dir(dir)? {
+        let meta = fs::symlink_metadata(&path).map_err(io(&path, "stat"))?;
+        if name.starts_with('.') && name.ends_with(TMP_SUFFIX) {
+            if meta.is_dir() {
+                fs::remove_dir_all(&path).map_err(io(&path, "remove directory"))?;
+                atomic::sync_dir(dir)?;
+            } else {
+                atomic::remove(&path)?;
+            }
+        } else if meta.is_dir() {
+            remove_temp_entries(&path)?;
+        }
+    }
+    Ok(())
+}
+
+/// Bytes of every file under `dir` (symlinks not followed).
+fn tree_bytes(dir: &Path) -> Result<u64, StoreError> {
+    let mut total = 0;
+    for (_, path) in checkpoint::list_dir(dir)? {
+        let meta = fs::symlink_metadata(&path).map_err(io(&path, "stat"))?;
+        if meta.is_dir() {
+            total += tree_bytes(&path)?;
+        } else {
+            total += meta.len();
+        }
+    }
+    Ok(total)
+}
+
+/// What a folder holds.
+struct Census {
+    cells: usize,
+    runs: usize,
+    external: Vec<String>,
+    run_bytes: u64,
+    external_bytes: u64,
+    total_bytes: u64,
+}
+
+fn census(store: &Store) -> Result<Census, StoreError> {
+    let list = store.list()?;
+    let mut cells: Vec<&str> = list
+        .iter()
+        .filter(|s| matches!(s.state, RunState::Done { .. }))
+        .map(|s| s.cell_dir.as_str())
+        .collect();
+    let runs = cells.len();
+    cells.dedup();
+    let (mut run_bytes, mut external_bytes, mut total_bytes) = (0, 0, 0);
+    for (name, path) in checkpoint::list_dir(store.root())? {
+        // A pack's own lock is not part of the results.
+        if name == super::lock::LOCK_FILE {
+            continue;
+        }
+        let meta = fs::symlink_metadata(&path).map_err(io(&path, "stat"))?;
+        let bytes = if meta.is_dir() {
+            tree_bytes(&path)?
+        } else {
+            meta.len()
+        };
+        total_bytes += bytes;
+        if name == EXTERNAL_DIR {
+            external_bytes += bytes;
+        } else if meta.is_dir() && !name.starts_with('.') && name != super::SUBMISSIONS_DIR {
+            run_bytes += bytes;
+        }
+    }
+    let external = external_names(store.root())?;
+    Ok(Census {
+        cells: cells.len(),
+        runs,
+        external,
+        run_bytes,
+        external_bytes,
+        total_bytes,
+    })
+}
+
+/// Writes `files` into a fresh temporary directory beside `target`, then puts it in
+/// `target`'s place (moving an existing `target` aside first and deleting it after).
+fn install_dir(target: &Path, files: &[(&str, &[u8])]) -> Result<(), StoreError> {
+    let parent = target
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
+    atomic::ensure_dir(&parent)?;
+    let staged = atomic::temp_path(target);
+    fs::create_dir(&staged).map_err(io(&staged, "create directory"))?;
+    let result = (|| {
+        for (name, bytes) in files {
+            atomic::write_bytes(&staged.join(name), bytes)?;
+        }
+        let aside = if target.exists() {
+            let aside = atomic::temp_path(target);
+            fs::rename(target, &aside).map_err(io(target, "rename"))?;
+            Some(aside)
+        } else {
+            None
+        };
+        fs::rename(&staged, target).map_err(io(target, "rename"))?;
+        atomic::sync_dir(&parent)?;
+        if let Some(aside) = aside {
+            fs::remove_dir_all(&aside).map_err(io(&aside, "remove directory"))?;
+            atomic::sync_dir(&parent)?;
+        }
+        Ok(())
+    })();
+    if result.is_err() && staged.exists() {
+        let _ = fs::remove_dir_all(&staged);
+    }
+    result
+}
+
+fn new_marker(census: &Census, history: Vec<PackEntry>) -> PackedMarker {
+    PackedMarker {
+        format: PACKED_FORMAT,
+        about: ABOUT.to_string(),
+        packed: now_rfc3339(),
+        code: CodeVersion::current(),
+        cells: census.cells,
+        runs: census.runs,
+        external: census.external.clone(),
+        bytes: census.total_bytes,
+        history,
+    }
+}
+
+fn conflict_error(into: &Path, conflicts: &[String], what: &str) -> StoreError {
+    let shown: Vec<&str> = conflicts.iter().take(20).map(String::as_str).collect();
+    let more = conflicts.len().saturating_sub(shown.len());
+    StoreError::Conflict {
+        path: into.to_path_buf(),
+        problem: format!(
+            "{} {} already there with other results; nothing was changed ({what}):\n  {}{}",
+            conflicts.len(),
+            if conflicts.len() == 1 {
+                "entry is"
+            } else {
+                "entries are"
+            },
+            shown.join("\n  "),
+            if more > 0 {
+                format!("\n  ... and {more} more")
+            } else {
+                String::new()
+            }
+        ),
+    }
+}
+
+/// Packs the done runs of `src` (and, with [`PackOptions::external`], its external sources)
+/// into the packed folder `into`, creating it if needed (see the module documentation).
+pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, StoreError> {
+    if !src.root().is_dir() {
+        return Err(StoreError::Invalid {
+            path: src.root().to_path_buf(),
+            problem: "no such store".into(),
+        });
+    }
+    check_apart(src.root(), into)?;
+    let dst = Store::open(into)?;
+    let fresh = if !into.exists() {
+        true
+    } else if dst.is_packed() {
+        false
+    } else if checkpoint::list_dir(into)?.is_empty() {
+        true
+    } else {
+        return Err(StoreError::Invalid {
+            path: into.to_path_buf(),
+            problem: format!(
+                "exists and is not a packed results folder (no {PACKED_FILE}); pack into a new \
+                 or empty folder, or into one made by `wsrl store pack`"
+            ),
+        });
+    };
+
+    // Read everything first: nothing is written before every run is checked.
+    let (runs, left_out, filtered) = collect_runs(src, &opts.only)?;
+    let (externals, external_left_out) = if opts.external {
+        (collect_externals(src.root())?, Vec::new())
+    } else {
+        (Vec::new(), external_names(src.root())?)
+    };
+
+    // One pack at a time into a folder (the lock is not part of the results: removed on drop).
+    let mut lock = None;
+    let mut marker = None;
+    if !fresh {
+        lock = Some(RunLock::acquire(into)?);
+        marker = dst.packed_marker()?;
+    }
+
+    // Plan against what the folder holds.
+    let mut conflicts = Vec::new();
+    let mut actions = Vec::with_capacity(runs.len());
+    for r in &runs {
+        let dir = into.join(&r.hash_short);
+        let cell_path = dir.join(CELL_FILE);
+        if let Some(b) = read_bytes(&cell_path)? {
+            let there: CellFile =
+                serde_json::from_slice(&b).map_err(|source| StoreError::Json {
+                    path: cell_path.clone(),
+                    source,
+                })?;
+            let ours: CellFile =
+                serde_json::from_slice(&r.cell_bytes).map_err(|source| StoreError::Json {
+                    path: src.root().join(&r.hash_short).join(CELL_FILE),
+                    source,
+                })?;
+            if there.hash != ours.hash {
+                return Err(StoreError::CellMismatch {
+                    path: cell_path,
+                    expected: ours.hash.to_hex(),
+                    found: there.hash.to_hex(),
+                });
+            }
+        }
+        let run_dir = dir.join(layout::seed_dir_name(r.seed_index));
+        let action = if !run_dir.join(MANIFEST_FILE).exists() {
+            Action::Add
+        } else {
+            let path = run_dir.join(RECORDS_FILE);
+            match read_bytes(&path)? {
+                Some(b) if b == r.records_bytes => Action::Unchanged,
+                Some(b) => {
+                    conflicts.push(format!(
+                        "{}: {}",
+                        r.name,
+                        records_difference(&r.records, &b, &path)
+                    ));
+                    Action::Replace
+                }
+                None => {
+                    conflicts.push(format!("{}: no records there", r.name));
+                    Action::Replace
+                }
+            }
+        };
+        actions.push(action);
+    }
+    let mut ext_actions = Vec::with_capacity(externals.len());
+    for e in &externals {
+        let dir = source_dir(into, &e.name);
+        let action = if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
+            Action::Add
+        } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref()
+            == Some(&e.records_bytes[..])
+        {
+            Action::Unchanged
+        } else {
+            conflicts.push(format!("external source `{}`: its records differ", e.name));
+            Action::Replace
+        };
+        ext_actions.push(action);
+    }
+    if !conflicts.is_empty() && !opts.replace {
+        return Err(conflict_error(
+            into,
+            &conflicts,
+            "pack with --replace to overwrite them with the store's",
+        ));
+    }
+
+    // Write: the marker first if the folder is new, then each run whole, the marker last.
+    if lock.is_none() {
+        atomic::ensure_dir(into)?;
+        lock = Some(RunLock::acquire(into)?);
+        if dst.is_packed() {
+            return Err(StoreError::Conflict {
+                path: into.to_path_buf(),
+                problem: "another pack wrote into this folder meanwhile; nothing was changed, \
+                          pack again"
+                    .into(),
+            });
+        }
+        let empty = Census {
+            cells: 0,
+            runs: 0,
+            external: Vec::new(),
+            run_bytes: 0,
+            external_bytes: 0,
+            total_bytes: 0,
+        };
+        atomic::write_json(&into.join(PACKED_FILE), &new_marker(&empty, Vec::new()))?;
+    }
+    remove_temp_entries(into)?;
+
+    let mut report = PackReport {
+        from: src.root().to_path_buf(),
+        into: into.to_path_buf(),
+        added: Vec::new(),
+        replaced: Vec::new(),
+        unchanged: Vec::new(),
+        left_out,
+        filtered,
+        external_written: Vec::new(),
+        external_unchanged: Vec::new(),
+        external_left_out,
+        cells: 0,
+        runs: 0,
+        run_bytes: 0,
+        external_bytes: 0,
+        total_bytes: 0,
+        marker_written: false,
+    };
+    for (r, action) in runs.iter().zip(&actions) {
+        if *action == Action::Unchanged {
+            report.unchanged.push(r.name.clone());
+            continue;
+        }
+        let cdir = into.join(&r.hash_short);
+        atomic::ensure_dir(&cdir)?;
+        let cell_path = cdir.join(CELL_FILE);
+        if !cell_path.exists() {
+            atomic::write_bytes(&cell_path, &r.cell_bytes)?;
+        }
+        // Records first, manifest second: even inside the staged directory, a manifest
+        // never exists without its records.
+        install_dir(
+            &cdir.join(layout::seed_dir_name(r.seed_index)),
+            &[
+                (RECORDS_FILE, &r.records_bytes),
+                (MANIFEST_FILE, &r.manifest_bytes),
+            ],
+        )?;
+        match action {
+            Action::Add => report.added.push(r.name.clone()),
+            _ => report.replaced.push(r.name.clone()),
+        }
+    }
+    for (e, action) in externals.iter().zip(&ext_actions) {
+        if *action == Action::Unchanged {
+            report.external_unchanged.push(e.name.clone());
+            continue;
+        }
+        install_dir(
+            &source_dir(into, &e.name),
+            &[
+                (EXTERNAL_RECORDS_FILE, &e.records_bytes),
+                (EXTERNAL_SOURCE_FILE, &e.source_bytes),
+            ],
+        )?;
+        report.external_written.push(e.name.clone());
+    }
+
+    let mut c = census(&dst)?;
+    let marker_bytes = |root: &Path| fs::metadata(root.join(PACKED_FILE)).map_or(0, |m| m.len());
+    c.total_bytes = c.total_bytes.saturating_sub(marker_bytes(into));
+    let changed = !report.added.is_empty()
+        || !report.replaced.is_empty()
+        || !report.external_written.is_empty();
+    let stale = marker.as_ref().is_none_or(|m| {
+        (m.cells, m.runs, &m.external, m.bytes) != (c.cells, c.runs, &c.external, c.total_bytes)
+    });
+    if changed || stale {
+        let mut history = marker.map(|m| m.history).unwrap_or_default();
+        if changed {
+            history.push(PackEntry {
+                packed: now_rfc3339(),
+                from: src.root().display().to_string(),
+                code: CodeVersion::current(),
+                only: opts.only.iter().map(ToString::to_string).collect(),
+                added: report.added.len(),
+                replaced: report.replaced.len(),
+                unchanged: report.unchanged.len(),
+                left_out: report.left_out.len(),
+                external: report.external_written.clone(),
+            });
+        }
+        atomic::write_json(&into.join(PACKED_FILE), &new_marker(&c, history))?;
+        report.marker_written = true;
+    }
+    drop(lock);
+    report.cells = c.cells;
+    report.runs = c.runs;
+    report.run_bytes = c.run_bytes;
+    report.external_bytes = c.external_bytes;
+    report.total_bytes = c.total_bytes + marker_bytes(into);
+    Ok(report)
+}
+
+/// Copies the runs (and external sources) of the packed folder `from` into the store `into`,
+/// as done runs: `grid status` counts them done, `grid run` skips them. A run the store has
+/// already is left as it is when its records are byte-identical; otherwise (other records,
+/// or a partial, running or failed run of its own) nothing is copied at all and the
+/// conflicts are named: the store's own runs are never overwritten.
+pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
+    if !from.is_packed() {
+        return Err(StoreError::Invalid {
+            path: from.root().to_path_buf(),
+            problem: format!(
+                "is not a packed results folder (no {PACKED_FILE}); `wsrl store unpack` reads \
+                 what `wsrl store pack` wrote"
+            ),
+        });
+    }
+    into.check_writable()?;
+    check_apart(from.root(), into.root())?;
+    let (runs, left_out, filtered) = collect_runs(from, &[])?;
+    let externals = collect_externals(from.root())?;
+
+    let mut conflicts = Vec::new();
+    let mut actions = Vec::with_capacity(runs.len());
+    for r in &runs {
+        let run_dir = into
+            .root()
+            .join(&r.hash_short)
+            .join(layout::seed_dir_name(r.seed_index));
+        let path = run_dir.join(RECORDS_FILE);
+        let action = if !run_dir.join(MANIFEST_FILE).exists() {
+            Action::Add
+        } else {
+            let state = super::run_state_at(&run_dir).0;
+            match (&state, read_bytes(&path)?) {
+                (RunState::Done { .. }, Some(b)) if b == r.records_bytes => Action::Unchanged,
+                (RunState::Done { .. }, Some(b)) => {
+                    conflicts.push(format!(
+                        "{}: {}",
+                        r.name,
+                        records_difference(&r.records, &b, &path)
+                    ));
+                    Action::Replace
+                }
+                (state, _) => {
+                    conflicts.push(format!("{}: the store's run is {state}", r.name));
+                    Action::Replace
+                }
+            }
+        };
+        actions.push(action);
+    }
+    let mut ext_actions = Vec::with_capacity(externals.len());
+    for e in &externals {
+        let dir = source_dir(into.root(), &e.name);
+        let action = if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
+            Action::Add
+        } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref()
+            == Some(&e.records_bytes[..])
+        {
+            Action::Unchanged
+        } else {
+            conflicts.push(format!(
+                "external source `{}`: the store has another import of it",
+                e.name
+            ));
+            Action::Replace
+        };
+        ext_actions.push(action);
+    }
+    if !conflicts.is_empty() {
+        return Err(conflict_error(
+            into.root(),
+            &conflicts,
+            "the store's own runs are never overwritten; remove them first to take the packed ones",
+        ));
+    }
+
+    let mut report = PackReport {
+        from: from.root().to_path_buf(),
+        into: into.root().to_path_buf(),
+        added: Vec::new(),
+        replaced: Vec::new(),
+        unchanged: Vec::new(),
+        left_out,
+        filtered,
+        external_written: Vec::new(),
+        external_unchanged: Vec::new(),
+        external_left_out: Vec::new(),
+        cells: 0,
+        runs: 0,
+        run_bytes: 0,
+        external_bytes: 0,
+        total_bytes: 0,
+        marker_written: false,
+    };
+    for (r, action) in runs.iter().zip(&actions) {
+        if *action == Action::Unchanged {
+            report.unchanged.push(r.name.clone());
+            continue;
+        }
+        let cell: CellFile =
+            serde_json::from_slice(&r.cell_bytes).map_err(|source| StoreError::Json {
+                path: from.root().join(&r.hash_short).join(CELL_FILE),
+                source,
+            })?;
+        into.write_cell(&cell.cell)?;
+        let dir = into.run_dir(&cell.hash, r.seed_index);
+        atomic::ensure_dir(&dir)?;
+        // The run's own lock, as a session of it would take: no grid run starts it meanwhile.
+        let _lock = RunLock::acquire(&dir)?;
+        if dir.join(MANIFEST_FILE).exists() {
+            return Err(StoreError::Conflict {
+                path: dir,
+                problem: "the run appeared while unpacking; nothing more was copied".into(),
+            });
+        }
+        atomic::remove_temps(&dir)?;
+        // The manifest last: the run counts as done only once its records are there.
+        atomic::write_bytes(&dir.join(RECORDS_FILE), &r.records_bytes)?;
+        atomic::write_bytes(&dir.join(MANIFEST_FILE), &r.manifest_bytes)?;
+        report.added.push(r.name.clone());
+    }
+    for (e, action) in externals.iter().zip(&ext_actions) {
+        if *action == Action::Unchanged {
+            report.external_unchanged.push(e.name.clone());
+            continue;
+        }
+        let dir = source_dir(into.root(), &e.name);
+        atomic::ensure_dir(&dir)?;
+        // source.json last: it marks a complete import.
+        atomic::write_bytes(&dir.join(EXTERNAL_RECORDS_FILE), &e.records_bytes)?;
+        atomic::write_bytes(&dir.join(EXTERNAL_SOURCE_FILE), &e.source_bytes)?;
+        report.external_written.push(e.name.clone());
+    }
+    let c = census(into)?;
+    report.cells = c.cells;
+    report.runs = c.runs;
+    report.run_bytes = c.run_bytes;
+    report.external_bytes = c.external_bytes;
+    report.total_bytes = c.total_bytes;
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn filters_parse_as_grid_only_does_and_refuse_nonsense() {
+        for (given, shown) in [
+            ("env=Ant-v2", "env=Ant-v2"),
+            ("arch=baseline", "arch=baseline"),
+            ("seed=3", "seed=3"),
+            ("cell=0241d04fc855", "cell=0241d04fc855"),
+            ("ENV = Ant-v2", "env=Ant-v2"),
+        ] {
+            let f: RunFilter = given.parse().unwrap_or_else(|e| panic!("{given}: {e}"));
+            assert_eq!(f.to_string(), shown);
+        }
+        for bad in [
+            "env",
+            "robot=Ant-v2",
+            "env=Octopus-v2",
+            "seed=x",
+            "cell=xyz",
+            "cell=",
+        ] {
+            assert!(bad.parse::<RunFilter>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn nested_or_equal_folders_are_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let a = d.path().join("runs");
+        fs::create_dir(&a).unwrap();
+        assert!(check_apart(&a, &a).is_err());
+        assert!(check_apart(&a, &a.join("x/y")).is_err());
+        assert!(check_apart(&a.join("x"), &a).is_err());
+        assert!(check_apart(&a, &d.path().join("results/x")).is_ok());
+        assert!(check_apart(&a, &d.path().join("runs2")).is_ok());
+    }
+}
