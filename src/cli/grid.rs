@@ -210,6 +210,8 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
             if args.dry_run {
                 return Ok(0);
             }
+            // A packed results folder is read-only: refuse before any worker starts.
+            store.check_writable().map_err(super::CliError::bad_input)?;
             let interrupt = Interrupt::install().map_err(|e| {
                 super::CliError::other(format!("cannot install signal handlers: {e}"))
             })?;
@@ -539,6 +541,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
         eprintln!("dry run: nothing written, nothing submitted");
         return Ok(0);
     }
+    store.check_writable().map_err(CliError::bad_input)?;
     // Each task finds its cell by hash in the store: write the cells the store lacks.
     for r in &chosen {
         store
@@ -606,6 +609,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
 fn run_one(args: &RunOneArgs) -> Result<i32, super::CliError> {
     use super::CliError;
     let store = Store::open_default(args.store.as_deref()).map_err(CliError::bad_input)?;
+    store.check_writable().map_err(CliError::bad_input)?;
     let found = store.find_cell(&args.cell).map_err(CliError::bad_input)?;
     let (hash, cell) = (found.hash, found.cell);
     if cell.hash() != hash {

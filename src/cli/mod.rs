@@ -12,6 +12,7 @@ pub mod grid;
 pub mod import;
 pub mod report;
 pub mod spec;
+pub mod store;
 pub mod train;
 
 /// wsrl: reproduce "Weight Sharing in Deep RL for Continuous Control".
@@ -47,6 +48,9 @@ pub enum Command {
     ImportBaselines(import::ImportArgs),
     /// Compare two stores or report folders: which seeds changed bits, which cells changed.
     Diff(diff::DiffArgs),
+    /// Pack a store's finished results into a read-only folder to commit (and unpack it).
+    #[command(subcommand)]
+    Store(store::StoreCmd),
 }
 
 /// Exit code for bad input (a file, a field, an argument).
@@ -110,5 +114,6 @@ pub fn run(cli: Cli) -> i32 {
         Command::Audit(args) => report(audit::run(args)),
         Command::ImportBaselines(args) => report(import::run(args)),
         Command::Diff(args) => report(diff::run(args)),
+        Command::Store(cmd) => report(store::run(cmd)),
     }
 }

@@ -1,0 +1,194 @@
+//! `wsrl store pack|unpack`: a store's finished results as a read-only folder to commit, and
+//! back (the rules are in `store/pack.rs`).
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+use super::CliError;
+use crate::store::{self, PackOptions, PackReport, RunFilter, Store, StoreError};
+
+/// `wsrl store ...`
+#[derive(Debug, Subcommand)]
+pub enum StoreCmd {
+    /// Copy the done runs of STORE (manifests, records, cell files) into DIR, a read-only
+    /// results folder without checkpoints or replay, to commit. Packing into an existing
+    /// packed DIR adds to it.
+    Pack(PackArgs),
+    /// Copy the runs of a packed DIR into STORE, where `grid status` counts them done and
+    /// `grid run` skips them.
+    Unpack(UnpackArgs),
+}
+
+/// Arguments of `wsrl store pack`.
+#[derive(Debug, Args)]
+pub struct PackArgs {
+    /// The store to read (left as it is).
+    pub store: PathBuf,
+    /// The packed folder: new, empty, or made by an earlier `wsrl store pack`.
+    pub dir: PathBuf,
+    /// Keep only runs matching KEY=VALUE (env, arch, seed, cell); repeatable.
+    #[arg(long = "only", value_name = "KEY=VALUE")]
+    pub only: Vec<RunFilter>,
+    /// Overwrite runs already in DIR whose records differ from the store's (default: refuse,
+    /// and change nothing).
+    #[arg(long)]
+    pub replace: bool,
+    /// Also pack the store's external sources (the imported original runs, 3.2 MB; without
+    /// them `--compare original` reads the shipped reference/original-runs.parquet).
+    #[arg(long)]
+    pub external: bool,
+    /// One JSON document instead of the text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `wsrl store unpack`.
+#[derive(Debug, Args)]
+pub struct UnpackArgs {
+    /// The packed folder to read.
+    pub dir: PathBuf,
+    /// The store to copy its runs into (created if missing).
+    pub store: PathBuf,
+    /// One JSON document instead of the text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Exit 2 for what the user can fix by other arguments (a read-only or conflicting
+/// destination, a path that is not a store), 1 for failures of the machine (I/O).
+fn store_error(e: StoreError) -> CliError {
+    match e {
+        StoreError::ReadOnly { .. }
+        | StoreError::Conflict { .. }
+        | StoreError::Invalid { .. }
+        | StoreError::CellMismatch { .. }
+        | StoreError::Locked { .. } => CliError::bad_input(e),
+        e => CliError::other(e),
+    }
+}
+
+/// `1.2 KB`, `3.4 MB`.
+pub fn human_bytes(n: u64) -> String {
+    let n = n as f64;
+    if n < 1e3 {
+        format!("{n} B")
+    } else if n < 1e6 {
+        format!("{:.1} KB", n / 1e3)
+    } else if n < 1e9 {
+        format!("{:.1} MB", n / 1e6)
+    } else {
+        format!("{:.2} GB", n / 1e9)
+    }
+}
+
+fn print_report(verb: &str, r: &PackReport) {
+    println!(
+        "{verb} {} into {}: {} runs added, {} unchanged, {} replaced",
+        r.from.display(),
+        r.into.display(),
+        r.added.len(),
+        r.unchanged.len(),
+        r.replaced.len()
+    );
+    for name in &r.replaced {
+        println!("  replaced {name}");
+    }
+    if !r.left_out.is_empty() {
+        println!(
+            "left out: {} runs not done (pack again once they are):",
+            r.left_out.len()
+        );
+        for l in &r.left_out {
+            println!("  {}  {}", l.run, l.state);
+        }
+    }
+    if r.filtered > 0 {
+        println!("filtered out by --only: {} done runs", r.filtered);
+    }
+    if !r.external_written.is_empty() || !r.external_unchanged.is_empty() {
+        println!(
+            "external sources: {} written, {} unchanged",
+            if r.external_written.is_empty() {
+                "none".to_string()
+            } else {
+                r.external_written.join(", ")
+            },
+            if r.external_unchanged.is_empty() {
+                "none".to_string()
+            } else {
+                r.external_unchanged.join(", ")
+            }
+        );
+    }
+    if !r.external_left_out.is_empty() {
+        println!(
+            "external sources not packed: {} (--external packs them; without them \
+             `--compare original` reads the shipped reference/original-runs.parquet)",
+            r.external_left_out.join(", ")
+        );
+    }
+}
+
+/// Runs `wsrl store ...`; returns the exit code.
+pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
+    match cmd {
+        StoreCmd::Pack(args) => {
+            let src = Store::open(&args.store).map_err(store_error)?;
+            let opts = PackOptions {
+                only: args.only.clone(),
+                replace: args.replace,
+                external: args.external,
+            };
+            let r = store::pack(&src, &args.dir, &opts).map_err(store_error)?;
+            if args.json {
+                let doc = serde_json::json!({
+                    "report": r,
+                    "bytes_per_run": r.bytes_per_run(),
+                });
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&doc).map_err(CliError::other)?
+                );
+                return Ok(0);
+            }
+            print_report("packed", &r);
+            println!(
+                "{}: {} runs in {} cells, {} ({} of runs, {} per run; {} of external sources){}",
+                r.into.display(),
+                r.runs,
+                r.cells,
+                human_bytes(r.total_bytes),
+                human_bytes(r.run_bytes),
+                human_bytes(r.bytes_per_run()),
+                human_bytes(r.external_bytes),
+                if r.marker_written {
+                    ""
+                } else {
+                    "; nothing changed"
+                }
+            );
+            Ok(0)
+        }
+        StoreCmd::Unpack(args) => {
+            let from = Store::open(&args.dir).map_err(store_error)?;
+            let into = Store::open(&args.store).map_err(store_error)?;
+            let r = store::unpack(&from, &into).map_err(store_error)?;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).map_err(CliError::other)?
+                );
+                return Ok(0);
+            }
+            print_report("unpacked", &r);
+            println!(
+                "{}: {} done runs in {} cells",
+                r.into.display(),
+                r.runs,
+                r.cells
+            );
+            Ok(0)
+        }
+    }
+}
