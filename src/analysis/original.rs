@@ -10,7 +10,8 @@
 //!   steps stay in the curves (as in the authors' notebook) and count as incomplete in the
 //!   tables;
 //! - a shorter cell (the `quick` profile's 100 epochs, say) is compared with the same runs
-//!   cut at its length, which pools every budget (the algorithm does not depend on it).
+//!   cut at its length, which pools every budget (the algorithm does not depend on it), one
+//!   run per seed index (see [`pool`]).
 
 use crate::spec::CellSpec;
 use crate::store::ExternalRun;
@@ -22,7 +23,14 @@ pub fn noise_name(cell: &CellSpec) -> Option<String> {
     (p.initial_sigma == p.desired_distance).then(|| format!("adaptive-param_{}", p.initial_sigma))
 }
 
-/// The original runs `cell` is compared with, each with the epochs it has within the cut.
+/// The original runs `cell` is compared with, each with the epochs it has within the cut:
+/// one run per seed index.
+///
+/// Runs of the same seed index with different budgets are one run logged twice, not two
+/// samples: the original code is deterministic per seed and never reads its budget, so the 8M
+/// Humanoid runs repeat the 1M runs of their seed index value for value over all of the first
+/// 1000 epochs (all 16 such pairs in the original logs). Counting both would double those
+/// seeds in every statistic of a cell shorter than 1M steps; the longest log is kept.
 pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec) -> Vec<&'a ExternalRun> {
     let Some(noise) = noise_name(cell) else {
         return Vec::new();
@@ -31,15 +39,25 @@ pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec) -> Vec<&'a ExternalRun
     if cell.ddpg.steps_per_epoch() != 1000 {
         return Vec::new();
     }
-    runs.iter()
-        .filter(|r| {
-            r.env == cell.env
-                && r.arch == cell.arch
-                && r.train_steps as usize == cell.ddpg.train_steps
-                && r.noise == noise
-                && r.budget_steps >= cell.total_steps()
-        })
-        .collect()
+    let mut by_seed: std::collections::BTreeMap<u32, &ExternalRun> = Default::default();
+    for r in runs.iter().filter(|r| {
+        r.env == cell.env
+            && r.arch == cell.arch
+            && r.train_steps as usize == cell.ddpg.train_steps
+            && r.noise == noise
+            && r.budget_steps >= cell.total_steps()
+    }) {
+        let longer = |kept: &&ExternalRun| {
+            (r.epochs.len(), r.budget_steps) > (kept.epochs.len(), kept.budget_steps)
+        };
+        match by_seed.get(&r.seed_index) {
+            Some(kept) if !longer(kept) => {}
+            _ => {
+                by_seed.insert(r.seed_index, r);
+            }
+        }
+    }
+    by_seed.into_values().collect()
 }
 
 /// How a cell's pool was chosen, in words (for the report's provenance).
@@ -54,5 +72,60 @@ pub fn pool_rule(cell: &CellSpec) -> String {
             cell.total_steps(),
             cell.epochs
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arch::Arch;
+    use crate::env::Robot;
+    use crate::store::ExternalEpoch;
+
+    fn run(budget: u64, seed: u32, epochs: u32) -> ExternalRun {
+        ExternalRun {
+            run: format!("Humanoid-v2__timesteps_{budget}__seed_{seed}"),
+            env: Robot::Humanoid,
+            arch: Arch::Baseline,
+            budget_steps: budget,
+            train_steps: 25,
+            noise: "adaptive-param_0.2".into(),
+            seed_index: seed,
+            epochs: (1..=epochs)
+                .map(|e| ExternalEpoch {
+                    epoch: e,
+                    step: 1000 * u64::from(e),
+                    eval_return: f64::from(seed),
+                    rollout_return: 0.0,
+                    param_noise_sigma: 0.2,
+                    wall_s: 1.0,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn a_seed_logged_under_two_budgets_counts_once_with_its_longest_log() {
+        let text = "envs = [\"Humanoid-v2\"]\narchs = [\"baseline\"]\nepochs = 100\n";
+        let exp = crate::spec::resolve_str(text, std::path::Path::new("t.toml"), None).unwrap();
+        let cell = &exp.cells[0].spec;
+        // The original's Humanoid: 1M seeds 0-4, 3M seeds 5-10, 8M seeds 0-4 (some stopped early).
+        let mut runs: Vec<ExternalRun> = (0..5).map(|s| run(1_000_000, s, 1000)).collect();
+        runs.extend((5..=10).map(|s| run(3_000_000, s, 3000)));
+        runs.extend((0..5).map(|s| run(8_000_000, s, if s == 2 { 885 } else { 4000 })));
+        let pool = pool(&runs, cell);
+        let seeds: Vec<u32> = pool.iter().map(|r| r.seed_index).collect();
+        assert_eq!(seeds, (0..=10).collect::<Vec<_>>());
+        // Seed 2's 8M log stopped at 885 epochs: its 1M log is the longer one.
+        let budget = |s: u32| {
+            pool.iter()
+                .find(|r| r.seed_index == s)
+                .unwrap()
+                .budget_steps
+        };
+        assert_eq!(
+            (budget(0), budget(2), budget(7)),
+            (8_000_000, 1_000_000, 3_000_000)
+        );
     }
 }
