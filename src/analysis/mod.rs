@@ -3,19 +3,25 @@
 //!
 //! [`load`] builds one polars frame of every run (ours and, on request, the original runs each
 //! cell is compared with: [`original`]); [`curves`], [`final_perf`] and [`audit`] compute
-//! from it; [`analyse`] does all of it; [`import`] reads the original logs for the store.
+//! from it; [`verdict`] says per cell whether ours reproduce the original and [`claims`]
+//! tests the paper's claims on both; [`analyse`] does all of it; [`import`] reads the
+//! original logs for the store.
 pub mod audit;
+pub mod claims;
 pub mod curves;
 pub mod final_perf;
 pub mod import;
 pub mod load;
 pub mod original;
 pub mod stats;
+pub mod verdict;
 
 pub use audit::{SeedAudit, Verdict};
+pub use claims::{ClaimResult, ClaimStatus};
 pub use curves::Curve;
 pub use final_perf::{CellSummary, Comparison, SeedFinal};
 pub use load::{Dataset, ReportCell, RunInfo, RunStatusKind, Source};
+pub use verdict::{Agreement, CellVerdict};
 
 use polars::error::PolarsError;
 
@@ -36,6 +42,10 @@ pub struct Analysis {
     pub vs_original: Vec<Comparison>,
     /// Every seed classified.
     pub audit: Vec<SeedAudit>,
+    /// Per cell: do ours reproduce the original? (Empty without the original runs.)
+    pub verdicts: Vec<CellVerdict>,
+    /// The paper's claims on the original runs and on ours.
+    pub claims: Vec<ClaimResult>,
 }
 
 impl Analysis {
@@ -100,6 +110,10 @@ pub fn analyse(data: Dataset) -> Result<Analysis, PolarsError> {
         }
     }
     let audit = audit::audit(&data, &finals);
+    let evals = data.eval_series()?;
+    let window_stats = verdict::window_statistics(&data, &evals);
+    let verdicts = verdict::verdicts(&data, &window_stats);
+    let claims = claims::claims(&data, &window_stats, &evals);
     Ok(Analysis {
         data,
         curves,
@@ -108,5 +122,7 @@ pub fn analyse(data: Dataset) -> Result<Analysis, PolarsError> {
         vs_baseline,
         vs_original,
         audit,
+        verdicts,
+        claims,
     })
 }

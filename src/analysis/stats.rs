@@ -125,6 +125,62 @@ pub fn probability_of_improvement_ci(x: &[f64], y: &[f64]) -> Interval {
     }
 }
 
+/// mean(x) - mean(y) with a percentile-bootstrap interval at `confidence` (0.90 for the
+/// verdict's equivalence test, 0.95 for the claims), resampling each sample independently
+/// with replacement, as `scipy.stats.bootstrap((x, y), ..., method="percentile")` does.
+pub fn difference_of_means_ci(x: &[f64], y: &[f64], confidence: f64) -> Interval {
+    let point = mean(x) - mean(y);
+    if x.is_empty() || y.is_empty() {
+        return Interval {
+            point,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(BOOTSTRAP_SEED);
+    let resample_mean = |v: &[f64], rng: &mut ChaCha8Rng| {
+        (0..v.len())
+            .map(|_| v[rng.random_range(0..v.len())])
+            .sum::<f64>()
+            / v.len() as f64
+    };
+    let mut stats: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| resample_mean(x, &mut rng) - resample_mean(y, &mut rng))
+        .collect();
+    stats.sort_by(f64::total_cmp);
+    let tail = 50.0 * (1.0 - confidence);
+    Interval {
+        point,
+        lo: percentile_sorted(&stats, tail),
+        hi: percentile_sorted(&stats, 100.0 - tail),
+    }
+}
+
+/// Holm's step-down adjustment of a family of p-values, in the input's order: the k-th
+/// smallest is multiplied by (m - k + 1), made monotone, capped at 1. NaN p-values are left
+/// NaN and do not count in m.
+pub fn holm(p: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..p.len()).filter(|&i| p[i].is_finite()).collect();
+    order.sort_by(|&a, &b| p[a].total_cmp(&p[b]));
+    let m = order.len();
+    let mut out = vec![f64::NAN; p.len()];
+    let mut running = 0.0f64;
+    for (k, &i) in order.iter().enumerate() {
+        running = running.max(((m - k) as f64 * p[i]).min(1.0));
+        out[i] = running;
+    }
+    out
+}
+
+/// Sample standard deviation (n - 1), NaN below two values.
+pub fn sd(x: &[f64]) -> f64 {
+    if x.len() < 2 {
+        f64::NAN
+    } else {
+        variance(x).sqrt()
+    }
+}
+
 /// Result of a two-sample test of a difference of means.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TwoSample {
@@ -263,6 +319,25 @@ mod tests {
         // x = {3, 4}, y = {1, 2}: of the 6 splits, 2 are as extreme (the observed and its mirror).
         let t = permutation_test(&[3.0, 4.0], &[1.0, 2.0]);
         assert!((t.p - 2.0 / 6.0).abs() < 1e-12, "{}", t.p);
+    }
+
+    #[test]
+    fn holm_steps_down_and_stays_monotone() {
+        // sorted 0.01, 0.02, 0.04 with m = 3: 0.03, 0.04, 0.04 (monotone), in input order.
+        let adj = holm(&[0.04, 0.01, f64::NAN, 0.02]);
+        assert!((adj[1] - 0.03).abs() < 1e-15 && (adj[3] - 0.04).abs() < 1e-15);
+        assert!((adj[0] - 0.04).abs() < 1e-15 && adj[2].is_nan());
+        assert_eq!(holm(&[0.9, 0.8]), vec![1.0, 1.0]);
+    }
+
+    #[test]
+    fn difference_interval_brackets_the_difference_and_narrows_with_confidence() {
+        let x: Vec<f64> = (0..10).map(|i| f64::from(i) * 10.0).collect();
+        let y: Vec<f64> = (0..10).map(|i| f64::from(i) * 10.0 + 5.0).collect();
+        let w95 = difference_of_means_ci(&x, &y, 0.95);
+        let w90 = difference_of_means_ci(&x, &y, 0.90);
+        assert_eq!(w95.point, -5.0);
+        assert!(w95.lo < w90.lo && w90.lo < -5.0 && -5.0 < w90.hi && w90.hi < w95.hi);
     }
 
     #[test]

@@ -1,0 +1,535 @@
+//! The paper's claims, each tested on the original runs and on ours at the same window
+//! (`docs/reproduction.md` §3): effect, interval, p, and whether it holds.
+//!
+//! A claim is data ([`CLAIMS`]): which cells it compares and which [`Test`] decides it. A claim
+//! about the paper's budget evaluated on a shorter window is "not testable at this budget" when
+//! the original runs themselves do not show it at that window: the effect had not developed
+//! by then in the study either, so no run of that length can confirm or refute it.
+
+use serde::Serialize;
+
+use super::load::{Dataset, EvalSeries, ReportCell, Source};
+use super::stats::{self, Interval};
+use super::verdict::{ALPHA, WindowStatistics};
+use crate::arch::Arch;
+use crate::env::Robot;
+
+/// A seed of the 2-unit bottleneck is failing when its window statistic is below this (the
+/// original's failing seeds sit near -3000; the data is bimodal between -2900 and +800).
+pub const FAILING_BELOW: f64 = -2500.0;
+/// Confidence of the claims' intervals.
+pub const CLAIM_CONFIDENCE: f64 = 0.95;
+/// Window of the smoothing for the "never above 0" curve (the paper's figures).
+pub const CURVE_SMOOTHING: usize = 50;
+
+/// How a claim is decided.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Test {
+    /// Every listed architecture beats the reference: difference > 0 and Holm-adjusted
+    /// permutation p < 0.05 for each.
+    AllBeat,
+    /// No listed architecture beats the reference: none has difference > 0 with Holm p < 0.05.
+    NoneBeat,
+    /// No listed architecture differs from the reference: Holm p >= 0.05 for each.
+    NoneDiffer,
+    /// The first architecture's seeds split into failing (< [`FAILING_BELOW`]) and succeeding
+    /// ones, and the succeeding beat the reference (p < 0.05).
+    SplitThenBeat,
+    /// The reference's across-seed mean curve, smoothed over 50 epochs, never exceeds 0.
+    NeverAboveZero,
+}
+
+/// One claim of the paper.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ClaimDef {
+    /// Short id (`ant-sharing-beats-baseline`).
+    pub id: &'static str,
+    /// The claim, as the paper makes it.
+    pub statement: &'static str,
+    /// The robot.
+    pub env: Robot,
+    /// The architectures tested.
+    pub archs: &'static [Arch],
+    /// What they are compared with.
+    pub reference: Arch,
+    /// How it is decided.
+    pub test: Test,
+    /// Epochs of the paper's statement (1M steps; Humanoid 3M).
+    pub horizon_epochs: u32,
+}
+
+/// The paper's claims (`../shared/reference/original-table.md`, "Which qualitative claims").
+pub const CLAIMS: &[ClaimDef] = &[
+    ClaimDef {
+        id: "ant-sharing-beats-baseline",
+        statement: "Ant: every shared architecture beats the baseline",
+        env: Robot::Ant,
+        archs: &[
+            Arch::Commander2Controller1,
+            Arch::Commander1Controller2,
+            Arch::Commander2Controller2,
+        ],
+        reference: Arch::Baseline,
+        test: Test::AllBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "humanoid-c1c2-beats-baseline",
+        statement: "Humanoid: commander1-controller2 beats the baseline",
+        env: Robot::Humanoid,
+        archs: &[Arch::Commander1Controller2],
+        reference: Arch::Baseline,
+        test: Test::AllBeat,
+        horizon_epochs: 3000,
+    },
+    ClaimDef {
+        id: "walker2d-no-gain",
+        statement: "Walker2d: no improvement from sharing",
+        env: Robot::Walker2d,
+        archs: &[
+            Arch::Commander2Controller1,
+            Arch::Commander1Controller2,
+            Arch::Commander2Controller2,
+        ],
+        reference: Arch::Baseline,
+        test: Test::NoneBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "halfcheetah-no-gain",
+        statement: "HalfCheetah: no improvement from sharing",
+        env: Robot::HalfCheetah,
+        archs: &[
+            Arch::Commander2Controller1,
+            Arch::Commander1Controller2,
+            Arch::Commander2Controller2,
+        ],
+        reference: Arch::Baseline,
+        test: Test::NoneBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "ant-bottleneck-8-4-no-difference",
+        statement: "Ant: command bottlenecks of 8 and 4 make no significant difference",
+        env: Robot::Ant,
+        archs: &[
+            Arch::Commander2Bottleneck8Controller2,
+            Arch::Commander2Bottleneck4Controller2,
+        ],
+        reference: Arch::Commander2Controller2,
+        test: Test::NoneDiffer,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "ant-bottleneck-2-splits",
+        statement: "Ant: with a bottleneck of 2 the seeds split into failing (near -3000) and \
+                    succeeding ones, the succeeding better than no bottleneck",
+        env: Robot::Ant,
+        archs: &[Arch::Commander2Bottleneck2Controller2],
+        reference: Arch::Commander2Controller2,
+        test: Test::SplitThenBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "ant-baseline-never-above-zero",
+        statement: "Ant: the baseline never gets above 0",
+        env: Robot::Ant,
+        archs: &[],
+        reference: Arch::Baseline,
+        test: Test::NeverAboveZero,
+        horizon_epochs: 1000,
+    },
+];
+
+/// Where a claim stands on one data set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClaimStatus {
+    /// The data supports it.
+    Holds,
+    /// The data does not.
+    DoesNotHold,
+    /// It cannot be decided here (see the detail).
+    NotTestable,
+}
+
+impl ClaimStatus {
+    /// `holds`, `does not hold`, `not testable at this budget`.
+    pub fn label(self) -> &'static str {
+        match self {
+            ClaimStatus::Holds => "holds",
+            ClaimStatus::DoesNotHold => "does not hold",
+            ClaimStatus::NotTestable => "not testable at this budget",
+        }
+    }
+}
+
+/// One comparison inside a claim (`commander2-controller1 - baseline`).
+#[derive(Clone, Debug, Serialize)]
+pub struct ClaimPart {
+    /// What is compared, in words.
+    pub label: String,
+    /// Seeds of the first sample.
+    pub n_x: usize,
+    /// Seeds of the second.
+    pub n_y: usize,
+    /// The effect with its 95% interval.
+    pub effect: Interval,
+    /// Two-sided permutation p (NaN for a descriptive part).
+    pub p: f64,
+    /// After Holm over the claim's parts.
+    pub p_holm: f64,
+}
+
+/// A claim on one data set.
+#[derive(Clone, Debug, Serialize)]
+pub struct ClaimSide {
+    /// Ours or original.
+    pub source: Source,
+    /// Where it stands.
+    pub status: ClaimStatus,
+    /// Why, in words.
+    pub detail: String,
+    /// The comparisons (the weakest first is the headline).
+    pub parts: Vec<ClaimPart>,
+}
+
+impl ClaimSide {
+    /// The part the status turns on (the weakest comparison), if any.
+    pub fn headline(&self) -> Option<&ClaimPart> {
+        self.parts.first()
+    }
+}
+
+/// A claim evaluated side by side.
+#[derive(Clone, Debug, Serialize)]
+pub struct ClaimResult {
+    /// The claim.
+    pub claim: ClaimDef,
+    /// Epochs of the window it was evaluated on (the cells' verdict window).
+    pub window: super::verdict::Window,
+    /// On the original runs (absent without `--compare original`).
+    pub original: Option<ClaimSide>,
+    /// On ours.
+    pub ours: ClaimSide,
+    /// Whether the two sides say the same (None when either is not testable).
+    pub agree: Option<bool>,
+}
+
+fn cell_of(data: &Dataset, env: Robot, arch: Arch) -> Option<&ReportCell> {
+    data.cells.iter().find(|c| c.env == env && c.arch == arch)
+}
+
+/// The cell with `arch` and every other setting of `like` (the same rule as the baseline
+/// comparison of the tables).
+fn sibling<'a>(data: &'a Dataset, like: &ReportCell, arch: Arch) -> Option<&'a ReportCell> {
+    let mut want = like.spec.clone();
+    want.arch = arch;
+    data.cells.iter().find(|c| c.spec == want)
+}
+
+fn values(stats_by_cell: &WindowStatistics, source: Source, cell: &ReportCell) -> Vec<f64> {
+    stats_by_cell
+        .get(&(source, cell.cell.clone()))
+        .map(|v| v.iter().map(|s| s.value).collect())
+        .unwrap_or_default()
+}
+
+fn compare(label: String, x: &[f64], y: &[f64]) -> ClaimPart {
+    ClaimPart {
+        label,
+        n_x: x.len(),
+        n_y: y.len(),
+        effect: stats::difference_of_means_ci(x, y, CLAIM_CONFIDENCE),
+        p: stats::permutation_test(x, y).p,
+        p_holm: f64::NAN,
+    }
+}
+
+fn not_testable(source: Source, detail: String) -> ClaimSide {
+    ClaimSide {
+        source,
+        status: ClaimStatus::NotTestable,
+        detail,
+        parts: Vec::new(),
+    }
+}
+
+/// The across-seed mean eval-return curve of a cell's complete seeds, smoothed with a
+/// trailing 50-epoch mean (min_periods 1), as the paper's figures draw it.
+fn smoothed_mean_curve(series: &[&[(u32, f64, f64)]], epochs: u32) -> Vec<f64> {
+    let mean: Vec<f64> = (1..=epochs)
+        .map(|e| {
+            let at: Vec<f64> = series
+                .iter()
+                .filter_map(|s| s.iter().find(|(x, _, _)| *x == e).map(|(_, _, v)| *v))
+                .collect();
+            stats::mean(&at)
+        })
+        .collect();
+    stats::rolling_mean(&mean, CURVE_SMOOTHING)
+}
+
+fn evaluate_side(
+    def: &ClaimDef,
+    data: &Dataset,
+    stats_by_cell: &WindowStatistics,
+    evals: &EvalSeries,
+    source: Source,
+) -> ClaimSide {
+    let Some(reference) = cell_of(data, def.env, def.reference) else {
+        return not_testable(
+            source,
+            format!(
+                "the report has no {} {} cell",
+                def.env.id(),
+                def.reference.id()
+            ),
+        );
+    };
+    let y = values(stats_by_cell, source, reference);
+    if def.test == Test::NeverAboveZero {
+        let runs: Vec<&[(u32, f64, f64)]> = stats_by_cell
+            .get(&(source, reference.cell.clone()))
+            .into_iter()
+            .flatten()
+            .filter_map(|s| evals.get(&(source, s.run.clone())).map(|v| v.as_slice()))
+            .collect();
+        if runs.len() < 2 {
+            return not_testable(source, format!("{} complete seeds; needs 2", runs.len()));
+        }
+        let max_of = |rs: &[&[(u32, f64, f64)]]| {
+            smoothed_mean_curve(rs, reference.epochs)
+                .into_iter()
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let point = max_of(&runs);
+        // 95% interval over seeds: resample the runs, recompute the curve's maximum.
+        let mut rng =
+            <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(stats::BOOTSTRAP_SEED);
+        let mut boot: Vec<f64> = (0..1000)
+            .map(|_| {
+                let pick: Vec<&[(u32, f64, f64)]> = (0..runs.len())
+                    .map(|_| runs[rand::Rng::random_range(&mut rng, 0..runs.len())])
+                    .collect();
+                max_of(&pick)
+            })
+            .collect();
+        boot.sort_by(f64::total_cmp);
+        let (lo, hi) = (
+            stats::percentile(&boot, 2.5),
+            stats::percentile(&boot, 97.5),
+        );
+        let first_above = smoothed_mean_curve(&runs, reference.epochs)
+            .iter()
+            .position(|v| *v > 0.0);
+        let status = if point <= 0.0 {
+            ClaimStatus::Holds
+        } else {
+            ClaimStatus::DoesNotHold
+        };
+        return ClaimSide {
+            source,
+            status,
+            detail: match first_above {
+                Some(i) => format!(
+                    "the smoothed mean curve of {} seeds first goes above 0 at epoch {} (max {point:.0})",
+                    runs.len(),
+                    i + 1
+                ),
+                None => format!(
+                    "the smoothed mean curve of {} seeds stays at or below 0 up to epoch {} (max {point:.0})",
+                    runs.len(),
+                    reference.epochs
+                ),
+            },
+            parts: vec![ClaimPart {
+                label: format!(
+                    "max of the smoothed mean curve, epochs 1-{}",
+                    reference.epochs
+                ),
+                n_x: runs.len(),
+                n_y: 0,
+                effect: Interval { point, lo, hi },
+                p: f64::NAN,
+                p_holm: f64::NAN,
+            }],
+        };
+    }
+    let mut parts = Vec::new();
+    for &arch in def.archs {
+        let Some(c) = sibling(data, reference, arch) else {
+            return not_testable(
+                source,
+                format!("the report has no {} {} cell", def.env.id(), arch.id()),
+            );
+        };
+        let x = values(stats_by_cell, source, c);
+        if x.len() < 2 || y.len() < 2 {
+            return not_testable(
+                source,
+                format!(
+                    "{} has {} complete seeds and {} has {}; needs 2 each",
+                    arch.id(),
+                    x.len(),
+                    def.reference.id(),
+                    y.len()
+                ),
+            );
+        }
+        if def.test == Test::SplitThenBeat {
+            let failing = x.iter().filter(|v| **v < FAILING_BELOW).count();
+            let good: Vec<f64> = x.iter().copied().filter(|v| *v >= FAILING_BELOW).collect();
+            let mut part = compare(
+                format!("succeeding {} - {}", arch.id(), def.reference.id()),
+                &good,
+                &y,
+            );
+            part.p_holm = part.p;
+            let detail = format!(
+                "{failing} failing seeds (below {FAILING_BELOW:.0}) and {} succeeding of {}",
+                good.len(),
+                x.len()
+            );
+            let status = if failing == 0 || good.len() < 2 {
+                ClaimStatus::DoesNotHold
+            } else if part.effect.point > 0.0 && part.p < ALPHA {
+                ClaimStatus::Holds
+            } else {
+                ClaimStatus::DoesNotHold
+            };
+            return ClaimSide {
+                source,
+                status,
+                detail,
+                parts: vec![part],
+            };
+        }
+        parts.push(compare(
+            format!("{} - {}", arch.id(), def.reference.id()),
+            &x,
+            &y,
+        ));
+    }
+    let adjusted = stats::holm(&parts.iter().map(|p| p.p).collect::<Vec<_>>());
+    for (p, a) in parts.iter_mut().zip(adjusted) {
+        p.p_holm = a;
+    }
+    let beats = |p: &ClaimPart| p.effect.point > 0.0 && p.p_holm < ALPHA;
+    let (status, detail) = match def.test {
+        Test::AllBeat => {
+            let n = parts.iter().filter(|p| beats(p)).count();
+            (
+                if n == parts.len() {
+                    ClaimStatus::Holds
+                } else {
+                    ClaimStatus::DoesNotHold
+                },
+                format!(
+                    "{n} of {} beat {} (Holm p < 0.05)",
+                    parts.len(),
+                    def.reference.id()
+                ),
+            )
+        }
+        Test::NoneBeat => {
+            let n = parts.iter().filter(|p| beats(p)).count();
+            (
+                if n == 0 {
+                    ClaimStatus::Holds
+                } else {
+                    ClaimStatus::DoesNotHold
+                },
+                format!(
+                    "{n} of {} beat {} (Holm p < 0.05); an absence of evidence, not evidence of absence",
+                    parts.len(),
+                    def.reference.id()
+                ),
+            )
+        }
+        Test::NoneDiffer => {
+            let n = parts.iter().filter(|p| p.p_holm < ALPHA).count();
+            (
+                if n == 0 {
+                    ClaimStatus::Holds
+                } else {
+                    ClaimStatus::DoesNotHold
+                },
+                format!(
+                    "{n} of {} differ from {} (Holm p < 0.05); an absence of evidence, not evidence of absence",
+                    parts.len(),
+                    def.reference.id()
+                ),
+            )
+        }
+        Test::SplitThenBeat | Test::NeverAboveZero => unreachable!("decided above"),
+    };
+    // The weakest comparison first: the one the status turns on.
+    parts.sort_by(|a, b| b.p_holm.total_cmp(&a.p_holm));
+    if def.test == Test::AllBeat {
+        parts.sort_by(|a, b| beats(a).cmp(&beats(b)).then(b.p_holm.total_cmp(&a.p_holm)));
+    }
+    ClaimSide {
+        source,
+        status,
+        detail,
+        parts,
+    }
+}
+
+/// Every claim whose robot the report has, on ours and (when loaded) on the original runs.
+pub fn claims(
+    data: &Dataset,
+    stats_by_cell: &WindowStatistics,
+    evals: &EvalSeries,
+) -> Vec<ClaimResult> {
+    let mut out = Vec::new();
+    for def in CLAIMS {
+        let Some(reference) = cell_of(data, def.env, def.reference) else {
+            continue;
+        };
+        let window = super::verdict::Window::of_cell(reference.epochs);
+        let mut ours = evaluate_side(def, data, stats_by_cell, evals, Source::Ours);
+        let mut original = data
+            .compare_original
+            .then(|| evaluate_side(def, data, stats_by_cell, evals, Source::Original));
+        // Shorter than the paper's budget, and the original does not show it there either:
+        // the effect had not developed by this budget in the study itself.
+        if reference.epochs < def.horizon_epochs
+            && let Some(o) = &mut original
+            && o.status == ClaimStatus::DoesNotHold
+        {
+            let why = format!(
+                "the paper states it at {} epochs; at {} the original runs do not show it either, so this budget cannot test it",
+                def.horizon_epochs, reference.epochs
+            );
+            o.detail = format!("{}; {why}", o.detail);
+            o.status = ClaimStatus::NotTestable;
+            if ours.status != ClaimStatus::NotTestable {
+                ours.detail = format!(
+                    "{} ({}, for what that says before the paper's budget); {why}",
+                    ours.detail,
+                    ours.status.label()
+                );
+                ours.status = ClaimStatus::NotTestable;
+            }
+        }
+        let agree = match (&original, &ours) {
+            (Some(o), u)
+                if o.status != ClaimStatus::NotTestable && u.status != ClaimStatus::NotTestable =>
+            {
+                Some(o.status == u.status)
+            }
+            _ => None,
+        };
+        out.push(ClaimResult {
+            claim: *def,
+            window,
+            original,
+            ours,
+            agree,
+        });
+    }
+    out
+}
