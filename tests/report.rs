@@ -780,3 +780,135 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
     assert_eq!(f3.matches("<svg width=\"640\"").count(), 4);
     assert!(r.html.contains("None of our"));
 }
+
+// ---------------------------------------------------------------------------------------------
+// The reproduction verdict's statistics against scipy, and its rule re-implemented in Python.
+
+const VERDICT_PY: &str = r#"
+import json, sys
+import numpy as np
+import scipy.stats as st
+d = json.load(open(sys.argv[1]))
+rows, ps = [], []
+for x, y in d["pairs"]:
+    x, y = np.array(x), np.array(y)
+    r = {}
+    for conf in (0.90, 0.95):
+        b = st.bootstrap((x, y), lambda a, b, axis=-1: np.mean(a, axis=axis) - np.mean(b, axis=axis),
+                         method="percentile", confidence_level=conf, n_resamples=10000,
+                         random_state=np.random.default_rng(0), vectorized=True)
+        r[f"lo{int(conf*100)}"] = float(b.confidence_interval.low)
+        r[f"hi{int(conf*100)}"] = float(b.confidence_interval.high)
+    pt = st.permutation_test((x, y), lambda a, b: np.mean(a) - np.mean(b), permutation_type="independent",
+                             alternative="two-sided", n_resamples=np.inf)
+    r["p"] = float(pt.pvalue)
+    r["sd_y"] = float(np.std(y, ddof=1))
+    ps.append(r["p"]); rows.append(r)
+# Holm step-down, written out independently of the Rust.
+m, order = len(ps), sorted(range(len(ps)), key=lambda i: ps[i])
+adj, running = [0.0] * m, 0.0
+for k, i in enumerate(order):
+    running = max(running, min(1.0, (m - k) * ps[i])); adj[i] = running
+for r, a, (x, y) in zip(rows, adj, d["pairs"]):
+    r["p_holm"] = a
+    margin = r["sd_y"]
+    if r["lo90"] > -margin and r["hi90"] < margin and min(len(x), len(y)) >= 5:
+        r["label"] = "consistent"
+    elif a < 0.05:
+        r["label"] = "differs"
+    else:
+        r["label"] = f"inconclusive at n = {len(x)}"
+print(json.dumps(rows))
+"#;
+
+#[test]
+fn verdict_statistics_agree_with_scipy() {
+    use wsrl::analysis::verdict;
+    let Some(py) = venv_python() else { return };
+    // The original Ant per-seed last-100 means (original-table.md) and cells built from them:
+    // the same sample, shifted by 0.2, 0.8 and 3 SDs, a bimodal one, and a 3-seed one.
+    let base = vec![
+        85., 275., -2172., -305., -1897., 565., -358., -76., -945., -123.,
+    ];
+    let c2c2 = vec![701., 704., 762., 560., 629., 588., 664., -1118., 692., 383.];
+    let b2 = vec![
+        971., -2968., 980., 975., -3002., -3006., -3002., 967., 970., 866.,
+    ];
+    let sd = stats::sd(&base);
+    let shift = |k: f64| base.iter().map(|v| v + k * sd).collect::<Vec<_>>();
+    let pairs: Vec<(Vec<f64>, Vec<f64>)> = vec![
+        (base.clone(), base.clone()),
+        (shift(0.2), base.clone()),
+        (shift(0.8), base.clone()),
+        (shift(3.0), base.clone()),
+        (c2c2.clone(), base.clone()),
+        (b2.clone(), c2c2.clone()),
+        (vec![600., 650., 700.], c2c2.clone()),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("pairs.json");
+    std::fs::write(
+        &input,
+        serde_json::to_string(&serde_json::json!({ "pairs": pairs })).unwrap(),
+    )
+    .unwrap();
+    let script = dir.path().join("verdict.py");
+    std::fs::write(&script, VERDICT_PY).unwrap();
+    let out = Command::new(&py).arg(&script).arg(&input).output().unwrap();
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let reference: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let decisions = verdict::decide(&pairs);
+    let mut worst_boot = 0.0f64;
+    for (i, ((x, y), (d, r))) in pairs
+        .iter()
+        .zip(decisions.iter().zip(&reference))
+        .enumerate()
+    {
+        for (conf, key) in [(0.90, "90"), (0.95, "95")] {
+            let ours = stats::difference_of_means_ci(x, y, conf);
+            let (lo, hi) = (f(&r[format!("lo{key}")]), f(&r[format!("hi{key}")]));
+            // Same definition, different random streams: within 5% of the interval's width.
+            let rel = ((ours.lo - lo).abs()).max((ours.hi - hi).abs()) / (hi - lo);
+            worst_boot = worst_boot.max(rel);
+            assert!(
+                rel < 0.05,
+                "pair {i} {key}%: ours [{}, {}], scipy [{lo}, {hi}]",
+                ours.lo,
+                ours.hi
+            );
+        }
+        assert!(
+            (d.p - f(&r["p"])).abs() < 1e-9,
+            "pair {i}: p {} vs {}",
+            d.p,
+            r["p"]
+        );
+        assert!(
+            (d.p_holm - f(&r["p_holm"])).abs() < 1e-9,
+            "pair {i}: Holm {} vs {}",
+            d.p_holm,
+            r["p_holm"]
+        );
+        assert!((d.margin - f(&r["sd_y"])).abs() < 1e-9);
+        assert_eq!(
+            d.label,
+            r["label"].as_str().unwrap(),
+            "pair {i}: {}",
+            d.reason
+        );
+    }
+    // The constructed cells land where the rule says they must.
+    let labels: Vec<&str> = decisions.iter().map(|d| d.label.as_str()).collect();
+    assert_eq!(labels[0], "consistent");
+    assert_eq!(labels[3], "differs");
+    assert_eq!(labels[6], "inconclusive at n = 3");
+    eprintln!(
+        "verdict vs scipy: p and Holm to 1e-9, bootstrap bounds within {:.1}% of the width; labels {labels:?}",
+        100.0 * worst_boot
+    );
+}

@@ -44,6 +44,10 @@ pub struct ReportArgs {
     /// Output folder (default: reports/<experiment names joined by +>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Print one JSON document (the page's path, the verdict per cell, the claims) instead of
+    /// the text summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Resolves the experiment files, loads their runs and computes every number.
@@ -94,7 +98,15 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
         .iter()
         .flat_map(|e| e.cells.iter().map(|c| c.hash))
         .collect();
-    let side = crate::diff::Side::from_store(&store, Some(&hashes)).map_err(CliError::other)?;
+    let mut side = crate::diff::Side::from_store(&store, Some(&hashes)).map_err(CliError::other)?;
+    side.reproduction = a
+        .verdicts
+        .iter()
+        .filter_map(|v| {
+            let c = a.data.cell(&v.cell)?;
+            Some(crate::diff::SideVerdict::of(v, &c.hash))
+        })
+        .collect();
     let mut doc: serde_json::Value =
         serde_json::from_str(&rendered.json).map_err(CliError::other)?;
     if let Some(obj) = doc.as_object_mut() {
@@ -106,6 +118,21 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
     rendered.json = serde_json::to_string_pretty(&doc).map_err(CliError::other)? + "\n";
     let page = report::write(&out, &rendered)
         .map_err(|e| CliError::other(format!("{}: {e}", out.display())))?;
-    println!("report: {}", page.display());
+    if args.json {
+        let doc = serde_json::json!({
+            "report": page.display().to_string(),
+            "report_json": out.join("report.json").display().to_string(),
+            "verdict_rule": crate::analysis::verdict::VERDICT_RULE,
+            "verdicts": a.verdicts,
+            "claims": a.claims,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(CliError::other)?
+        );
+    } else {
+        print!("{}", report::verdict::text(&a));
+        println!("report: {}", page.display());
+    }
     Ok(0)
 }

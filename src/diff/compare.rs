@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::Serialize;
 
-use super::input::{InputKind, Provenance, Side, SideCell, SideRun, differing_fields};
+use super::input::{InputKind, Provenance, Side, SideCell, SideRun, SideVerdict, differing_fields};
 use crate::analysis::stats::{self, TwoSample};
 use crate::arch::Arch;
 use crate::env::Robot;
@@ -169,6 +169,39 @@ pub struct CellDiff {
     pub permutation: Option<TwoSample>,
     /// The verdict ([`VERDICT_RULE`]).
     pub verdict: Verdict,
+    /// The reproduction verdict (ours against the original runs) on each side, when the side
+    /// has one, and whether it moved.
+    pub reproduction: ReproductionChange,
+}
+
+/// A cell's reproduction verdict on the two sides.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ReproductionChange {
+    /// On A.
+    pub a: Option<SideVerdict>,
+    /// On B.
+    pub b: Option<SideVerdict>,
+    /// Both sides have one and its label differs ("inconclusive at n = 10" -> "differs").
+    pub changed: bool,
+}
+
+impl ReproductionChange {
+    fn of(a: Option<&SideVerdict>, b: Option<&SideVerdict>) -> ReproductionChange {
+        ReproductionChange {
+            changed: matches!((a, b), (Some(x), Some(y)) if x.label != y.label),
+            a: a.cloned(),
+            b: b.cloned(),
+        }
+    }
+
+    /// "consistent -> differs", "consistent", or "-".
+    pub fn label(&self) -> String {
+        match (&self.a, &self.b) {
+            (Some(x), Some(y)) if x.label != y.label => format!("{} -> {}", x.label, y.label),
+            (Some(x), _) | (None, Some(x)) => x.label.clone(),
+            (None, None) => "-".into(),
+        }
+    }
 }
 
 /// What a bit change can be put down to.
@@ -247,6 +280,8 @@ pub struct Totals {
     pub only_in_a: usize,
     /// Seeds only in B.
     pub only_in_b: usize,
+    /// Cells whose reproduction verdict differs between the sides.
+    pub reproduction_changed: usize,
 }
 
 /// The whole diff.
@@ -284,7 +319,11 @@ pub fn diff(a: &Side, b: &Side) -> Diff {
         .collect();
     let mut cells: Vec<CellDiff> = hashes
         .into_iter()
-        .map(|h| diff_cell(a.cell(h), b.cell(h)))
+        .map(|h| {
+            let mut c = diff_cell(a.cell(h), b.cell(h));
+            c.reproduction = ReproductionChange::of(a.verdict(h), b.verdict(h));
+            c
+        })
         .collect();
     cells.sort_by(|x, y| (x.env, x.arch, &x.hash).cmp(&(y.env, y.arch, &y.hash)));
 
@@ -301,6 +340,7 @@ pub fn diff(a: &Side, b: &Side) -> Diff {
         totals.changed += c.changed;
         totals.only_in_a += c.only_in_a;
         totals.only_in_b += c.only_in_b;
+        totals.reproduction_changed += usize::from(c.reproduction.changed);
     }
     let headline = headline(a, b, &cells);
     Diff {
@@ -386,6 +426,7 @@ fn diff_cell(a: Option<&SideCell>, b: Option<&SideCell>) -> CellDiff {
         welch,
         permutation,
         verdict,
+        reproduction: ReproductionChange::default(),
     }
 }
 
@@ -728,7 +769,39 @@ mod tests {
                 runs,
             }],
             warnings: Vec::new(),
+            reproduction: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_moved_reproduction_verdict_is_carried_and_counted() {
+        let p = prov("c1", false, "cpu");
+        let a = side(vec![run(0, &[1.0, 2.0, 3.0], p.clone())]);
+        let verdict = |label: &str, agreement| SideVerdict {
+            hash: "ab".repeat(32),
+            agreement,
+            label: label.into(),
+            difference: Some(10.0),
+            p_holm: Some(0.5),
+            n_ours: 10,
+            n_original: 10,
+        };
+        let (mut a1, mut b1) = (a.clone(), a.clone());
+        a1.reproduction = vec![verdict(
+            "consistent",
+            crate::analysis::Agreement::Consistent,
+        )];
+        b1.reproduction = vec![verdict("differs", crate::analysis::Agreement::Differs)];
+        let d = diff(&a1, &b1);
+        assert!(d.cells[0].reproduction.changed);
+        assert_eq!(d.cells[0].reproduction.label(), "consistent -> differs");
+        assert_eq!(d.totals.reproduction_changed, 1);
+        // The same verdict on both sides is no change; a side without one is no change either.
+        let d = diff(&a1, &a1.clone());
+        assert!(!d.cells[0].reproduction.changed && d.totals.reproduction_changed == 0);
+        let d = diff(&a, &b1);
+        assert!(!d.cells[0].reproduction.changed);
+        assert_eq!(d.cells[0].reproduction.label(), "differs");
     }
 
     #[test]

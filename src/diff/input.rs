@@ -76,6 +76,44 @@ pub struct Side {
     pub cells: Vec<SideCell>,
     /// Runs that could not be read (skipped), with why.
     pub warnings: Vec<String>,
+    /// The reproduction verdict of each cell that has one (against the original runs), so a
+    /// diff can say which verdicts a code change moved. Absent in reports written before it.
+    #[serde(default)]
+    pub reproduction: Vec<SideVerdict>,
+}
+
+/// A cell's reproduction verdict, as a side records it ([`crate::analysis::CellVerdict`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideVerdict {
+    /// Full hex hash of the cell.
+    pub hash: String,
+    /// What the verdict says.
+    pub agreement: crate::analysis::Agreement,
+    /// In words ("inconclusive at n = 10").
+    pub label: String,
+    /// mean(ours) - mean(original) over the window.
+    pub difference: Option<f64>,
+    /// Holm-adjusted permutation p (over the cells the side's verdicts were computed on).
+    pub p_holm: Option<f64>,
+    /// Our complete seeds.
+    pub n_ours: usize,
+    /// The original's.
+    pub n_original: usize,
+}
+
+impl SideVerdict {
+    /// The side's record of a cell verdict.
+    pub fn of(v: &crate::analysis::CellVerdict, hash: &CellHash) -> SideVerdict {
+        SideVerdict {
+            hash: hash.to_hex(),
+            agreement: v.agreement,
+            label: v.label.clone(),
+            difference: v.difference.point.is_finite().then_some(v.difference.point),
+            p_holm: v.p_holm.is_finite().then_some(v.p_holm),
+            n_ours: v.n_ours,
+            n_original: v.n_original,
+        }
+    }
 }
 
 /// One cell of a side.
@@ -261,7 +299,16 @@ impl DiffInput for StoreInput {
 
     fn load(&self) -> Result<Side, InputError> {
         let store = Store::open(&self.root)?;
-        Side::from_store(&store, None)
+        let mut side = Side::from_store(&store, None)?;
+        match crate::analysis::verdict::of_store(&store) {
+            Ok(v) => {
+                side.reproduction = v.iter().map(|(h, v)| SideVerdict::of(v, h)).collect();
+            }
+            Err(e) => side
+                .warnings
+                .push(format!("reproduction verdicts not computed: {e}")),
+        }
+        Ok(side)
     }
 }
 
@@ -347,7 +394,13 @@ impl Side {
             path: store.root().display().to_string(),
             cells,
             warnings,
+            reproduction: Vec::new(),
         })
+    }
+
+    /// The verdict of `hash`, if the side has one.
+    pub fn verdict(&self, hash: &str) -> Option<&SideVerdict> {
+        self.reproduction.iter().find(|v| v.hash == hash)
     }
 
     /// The cell with full hash `hash`.

@@ -23,10 +23,10 @@ pub mod input;
 pub mod render;
 
 pub use compare::{
-    ALPHA, Attribution, CellDiff, Diff, FINAL_WINDOW, FinalStats, Headline, SeedDiff, SeedStatus,
-    Verdict, diff,
+    ALPHA, Attribution, CellDiff, Diff, FINAL_WINDOW, FinalStats, Headline, ReproductionChange,
+    SeedDiff, SeedStatus, Verdict, diff,
 };
 pub use input::{
     DiffInput, InputError, InputKind, Provenance, REPORT_FILE, REPORT_KEY, ReportInput, Side,
-    SideCell, SideRun, StoreInput, epoch_fingerprint, open, records_digest,
+    SideCell, SideRun, SideVerdict, StoreInput, epoch_fingerprint, open, records_digest,
 };

@@ -104,8 +104,21 @@ pub fn table(d: &Diff) -> String {
         d.headline.message
     );
     let header = [
-        "cell", "robot", "arch", "=", "≠", "A", "B", "mean A", "mean B", "Δmean", "ΔIQM",
-        "p Welch", "p perm", "verdict",
+        "cell",
+        "robot",
+        "arch",
+        "=",
+        "≠",
+        "A",
+        "B",
+        "mean A",
+        "mean B",
+        "Δmean",
+        "ΔIQM",
+        "p Welch",
+        "p perm",
+        "verdict",
+        "reproduction",
     ];
     let rows: Vec<Vec<String>> = d
         .cells
@@ -129,6 +142,7 @@ pub fn table(d: &Diff) -> String {
                 c.welch.map_or("-".into(), |t| num(t.p, 3)),
                 c.permutation.map_or("-".into(), |t| num(t.p, 3)),
                 c.verdict.label().to_string(),
+                c.reproduction.label(),
             ]
         })
         .collect();
@@ -165,13 +179,14 @@ pub fn table(d: &Diff) -> String {
     let verdicts: Vec<String> = t.verdicts.iter().map(|(k, v)| format!("{v} {k}")).collect();
     let _ = writeln!(
         out,
-        "\n{} cells: {}. Seeds: {} identical, {} changed, {} only in A, {} only in B.",
+        "\n{} cells: {}. Seeds: {} identical, {} changed, {} only in A, {} only in B. Reproduction verdicts changed: {}.",
         t.cells,
         verdicts.join(", "),
         t.identical,
         t.changed,
         t.only_in_a,
-        t.only_in_b
+        t.only_in_b,
+        t.reproduction_changed
     );
     let _ = writeln!(
         out,
@@ -316,7 +331,7 @@ th{background:#f4f4f4;text-align:left}td.n{text-align:right;font-variant-numeric
             let _ = write!(o, "<p><small>warning ({n}): {}</small></p>", esc(w));
         }
     }
-    o.push_str("<h2>Cells</h2><table><tr><th>cell</th><th>robot</th><th>arch</th><th>identical</th><th>changed</th><th>only A</th><th>only B</th><th>mean A</th><th>mean B</th><th>Δmean</th><th>IQM A</th><th>IQM B</th><th>ΔIQM</th><th>p Welch</th><th>p perm.</th><th>verdict</th></tr>");
+    o.push_str("<h2>Cells</h2><table><tr><th>cell</th><th>robot</th><th>arch</th><th>identical</th><th>changed</th><th>only A</th><th>only B</th><th>mean A</th><th>mean B</th><th>Δmean</th><th>IQM A</th><th>IQM B</th><th>ΔIQM</th><th>p Welch</th><th>p perm.</th><th>verdict</th><th>reproduction (vs original)</th></tr>");
     for c in &d.cells {
         let f = |s: &Option<super::compare::FinalStats>, iqm: bool| {
             s.as_ref()
@@ -325,7 +340,7 @@ th{background:#f4f4f4;text-align:left}td.n{text-align:right;font-variant-numeric
         let _ = write!(
             o,
             "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td>\
-<td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=\"{}\">{}</td></tr>",
+<td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=n>{}</td><td class=\"{}\">{}</td><td{}>{}</td></tr>",
             c.short,
             c.env,
             c.arch,
@@ -342,7 +357,13 @@ th{background:#f4f4f4;text-align:left}td.n{text-align:right;font-variant-numeric
             c.welch.map_or("-".into(), |t| num(t.p, 3)),
             c.permutation.map_or("-".into(), |t| num(t.p, 3)),
             verdict_class(c.verdict),
-            c.verdict.label()
+            c.verdict.label(),
+            if c.reproduction.changed {
+                " class=\"worse\""
+            } else {
+                ""
+            },
+            esc(&c.reproduction.label())
         );
     }
     o.push_str("</table>");

@@ -9,7 +9,8 @@ use crate::analysis::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, EXACT_PERMUTAT
 
 const _: () = assert!(BOOTSTRAP_RESAMPLES == 10_000 && EXACT_PERMUTATION_LIMIT == 1e6);
 use crate::analysis::{
-    Analysis, CellSummary, Comparison, Curve, ReportCell, RunInfo, SeedAudit, SeedFinal,
+    Analysis, CellSummary, CellVerdict, ClaimResult, Comparison, Curve, ReportCell, RunInfo,
+    SeedAudit, SeedFinal,
 };
 use crate::store::{CodeVersion, ExternalSource};
 
@@ -42,6 +43,8 @@ pub struct Protocol {
     pub statistics: String,
     /// The collapse rule of the audit.
     pub collapse_rule: String,
+    /// The reproduction verdict's rule.
+    pub verdict_rule: String,
     /// Bootstrap resamples.
     pub bootstrap_resamples: usize,
     /// Bootstrap seed.
@@ -124,6 +127,10 @@ pub struct ReportJson<'a> {
     pub vs_original: &'a [Comparison],
     /// The audit.
     pub audit: &'a [SeedAudit],
+    /// Per cell: do ours reproduce the original runs? (`docs/reproduction.md`.)
+    pub verdicts: &'a [CellVerdict],
+    /// The paper's claims on the original runs and on ours.
+    pub claims: &'a [ClaimResult],
     /// Provenance.
     pub provenance: Provenance,
 }
@@ -164,6 +171,7 @@ pub fn protocol() -> Protocol {
              when a run has fewer than 50)."
         ),
         collapse_rule: crate::analysis::audit::COLLAPSE_RULE.into(),
+        verdict_rule: crate::analysis::verdict::VERDICT_RULE.into(),
         bootstrap_resamples: BOOTSTRAP_RESAMPLES,
         bootstrap_seed: BOOTSTRAP_SEED,
     }

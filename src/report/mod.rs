@@ -2,13 +2,14 @@
 //! every number of the page.
 //!
 //! [`figures`] builds Figures 3-5 from an [`Analysis`] (drawn by [`figure`]), [`tables`] the
-//! HTML tables, [`page`] the page, [`json`] the document, [`style`] the colours and CSS.
+//! HTML tables, [`verdict`] the reproduction verdict and claims at the top, [`page`] the page, [`json`] the document, [`style`] the colours and CSS.
 pub mod figure;
 pub mod figures;
 pub mod json;
 pub mod page;
 pub mod style;
 pub mod tables;
+pub mod verdict;
 
 use std::path::{Path, PathBuf};
 
@@ -135,6 +136,8 @@ pub fn render(
         vs_baseline: &a.vs_baseline,
         vs_original: &a.vs_original,
         audit: &a.audit,
+        verdicts: &a.verdicts,
+        claims: &a.claims,
         provenance,
     };
     let mut json = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;

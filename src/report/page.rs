@@ -155,8 +155,13 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
             String::new()
         }
     );
+    h.push_str(if compare {
+        "<nav><ul><li><a href=\"#verdict\">Verdict</a></li><li><a href=\"#claims\">Claims</a></li>"
+    } else {
+        "<nav><ul>"
+    });
     h.push_str(
-        "<nav><ul><li><a href=\"#figure-3\">Figure 3</a></li><li><a href=\"#figure-4\">Figure 4</a></li>\
+        "<li><a href=\"#figure-3\">Figure 3</a></li><li><a href=\"#figure-4\">Figure 4</a></li>\
          <li><a href=\"#figure-5\">Figure 5</a></li><li><a href=\"#final\">Final performance</a></li>\
          <li><a href=\"#vs-baseline\">Versus baseline</a></li><li><a href=\"#audit\">Audit</a></li>\
          <li><a href=\"#provenance\">Provenance</a></li></ul></nav>",
@@ -164,6 +169,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
     for n in p.notes {
         let _ = write!(h, "<div class=\"note\">{}</div>", esc(n));
     }
+    h.push_str(&super::verdict::section(a));
     for f in p.figures {
         h.push_str(&figure_html(f, compare));
     }

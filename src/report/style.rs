@@ -65,6 +65,12 @@ tr.original td { color: var(--muted); }
 td.reason { text-align: left; white-space: normal; min-width: 260px; max-width: 460px; font-size: .95em; color: var(--muted); }
 .v-ok { color: #2e7d32; } .v-collapsed { color: #c62828; font-weight: 600; }
 .v-diverged { color: #6a1b9a; font-weight: 600; } .v-incomplete { color: #9e6a00; }
+tr.r-consistent td, td.r-consistent { background: #e3f4e5; } tr.r-differs td, td.r-differs { background: #fbe3e1; }
+tr.r-inconclusive td, td.r-inconclusive { background: #fff6dc; } tr.r-untestable td, td.r-untestable { background: var(--bg-alt); color: var(--muted); }
+td.verdict-label { font-weight: 600; } p.headline { font-size: 1.12em; }
+td.claim { text-align: left; white-space: normal; min-width: 220px; max-width: 320px; }
+.claim-detail { font-weight: normal; font-size: .9em; color: var(--muted); white-space: normal; display: inline-block; max-width: 260px; }
+table.claims td { vertical-align: top; white-space: normal; }
 .sw { display: inline-block; width: 11px; height: 11px; border-radius: 2px; vertical-align: -1px; margin-right: 4px; }
 code { font-size: .92em; background: var(--bg-alt); padding: 0 3px; border-radius: 3px; }
 dl.prov { display: grid; grid-template-columns: max-content 1fr; gap: .2em 1em; max-width: 1100px; }

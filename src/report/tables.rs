@@ -67,7 +67,8 @@ pub fn pval(p: f64) -> String {
     }
 }
 
-fn interval(iv: &Interval, dp: usize) -> String {
+/// An estimate with its interval: "72 [-10, 150]".
+pub fn interval(iv: &Interval, dp: usize) -> String {
     if !iv.point.is_finite() {
         return "\u{2013}".into();
     }

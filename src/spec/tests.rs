@@ -439,5 +439,10 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
     let quick = resolve_file(&shipped("paper/figure3.toml"), Some("quick")).unwrap();
     let verdict = resolve_file(&shipped("paper/figure3.toml"), Some("verdict")).unwrap();
     assert_eq!(hashes(&verdict), hashes(&quick));
-    assert!(verdict.cells.iter().all(|c| c.seeds.len() == 10 && c.spec.epochs == 100));
+    assert!(
+        verdict
+            .cells
+            .iter()
+            .all(|c| c.seeds.len() == 10 && c.spec.epochs == 100)
+    );
 }
