@@ -48,6 +48,15 @@ reproduce PROFILE="paper": build
     {{bin}} grid run experiments/paper/*.toml --profile {{PROFILE}}
     {{bin}} report experiments/paper/*.toml --profile {{PROFILE}} --out reports/paper-{{PROFILE}} --compare original
 
+# The published reproduction verdict: the report of results/verdict-100/ (10 seeds x 100 epochs of every paper cell) against the shipped original runs, into reports/verdict-100/.
+verdict: build
+    {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --store results/verdict-100 --compare original --out reports/verdict-100
+
+# One part of the verdict grid (e.g. `just verdict-run env=Ant-v2`): run it into runs/, then add its done runs to results/verdict-100/.
+verdict-run ONLY: build
+    {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --only {{ONLY}}
+    {{bin}} store pack runs results/verdict-100 --only {{ONLY}}
+
 # Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
 reference CSV="../shared/reference/original-runs.csv": build
     {{bin}} import-baselines --write-reference reference/original-runs.parquet {{CSV}}
