@@ -242,7 +242,7 @@ pub fn text(a: &Analysis) -> String {
         }
     }
     if !a.claims.is_empty() {
-        let _ = writeln!(t, "\nclaims ({}):", a.claims[0].window.label());
+        let _ = writeln!(t, "\nclaims:");
         for c in &a.claims {
             let side = |s: Option<&ClaimSide>| match s {
                 None => "not loaded".to_string(),
@@ -261,8 +261,9 @@ pub fn text(a: &Analysis) -> String {
             };
             let _ = writeln!(
                 t,
-                "  {}\n    original: {}\n    ours:     {}",
+                "  {} ({})\n    original: {}\n    ours:     {}",
                 c.claim.statement,
+                c.window.label(),
                 side(c.original.as_ref()),
                 side(Some(&c.ours))
             );
