@@ -785,7 +785,7 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
 // The reproduction verdict's statistics against scipy, and its rule re-implemented in Python.
 
 const VERDICT_PY: &str = r#"
-import json, sys
+import itertools, json, sys
 import numpy as np
 import scipy.stats as st
 d = json.load(open(sys.argv[1]))
@@ -799,9 +799,19 @@ for x, y in d["pairs"]:
                          random_state=np.random.default_rng(0), vectorized=True)
         r[f"lo{int(conf*100)}"] = float(b.confidence_interval.low)
         r[f"hi{int(conf*100)}"] = float(b.confidence_interval.high)
-    pt = st.permutation_test((x, y), lambda a, b: np.mean(a) - np.mean(b), permutation_type="independent",
-                             alternative="two-sided", n_resamples=np.inf)
-    r["p"] = float(pt.pvalue)
+    if len(x) == len(y):
+        pt = st.permutation_test((x, y), lambda a, b: np.mean(a) - np.mean(b), permutation_type="independent",
+                                 alternative="two-sided", n_resamples=np.inf)
+        r["p"] = float(pt.pvalue)
+    else:
+        # scipy's two-sided p doubles the smaller tail, which is not P(|T| >= |t|) when the
+        # null is asymmetric (unequal sizes): enumerate the splits instead.
+        pooled, k = np.concatenate([x, y]), len(x)
+        obs, hits, n = abs(x.mean() - y.mean()), 0, 0
+        for idx in itertools.combinations(range(len(pooled)), k):
+            m = np.zeros(len(pooled), bool); m[list(idx)] = True
+            hits += abs(pooled[m].mean() - pooled[~m].mean()) >= obs * (1 - 1e-9); n += 1
+        r["p"] = hits / n
     r["sd_y"] = float(np.std(y, ddof=1))
     ps.append(r["p"]); rows.append(r)
 # Holm step-down, written out independently of the Rust.
