@@ -42,6 +42,9 @@ pub fn run(args: ImportArgs) -> Result<i32, CliError> {
         return write_reference(csv, out, args.json);
     }
     let path = args.path.clone().unwrap_or_else(reference_path);
+    // A packed results folder is read-only: say so before reading anything (exit 2).
+    let store = Store::open_default(args.store.as_deref()).map_err(CliError::bad_input)?;
+    store.check_writable().map_err(CliError::bad_input)?;
     let imported = import_path(&path).map_err(CliError::bad_input)?;
     if imported.runs.is_empty() {
         return Err(CliError::bad_input(format!(
@@ -49,7 +52,6 @@ pub fn run(args: ImportArgs) -> Result<i32, CliError> {
             path.display()
         )));
     }
-    let store = Store::open_default(args.store.as_deref()).map_err(CliError::bad_input)?;
     let source = imported.source(&path);
     store
         .write_external(&source, &imported.runs)

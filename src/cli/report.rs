@@ -14,7 +14,8 @@ use crate::store::manifest::now_rfc3339;
 /// What to compare with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum CompareWith {
-    /// The original authors' runs (imported with `wsrl import-baselines`).
+    /// The original authors' runs: imported into the store with `wsrl import-baselines`, else
+    /// the shipped `reference/original-runs.parquet`.
     Original,
 }
 

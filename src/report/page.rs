@@ -322,7 +322,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         dl(
             &mut h,
             "original runs",
-            "not imported into this store (<code>wsrl import-baselines PATH</code>)".into(),
+            "not found: neither imported into this store (<code>wsrl import-baselines PATH</code>) nor the shipped <code>reference/original-runs.parquet</code> (or <code>$WSRL_REFERENCE</code>)".into(),
         );
     }
     h.push_str("</dl><h3>Cells</h3>");
