@@ -304,7 +304,8 @@ fn evaluate_side(
                 .into_iter()
                 .fold(f64::NEG_INFINITY, f64::max)
         };
-        let point = max_of(&runs);
+        let curve = smoothed_mean_curve(&runs, reference.epochs);
+        let point = curve.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         // 95% interval over seeds: resample the runs, recompute the curve's maximum.
         let mut rng =
             <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(stats::BOOTSTRAP_SEED);
@@ -321,9 +322,7 @@ fn evaluate_side(
             stats::percentile(&boot, 2.5),
             stats::percentile(&boot, 97.5),
         );
-        let first_above = smoothed_mean_curve(&runs, reference.epochs)
-            .iter()
-            .position(|v| *v > 0.0);
+        let first_above = curve.iter().position(|v| *v > 0.0);
         let status = if point <= 0.0 {
             ClaimStatus::Holds
         } else {
