@@ -22,14 +22,29 @@ fn main() {
         .unwrap_or_else(|_| manifest.join(".deps/assets"));
     println!("cargo::rustc-env=WSRL_DEFAULT_ASSETS={}", assets.display());
     println!("cargo::rustc-env=WSRL_MUJOCO_LIB_DIR={}", lib_dir.display());
-    let commit = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .current_dir(&manifest)
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .unwrap_or_else(|| "unknown".into());
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .current_dir(&manifest)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    // The commit must follow the checkout: rerun when HEAD moves, when the branch it names
+    // moves (a commit), or when refs are packed. Without these, the build commit stayed at the
+    // first build's (manifests said e58889d for a binary built at 51d1804).
+    let mut watched = vec!["HEAD".to_string(), "packed-refs".to_string()];
+    watched.extend(git(&["symbolic-ref", "-q", "HEAD"]));
+    for w in watched {
+        // Only files that exist: a missing one would rerun this script at every build.
+        if let Some(path) = git(&["rev-parse", "--git-path", &w]).map(|p| manifest.join(p))
+            && path.is_file()
+        {
+            println!("cargo::rerun-if-changed={}", path.display());
+        }
+    }
+    let commit = git(&["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
     println!("cargo::rustc-env=WSRL_BUILD_COMMIT={commit}");
     let rustc = std::process::Command::new(std::env::var("RUSTC").unwrap_or("rustc".into()))
         .arg("--version")
