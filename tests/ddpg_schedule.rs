@@ -75,6 +75,7 @@ fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
             arch: Arch::Baseline,
             cfg: DdpgConfig::default(),
             seed: original_seed(0),
+            physics: Default::default(),
         };
         let mut trainer = Trainer::new(setup).expect("trainer builds");
         let mut sink = MemorySink::default();

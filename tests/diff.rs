@@ -74,6 +74,7 @@ fn run_changed_code(cell: &Cell, store: &Path) {
             arch: cell.spec.arch,
             cfg: cell.spec.ddpg.clone(),
             seed: cell.spec.seed_rule.derive(seed_index),
+            physics: cell.spec.physics,
         };
         let mut sink = MemorySink::default();
         let mut first = Trainer::new(setup).expect("trainer");

@@ -108,6 +108,7 @@ fn library_runs_give_the_golden_values() {
                 arch: cell.spec.arch,
                 cfg: cell.spec.ddpg.clone(),
                 seed: cell.spec.seed_rule.derive(0),
+                physics: cell.spec.physics,
             };
             let mut trainer = Trainer::new(setup).expect("trainer builds");
             let mut sink = MemorySink::default();

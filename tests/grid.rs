@@ -389,3 +389,72 @@ critic_lr = 1e30
         other => panic!("expected failed, got {other}"),
     }
 }
+
+/// `ONE` with both MuJoCo 1.50 model options: a cell whose env is not the default one.
+const ONE_MUJOCO_150: &str = r#"
+envs = ["HalfCheetah-v2"]
+archs = ["commander2-controller1"]
+epochs = 5
+seeds = [3]
+[physics]
+contact_margins = "max"
+capsule_inertia = "cylinder"
+"#;
+
+#[test]
+fn a_cell_with_physics_options_resumes_from_its_checkpoint_with_the_same_bits() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "one150", ONE_MUJOCO_150);
+    let plain = spec(tmp.path(), "one", ONE);
+    let clean = tmp.path().join("clean");
+    assert!(grid(&s, &clean, &[]).status.success());
+    assert!(grid(&plain, &clean, &[]).status.success());
+    // The options reach the env: the same seed learns differently.
+    let (with, without) = (results(&s, &clean), results(&plain, &clean));
+    assert_ne!(
+        with[0].3, without[0].3,
+        "physics options change the records"
+    );
+
+    let store = tmp.path().join("int");
+    let child = Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(&s)
+        .arg("--store")
+        .arg(&store)
+        .args(["--quiet", "--checkpoint-every", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    assert!(
+        wait_for_checkpoint(&store, Duration::from_secs(120)),
+        "a first checkpoint appears"
+    );
+    // SAFETY: plain kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().expect("wait");
+    let cell = resolve_file(&s, None).unwrap().cells.remove(0);
+    if out.status.code() == Some(0) {
+        eprintln!("the run finished before the interrupt landed; resume check is trivial");
+    } else {
+        let state = Store::open(&store).unwrap().run_state(&cell.hash, 3);
+        assert!(matches!(state, RunState::Partial { .. }), "{state}");
+        let again = Command::new(BIN)
+            .args([
+                "grid",
+                "run-one",
+                &cell.hash.to_hex(),
+                "--seed",
+                "3",
+                "--store",
+            ])
+            .arg(&store)
+            .output()
+            .expect("wsrl runs");
+        let err = String::from_utf8_lossy(&again.stderr);
+        assert!(again.status.success(), "{err}");
+        assert!(err.contains("done (resumed from epoch"), "{err}");
+    }
+    assert_eq!(results(&s, &clean), results(&s, &store));
+}

@@ -51,7 +51,7 @@ fn ours(robot: Robot, arch: Arch) -> Vec<f64> {
     SEEDS
         .iter()
         .map(|&i| {
-            let setup = RunSetup { robot, arch, cfg: DdpgConfig::default(), seed: original_seed(i) };
+            let setup = RunSetup { robot, arch, cfg: DdpgConfig::default(), seed: original_seed(i), physics: Default::default() };
             let mut t = Trainer::new(setup).expect("trainer");
             let mut sink = MemorySink::default();
             t.train(EPOCHS, &mut sink).expect("training runs");

@@ -52,6 +52,10 @@ pub struct ReportCell {
     pub env: Robot,
     /// The architecture.
     pub arch: Arch,
+    /// The robot's non-default physics options ([`crate::env::Physics::tag`]); empty for
+    /// MuJoCo 3.17 as it is.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub physics: String,
     /// Epochs of the cell.
     pub epochs: u32,
     /// Env steps of its budget.
@@ -246,6 +250,7 @@ fn cells_of(experiments: &[Experiment], compare: bool) -> Vec<ReportCell> {
                 hash: c.hash,
                 env: c.spec.env,
                 arch: c.spec.arch,
+                physics: c.spec.physics.tag(),
                 epochs: c.spec.epochs,
                 total_steps: c.spec.total_steps(),
                 train_steps: c.spec.ddpg.train_steps,

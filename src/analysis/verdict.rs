@@ -165,6 +165,10 @@ pub struct CellVerdict {
     pub env: Robot,
     /// The architecture.
     pub arch: Arch,
+    /// The robot's non-default physics options ([`crate::env::Physics::tag`]); empty for
+    /// MuJoCo 3.17 as it is.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub physics: String,
     /// Epochs of the cell.
     pub epochs: u32,
     /// The epochs the statistic averages.
@@ -401,6 +405,7 @@ pub fn verdicts(data: &Dataset, stats_by_cell: &WindowStatistics) -> Vec<CellVer
             cell: c.cell.clone(),
             env: c.env,
             arch: c.arch,
+            physics: c.spec.physics.tag(),
             epochs: c.epochs,
             window: Window::of_cell(c.epochs),
             agreement: d.agreement,

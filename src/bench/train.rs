@@ -58,6 +58,7 @@ pub fn bench_train(robot: Robot, arch: Arch, steps: u64) -> Result<TrainBench, T
         arch,
         cfg,
         seed: 0,
+        physics: Default::default(),
     })?;
     t.train(1, &mut Count)?;
     let before = super::peak::fma_peak(PEAK_TIME);

@@ -173,14 +173,20 @@ fn print_plan(plan: &Plan, store: &Store, jobs: usize) {
             .filter(|r| std::ptr::eq(&plan.cells[r.cell], c))
             .collect();
         let left = runs.iter().filter(|r| !r.is_done()).count();
+        let physics = c.spec.physics.tag();
         eprintln!(
-            "  {} {:<15} {:<36} {:>5} epochs  seeds {:?}  {} to run",
+            "  {} {:<15} {:<36} {:>5} epochs  seeds {:?}  {} to run{}",
             c.hash.short(),
             c.spec.env.id(),
             c.spec.arch.id(),
             c.spec.epochs,
             runs.iter().map(|r| r.seed_index).collect::<Vec<_>>(),
-            left
+            left,
+            if physics.is_empty() {
+                String::new()
+            } else {
+                format!("  (physics: {physics})")
+            }
         );
     }
     let e = plan.estimate(store, jobs);

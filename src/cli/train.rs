@@ -65,6 +65,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         arch: args.arch,
         cfg: DdpgConfig::default(),
         seed: original_seed(args.seed),
+        physics: Default::default(),
     };
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;

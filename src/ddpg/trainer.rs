@@ -18,7 +18,7 @@ use super::normalizer::ObsNormalizer;
 use super::rng::{self, Purpose, StreamPos};
 use super::{DdpgConfig, EpochRecord, NoiseRefresh};
 use crate::arch::Arch;
-use crate::env::{Env, EnvError, EnvState, Robot, make_env};
+use crate::env::{Env, EnvError, EnvState, Physics, Robot, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, Critic};
 
 /// What one run is: robot, architecture, hyperparameters and seed.
@@ -32,6 +32,13 @@ pub struct RunSetup {
     pub cfg: DdpgConfig,
     /// The seed every stream derives from (see [`rng::original_seed`]).
     pub seed: u64,
+    /// Model-level physics options of the robot (default: MuJoCo 3.17 as it is).
+    ///
+    /// Not serialised: checkpoints are bincode, which has no optional fields, and those written
+    /// before the option existed must stay readable. A checkpoint lives in its cell's run
+    /// directory, whose hash includes the physics, so the runner sets it from the cell.
+    #[serde(skip)]
+    pub physics: Physics,
 }
 
 /// Why training stopped early.
@@ -255,8 +262,8 @@ impl Trainer {
             noise_rng: rng::stream(seed, Purpose::Noise),
             train_env_rng: rng::stream(seed, Purpose::TrainEnv),
             eval_env_rng: rng::stream(seed, Purpose::EvalEnv),
-            env: Box::new(make_env(setup.robot, None)?),
-            eval_env: Box::new(make_env(setup.robot, None)?),
+            env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
+            eval_env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
             obs: vec![0.0; d],
             episode: (0.0, 0),
             episodes_done: (0, 0.0),

@@ -6,6 +6,7 @@ pub mod ant;
 pub mod half_cheetah;
 pub mod humanoid;
 mod mujoco;
+mod physics;
 mod robot;
 mod robot_env;
 pub mod walker2d;
@@ -14,8 +15,9 @@ pub mod walker2d;
 mod tests;
 
 pub use mujoco::{MUJOCO_VERSION, Sim, TIME_LIMIT, assets_dir, mujoco_version};
+pub use physics::{CapsuleInertia, ContactMargins, Physics};
 pub use robot::{BodyPart, Robot};
-pub use robot_env::{RobotEnv, make_env};
+pub use robot_env::{RobotEnv, make_env, make_env_with};
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

@@ -15,6 +15,7 @@ use std::sync::Once;
 
 use mujoco_rs::prelude::{MjData, MjModel, MjtDisableBit, MjtObjBase, MjtState, MjtTrn};
 
+use super::physics::{self, Physics};
 use super::{EnvError, Robot};
 
 /// The MuJoCo release this crate is written and tested against; any other is refused.
@@ -81,6 +82,11 @@ impl Sim {
     /// [`MUJOCO_VERSION`], if MuJoCo rejects the file, or if the model's actuators (the joints
     /// they drive, in order) or dimensions differ from the robot's table.
     pub fn load(robot: Robot, path: &Path) -> Result<Sim, EnvError> {
+        Sim::load_with(robot, path, &Physics::default())
+    }
+
+    /// [`Sim::load`] with the model-level `physics` options applied.
+    pub fn load_with(robot: Robot, path: &Path, physics: &Physics) -> Result<Sim, EnvError> {
         let version = mujoco_version();
         if version != MUJOCO_VERSION {
             return Err(EnvError::Model {
@@ -98,9 +104,9 @@ impl Sim {
                 reason: "no such file".into(),
             });
         }
-        let mut model = MjModel::from_xml(path).map_err(|e| EnvError::Model {
+        let mut model = physics::compile(path, physics).map_err(|reason| EnvError::Model {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason,
         })?;
         skip_island_discovery(&mut model);
         check_model(robot, &model).map_err(|reason| EnvError::Mismatch {

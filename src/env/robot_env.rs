@@ -6,6 +6,7 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use super::mujoco::{Sim, TIME_LIMIT, assets_dir};
+use super::physics::Physics;
 use super::{Env, EnvError, EnvRng, EnvState, RewardTerms, Robot, StepOutcome};
 use super::{ant::Ant, half_cheetah::HalfCheetah, humanoid::Humanoid, walker2d::Walker2d};
 
@@ -65,8 +66,17 @@ pub struct RobotEnv {
 
 /// Builds `robot`'s env on `model` (default `assets_dir()/robot.model_file()`).
 pub fn make_env(robot: Robot, model: Option<&Path>) -> Result<RobotEnv, EnvError> {
+    make_env_with(robot, model, &Physics::default())
+}
+
+/// [`make_env`] with the model-level `physics` options of a cell.
+pub fn make_env_with(
+    robot: Robot,
+    model: Option<&Path>,
+    physics: &Physics,
+) -> Result<RobotEnv, EnvError> {
     let path = model.map_or_else(|| assets_dir().join(robot.model_file()), Path::to_path_buf);
-    let sim = Sim::load(robot, &path)?;
+    let sim = Sim::load_with(robot, &path, physics)?;
     let mismatch = |reason: String| EnvError::Mismatch {
         path: path.clone(),
         robot,

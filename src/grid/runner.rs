@@ -150,9 +150,12 @@ pub fn run_one(
         arch: cell.arch,
         cfg: cell.ddpg.clone(),
         seed: cell.seed_rule.derive(seed_index),
+        physics: cell.physics,
     };
     let (mut trainer, records, saved_total, resumed_from) = match resume.checkpoint {
-        Some(loaded) => {
+        Some(mut loaded) => {
+            // Not in the checkpoint (see `RunSetup::physics`): the cell's own.
+            loaded.state.setup.physics = setup.physics;
             if loaded.state.setup != setup {
                 return Err(RunError::Setup(format!(
                     "{}: checkpoint is of another run",

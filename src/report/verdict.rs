@@ -59,7 +59,7 @@ pub fn verdict_table(a: &Analysis) -> String {
              <td class=\"l verdict-label\">{}</td><td class=\"reason\">{}</td></tr>",
             agreement_class(v.agreement),
             esc(v.env.id()),
-            arch_cell(v.arch),
+            with_physics(arch_cell(v.arch), &v.physics),
             esc(&v.window.label()),
             v.n_ours,
             v.n_original,
@@ -75,6 +75,18 @@ pub fn verdict_table(a: &Analysis) -> String {
     }
     h.push_str("</tbody></table>");
     h
+}
+
+/// An architecture cell with the robot's non-default physics options under it.
+fn with_physics(arch: String, physics: &str) -> String {
+    if physics.is_empty() {
+        arch
+    } else {
+        format!(
+            "{arch}<br><span class=\"muted\">physics: {}</span>",
+            esc(physics)
+        )
+    }
 }
 
 fn side_cells(s: Option<&ClaimSide>) -> String {
@@ -216,7 +228,11 @@ pub fn text(a: &Analysis) -> String {
                 t,
                 "{:<15} {:<36} {:>14} {:>7} {:>8} {:>8} {:>22} {:>7} {:>9}  {}",
                 v.env.id(),
-                v.arch.id(),
+                if v.physics.is_empty() {
+                    v.arch.id().to_string()
+                } else {
+                    format!("{} [{}]", v.arch.id(), v.physics)
+                },
                 v.window.label().trim_start_matches("epochs "),
                 format!("{}/{}", v.n_ours, v.n_original),
                 n0(v.mean_ours),

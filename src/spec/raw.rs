@@ -32,6 +32,8 @@ pub(crate) struct RawSpec<H> {
     pub seeds: Option<RawSeeds>,
     /// `DdpgConfig` overrides for every cell.
     pub hyperparameters: Option<H>,
+    /// Model-level physics options for every robot (`[physics]`).
+    pub physics: Option<RawPhysics>,
     /// Per-robot overrides, keyed by robot.
     #[serde(default = "BTreeMap::new")]
     pub env: BTreeMap<String, RawEnvOverride<H>>,
@@ -52,6 +54,29 @@ pub(crate) struct RawEnvOverride<H> {
     pub seeds: Option<RawSeeds>,
     /// `DdpgConfig` overrides for this robot.
     pub hyperparameters: Option<H>,
+    /// Physics options for this robot (field by field over the top-level `[physics]`).
+    pub physics: Option<RawPhysics>,
+}
+
+/// `[physics]` / `[env."<robot>".physics]`: the model-level undoings of MuJoCo 1.50 -> 3.x
+/// changes ([`Physics`](crate::env::Physics)); an unset field keeps the layer below.
+#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPhysics {
+    /// `"summed"` (default) or `"max"`.
+    pub contact_margins: Option<crate::env::ContactMargins>,
+    /// `"exact"` (default) or `"cylinder"`.
+    pub capsule_inertia: Option<crate::env::CapsuleInertia>,
+}
+
+impl RawPhysics {
+    /// `self` over `below`, field by field.
+    pub fn over(self, below: crate::env::Physics) -> crate::env::Physics {
+        crate::env::Physics {
+            contact_margins: self.contact_margins.unwrap_or(below.contact_margins),
+            capsule_inertia: self.capsule_inertia.unwrap_or(below.capsule_inertia),
+        }
+    }
 }
 
 /// `[profile.<name>]`: a scale at which to run the experiment.

@@ -22,7 +22,7 @@ use super::hash::{CellHash, canonical_json};
 use super::raw::{RawEnvOverride, RawProfile, RawProfileEnv, RawSeeds, RawSpec};
 use crate::arch::Arch;
 use crate::ddpg::DdpgConfig;
-use crate::env::Robot;
+use crate::env::{Physics, Robot};
 
 /// Version of the resolved cell form; part of every cell's identity. Bump it when the meaning
 /// of a resolved field changes without its value changing (so old runs stop matching).
@@ -99,6 +99,10 @@ pub struct CellSpec {
     pub seed_rule: SeedRule,
     /// Every hyperparameter.
     pub ddpg: DdpgConfig,
+    /// Model-level physics options of the robot; left out of the canonical form when default,
+    /// so cells that name none keep the hashes they had before the option existed.
+    #[serde(default, skip_serializing_if = "Physics::is_default")]
+    pub physics: Physics,
 }
 
 impl CellSpec {
@@ -566,6 +570,7 @@ fn check_typed(
             epochs,
             seeds,
             hyperparameters,
+            physics: _,
         } = o;
         if let Some(a) = archs {
             env_archs.insert(r, parse_archs(ctx, &p.key("archs"), a)?);
@@ -742,8 +747,12 @@ pub fn resolve_str(
         hyper: raw.hyperparameters.clone(),
     };
     let mut file_env: BTreeMap<Robot, Layer> = BTreeMap::new();
+    let mut raw_env_physics = BTreeMap::new();
     for (k, e) in &raw.env {
         if let Some(r) = Robot::from_id(k) {
+            if let Some(p) = e.physics {
+                raw_env_physics.insert(r, p);
+            }
             file_env.insert(
                 r,
                 Layer {
@@ -808,6 +817,11 @@ pub fn resolve_str(
             return Err(ctx.invalid(&at, format!("{problem} (for {})", robot.id())));
         }
 
+        let mut physics = raw.physics.unwrap_or_default().over(Physics::default());
+        if let Some(p) = raw_env_physics.get(&robot) {
+            physics = p.over(physics);
+        }
+
         let archs = checked.env_archs.get(&robot).unwrap_or(&checked.archs);
         for (arch, arch_path) in archs {
             let mirrored = arch.shape().is_some_and(|s| s.mirrored);
@@ -834,6 +848,7 @@ pub fn resolve_str(
                 epochs,
                 seed_rule: SeedRule::ORIGINAL,
                 ddpg: ddpg.clone(),
+                physics,
             };
             let hash = spec.hash();
             cells.push(Cell {

@@ -446,3 +446,33 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
             .all(|c| c.seeds.len() == 10 && c.spec.epochs == 100)
     );
 }
+
+#[test]
+fn physics_options_name_their_own_cells_and_default_ones_keep_the_hash() {
+    let plain = one_hash(BASE);
+    let explicit_default = one_hash(&format!(
+        "{BASE}[physics]\ncontact_margins = \"summed\"\ncapsule_inertia = \"exact\"\n"
+    ));
+    assert_eq!(plain, explicit_default);
+    let e = resolve(&format!(
+        "{BASE}[physics]\ncapsule_inertia = \"cylinder\"\n\
+         [env.\"Ant-v2\".physics]\ncontact_margins = \"max\"\n"
+    ));
+    let p = e.cells[0].spec.physics;
+    assert_eq!(p, crate::env::Physics::MUJOCO_150);
+    assert_ne!(e.cells[0].hash, plain);
+    let json = e.cells[0].spec.canonical_json();
+    assert!(
+        json.contains("\"physics\":{\"capsule_inertia\":\"cylinder\",\"contact_margins\":\"max\"}"),
+        "{json}"
+    );
+    assert!(
+        !resolve(BASE).cells[0]
+            .spec
+            .canonical_json()
+            .contains("physics")
+    );
+    let bad = err(&format!("{BASE}[physics]\ncontact_margins = \"min\"\n"));
+    assert!(bad.to_string().contains("contact_margins"), "{bad}");
+    assert!(bad.to_string().contains("summed"), "{bad}");
+}
