@@ -14,6 +14,7 @@ pub mod import;
 pub mod load;
 pub mod original;
 pub mod stats;
+pub mod trace;
 pub mod verdict;
 
 pub use audit::{SeedAudit, Verdict};
@@ -21,6 +22,7 @@ pub use claims::{ClaimResult, ClaimStatus};
 pub use curves::Curve;
 pub use final_perf::{CellSummary, Comparison, SeedFinal};
 pub use load::{Dataset, ReportCell, RunInfo, RunStatusKind, Source};
+pub use trace::CellTrace;
 pub use verdict::{Agreement, CellVerdict};
 
 use polars::error::PolarsError;
@@ -46,6 +48,8 @@ pub struct Analysis {
     pub verdicts: Vec<CellVerdict>,
     /// The paper's claims on the original runs and on ours.
     pub claims: Vec<ClaimResult>,
+    /// Per cell: where, in the run, ours and the original part (empty without the original).
+    pub traces: Vec<CellTrace>,
 }
 
 impl Analysis {
@@ -114,6 +118,7 @@ pub fn analyse(data: Dataset) -> Result<Analysis, PolarsError> {
     let window_stats = verdict::window_statistics(&data, &evals);
     let verdicts = verdict::verdicts(&data, &window_stats);
     let claims = claims::claims(&data, &window_stats, &evals);
+    let traces = trace::traces(&data)?;
     Ok(Analysis {
         data,
         curves,
@@ -124,5 +129,6 @@ pub fn analyse(data: Dataset) -> Result<Analysis, PolarsError> {
         audit,
         verdicts,
         claims,
+        traces,
     })
 }

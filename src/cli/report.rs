@@ -126,6 +126,7 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
             "verdict_rule": crate::analysis::verdict::VERDICT_RULE,
             "verdicts": a.verdicts,
             "claims": a.claims,
+            "traces": a.traces,
         });
         println!(
             "{}",
@@ -133,6 +134,7 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
         );
     } else {
         print!("{}", report::verdict::text(&a));
+        print!("{}", report::trace::text(&a));
         println!("report: {}", page.display());
     }
     Ok(0)

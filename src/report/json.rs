@@ -9,8 +9,8 @@ use crate::analysis::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, EXACT_PERMUTAT
 
 const _: () = assert!(BOOTSTRAP_RESAMPLES == 10_000 && EXACT_PERMUTATION_LIMIT == 1e6);
 use crate::analysis::{
-    Analysis, CellSummary, CellVerdict, ClaimResult, Comparison, Curve, ReportCell, RunInfo,
-    SeedAudit, SeedFinal,
+    Analysis, CellSummary, CellTrace, CellVerdict, ClaimResult, Comparison, Curve, ReportCell,
+    RunInfo, SeedAudit, SeedFinal,
 };
 use crate::store::{CodeVersion, ExternalSource};
 
@@ -131,6 +131,10 @@ pub struct ReportJson<'a> {
     pub verdicts: &'a [CellVerdict],
     /// The paper's claims on the original runs and on ours.
     pub claims: &'a [ClaimResult],
+    /// Per cell and phase of the run: ours against the original on eval return, rollout
+    /// return and parameter-noise sigma (absent without the original runs).
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    pub traces: &'a [CellTrace],
     /// Provenance.
     pub provenance: Provenance,
 }

@@ -9,6 +9,7 @@ pub mod json;
 pub mod page;
 pub mod style;
 pub mod tables;
+pub mod trace;
 pub mod verdict;
 
 use std::path::{Path, PathBuf};
@@ -138,6 +139,7 @@ pub fn render(
         audit: &a.audit,
         verdicts: &a.verdicts,
         claims: &a.claims,
+        traces: &a.traces,
         provenance,
     };
     let mut json = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;

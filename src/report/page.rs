@@ -156,7 +156,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         }
     );
     h.push_str(if compare {
-        "<nav><ul><li><a href=\"#verdict\">Verdict</a></li><li><a href=\"#claims\">Claims</a></li>"
+        "<nav><ul><li><a href=\"#verdict\">Verdict</a></li><li><a href=\"#claims\">Claims</a></li><li><a href=\"#trace\">Where they part</a></li>"
     } else {
         "<nav><ul>"
     });
@@ -170,6 +170,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         let _ = write!(h, "<div class=\"note\">{}</div>", esc(n));
     }
     h.push_str(&super::verdict::section(a));
+    h.push_str(&super::trace::section(a));
     for f in p.figures {
         h.push_str(&figure_html(f, compare));
     }
