@@ -2,6 +2,9 @@
 //! first tenth, up to a quarter, a half, three quarters, the end), our seeds against the
 //! original's on the three quantities the original logged every epoch: the eval return, the
 //! rollout (training, with parameter noise) return and the adaptive parameter-noise sigma.
+//! The rollout return is, as the original logged it (`ddpg-spec.md` §11), the running mean of
+//! every training episode since the start, so it lags and damps what happens in a phase; the
+//! original logged no episode counts, so it cannot be turned back into per-phase returns.
 //!
 //! A difference already there in the first phase comes before learning matters (the env, the
 //! initialisation, the noise); one that opens later comes with learning. A sigma trajectory that

@@ -56,8 +56,9 @@ pub fn section(a: &Analysis) -> String {
          phase of the run, the mean over seeds of each seed's mean over the phase, ours and the \
          original's, with the difference and its 90% bootstrap interval over seeds. A difference \
          in the first phase comes before learning matters (environment, initialisation, noise); \
-         the rollout return is the training policy's, with parameter noise; sigma is the \
-         adaptive parameter noise's scale.</p>",
+         the rollout return is the training policy's, with parameter noise, as a running mean \
+         over every training episode since the start (as the original logged it, so it lags and \
+         damps each phase); sigma is the adaptive parameter noise's scale.</p>",
     );
     for t in &a.traces {
         let differs = a
