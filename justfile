@@ -52,6 +52,12 @@ reproduce PROFILE="paper": build
 verdict: build
     {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --store results/verdict-100 --compare original --out reports/verdict-100
 
+# Does Ant's difference follow MuJoCo's version? Reports of results/mujoco150-100/ (experiments/physics/: Ant with MuJoCo 1.50's contact margins and capsule inertias, and its MuJoCo 3.17 control, 20 seeds each) against the shipped original runs, and the two compared.
+verdict-physics: build setup-venv
+    {{bin}} report experiments/physics/ant-mujoco150.toml --profile seeds20 --store results/mujoco150-100 --compare original --out reports/ant-mujoco150-100
+    {{bin}} report experiments/physics/ant-mujoco317.toml --profile seeds20 --store results/mujoco150-100 --compare original --out reports/ant-mujoco317-100
+    .deps/venv/bin/python scripts/compare_cells.py reports/ant-mujoco317-100/report.json reports/ant-mujoco150-100/report.json Ant-v2 commander2-controller1
+
 # One part of the verdict grid (e.g. `just verdict-run env=Ant-v2`): run it into runs/, then add its done runs to results/verdict-100/.
 verdict-run ONLY: build
     {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --only {{ONLY}}
