@@ -308,7 +308,8 @@ fn a_packed_folder_holds_results_only_and_reads_as_the_store() {
     assert_eq!(d.totals.changed, 0);
     assert_eq!(d.totals.only_in_a, 2);
     assert_eq!(d.totals.only_in_b, 0);
-    assert_eq!(side(&out).kind, wsrl::diff::InputKind::Store);
+    assert_eq!(side(&out).kind, wsrl::diff::InputKind::Packed);
+    assert_eq!(side(store.root()).kind, wsrl::diff::InputKind::Store);
 
     // By default the external sources stay out (the original runs ship in reference/).
     let lean = tmp.path().join("results/lean");

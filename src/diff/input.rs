@@ -59,6 +59,8 @@ pub enum InputError {
 pub enum InputKind {
     /// A run store (cell directories with `seed-<i>/`).
     Store,
+    /// Packed results (`wsrl store pack`: a read-only store without checkpoints or replay).
+    Packed,
     /// A report folder (`report.json`).
     Report,
 }
@@ -390,7 +392,11 @@ impl Side {
         }
         Ok(Side {
             format: SIDE_FORMAT,
-            kind: InputKind::Store,
+            kind: if store.is_packed() {
+                InputKind::Packed
+            } else {
+                InputKind::Store
+            },
             path: store.root().display().to_string(),
             cells,
             warnings,

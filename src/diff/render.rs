@@ -26,6 +26,7 @@ fn signed(x: f64, prec: usize) -> String {
 fn side_lines(name: &str, s: &SideSummary, out: &mut String) {
     let kind = match s.kind {
         super::input::InputKind::Store => "store",
+        super::input::InputKind::Packed => "packed results",
         super::input::InputKind::Report => "report",
     };
     let _ = writeln!(
