@@ -260,6 +260,35 @@ pub struct PackReport {
 }
 
 impl PackReport {
+    /// A report of nothing done yet: what was left out is known before anything is written,
+    /// the totals are filled in at the end.
+    fn started(
+        from: &Path,
+        into: &Path,
+        left_out: Vec<LeftOut>,
+        filtered: usize,
+        external_left_out: Vec<String>,
+    ) -> PackReport {
+        PackReport {
+            from: from.to_path_buf(),
+            into: into.to_path_buf(),
+            added: Vec::new(),
+            replaced: Vec::new(),
+            unchanged: Vec::new(),
+            left_out,
+            filtered,
+            external_written: Vec::new(),
+            external_unchanged: Vec::new(),
+            external_left_out,
+            cells: 0,
+            runs: 0,
+            run_bytes: 0,
+            external_bytes: 0,
+            total_bytes: 0,
+            marker_written: false,
+        }
+    }
+
     /// Bytes per run (cell.json, manifest and records), 0 without runs.
     pub fn bytes_per_run(&self) -> u64 {
         self.run_bytes.checked_div(self.runs as u64).unwrap_or(0)
@@ -849,24 +878,7 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
     }
     remove_temp_entries(into)?;
 
-    let mut report = PackReport {
-        from: src.root().to_path_buf(),
-        into: into.to_path_buf(),
-        added: Vec::new(),
-        replaced: Vec::new(),
-        unchanged: Vec::new(),
-        left_out,
-        filtered,
-        external_written: Vec::new(),
-        external_unchanged: Vec::new(),
-        external_left_out,
-        cells: 0,
-        runs: 0,
-        run_bytes: 0,
-        external_bytes: 0,
-        total_bytes: 0,
-        marker_written: false,
-    };
+    let mut report = PackReport::started(src.root(), into, left_out, filtered, external_left_out);
     for (r, action) in runs.iter().zip(&actions) {
         if *action == Action::Unchanged {
             report.unchanged.push(r.name.clone());
@@ -1019,24 +1031,7 @@ pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
         ));
     }
 
-    let mut report = PackReport {
-        from: from.root().to_path_buf(),
-        into: into.root().to_path_buf(),
-        added: Vec::new(),
-        replaced: Vec::new(),
-        unchanged: Vec::new(),
-        left_out,
-        filtered,
-        external_written: Vec::new(),
-        external_unchanged: Vec::new(),
-        external_left_out: Vec::new(),
-        cells: 0,
-        runs: 0,
-        run_bytes: 0,
-        external_bytes: 0,
-        total_bytes: 0,
-        marker_written: false,
-    };
+    let mut report = PackReport::started(from.root(), into.root(), left_out, filtered, Vec::new());
     for (r, action) in runs.iter().zip(&actions) {
         if *action == Action::Unchanged {
             report.unchanged.push(r.name.clone());
