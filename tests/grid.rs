@@ -29,6 +29,21 @@ fn grid(spec: &Path, store: &Path, extra: &[&str]) -> std::process::Output {
         .expect("wsrl runs")
 }
 
+/// Starts `wsrl grid run` of `spec` on `store` in the background (quiet, stdout discarded).
+fn spawn_grid(spec: &Path, store: &Path, extra: &[&str], stderr: Stdio) -> std::process::Child {
+    Command::new(BIN)
+        .args(["grid", "run"])
+        .arg(spec)
+        .arg("--store")
+        .arg(store)
+        .args(["--quiet"])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .expect("spawn")
+}
+
 /// Every run of `spec` in `store`: (env, arch, seed) -> (records without wall time, digests).
 fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, String)> {
     let exp = resolve_file(spec, None).expect("spec resolves");
@@ -199,16 +214,7 @@ fn kill_9_then_resume_gives_the_same_bits_as_an_uninterrupted_run() {
     assert!(grid(&s, &clean, &[]).status.success());
 
     let killed = tmp.path().join("killed");
-    let mut child = Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&killed)
-        .args(["--quiet", "--checkpoint-every", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn");
+    let mut child = spawn_grid(&s, &killed, &["--checkpoint-every", "1"], Stdio::null());
     assert!(
         wait_for_checkpoint(&killed, Duration::from_secs(120)),
         "a first checkpoint appears"
@@ -235,16 +241,7 @@ fn sigint_checkpoints_exits_nonzero_and_resumes_identically() {
     assert!(grid(&s, &clean, &[]).status.success());
 
     let store = tmp.path().join("int");
-    let child = Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&store)
-        .args(["--quiet", "--checkpoint-every", "100"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
+    let child = spawn_grid(&s, &store, &["--checkpoint-every", "100"], Stdio::piped());
     // Let it get into training, then Ctrl-C.
     let t = Instant::now();
     while !walk(&store).iter().any(|p| p.ends_with("manifest.json"))
@@ -281,16 +278,7 @@ fn a_corrupt_checkpoint_is_reported_and_skipped_and_results_stay_identical() {
     assert!(grid(&s, &clean, &[]).status.success());
 
     let store = tmp.path().join("corrupt");
-    let mut child = Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&store)
-        .args(["--quiet", "--checkpoint-every", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn");
+    let mut child = spawn_grid(&s, &store, &["--checkpoint-every", "1"], Stdio::null());
     // Wait for two checkpoints, then kill and flip a byte in the newest.
     let t = Instant::now();
     let checkpoints = |store: &Path| {
@@ -417,16 +405,7 @@ fn a_cell_with_physics_options_resumes_from_its_checkpoint_with_the_same_bits() 
     );
 
     let store = tmp.path().join("int");
-    let child = Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&store)
-        .args(["--quiet", "--checkpoint-every", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn");
+    let child = spawn_grid(&s, &store, &["--checkpoint-every", "1"], Stdio::null());
     assert!(
         wait_for_checkpoint(&store, Duration::from_secs(120)),
         "a first checkpoint appears"
