@@ -37,9 +37,9 @@ report-shot DIR="reports/smoke":
     chromium --headless --no-sandbox --disable-gpu --disable-background-networking --disable-component-update --disable-sync --no-first-run --user-data-dir="$(mktemp -d)" --screenshot={{DIR}}/shot.png --window-size=1400,4000 "file://$(realpath {{DIR}})/index.html" 2>/dev/null
     @echo "screenshot: {{DIR}}/shot.png"
 
-# The whole default test suite (unit, integration, parity, golden snapshots).
+# The whole default test suite (unit, integration, parity, golden snapshots), built in the release profile so that it reuses `just build`'s (and `just demo`'s) compiled dependencies.
 test: setup-venv
-    cargo test --quiet --no-fail-fast 2>&1
+    cargo test --release --quiet --no-fail-fast 2>&1
     just test-slurm
 
 # The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale), against the shipped original runs.
@@ -68,8 +68,8 @@ reference CSV="../shared/reference/original-runs.csv": build
     {{bin}} import-baselines --write-reference reference/original-runs.parquet {{CSV}}
 
 # Slurm: submit, scancel, resubmit against a real one-node Slurm here (installs it if missing; ~1 min).
-test-slurm BIN=(CARGO_TARGET_DIR / "debug/wsrl"): setup
-    cargo build --quiet
+test-slurm BIN=bin: setup
+    cargo build --release --quiet
     scripts/slurm-test.sh {{BIN}}
 
 # Long learning checks (real training, 3 seeds x 100 epochs); not in the default suite.
