@@ -9,74 +9,10 @@ use std::time::{Duration, Instant};
 use wsrl::spec::resolve_file;
 use wsrl::store::{RunState, Store};
 
-const BIN: &str = env!("CARGO_BIN_EXE_wsrl");
-
-fn spec(dir: &Path, name: &str, body: &str) -> PathBuf {
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, body).expect("write spec");
-    p
-}
-
-fn grid(spec: &Path, store: &Path, extra: &[&str]) -> std::process::Output {
-    Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(spec)
-        .arg("--store")
-        .arg(store)
-        .args(["--quiet"])
-        .args(extra)
-        .output()
-        .expect("wsrl runs")
-}
-
-/// Starts `wsrl grid run` of `spec` on `store` in the background (quiet, stdout discarded).
-fn spawn_grid(spec: &Path, store: &Path, extra: &[&str], stderr: Stdio) -> std::process::Child {
-    Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(spec)
-        .arg("--store")
-        .arg(store)
-        .args(["--quiet"])
-        .args(extra)
-        .stdout(Stdio::null())
-        .stderr(stderr)
-        .spawn()
-        .expect("spawn")
-}
-
-/// Every run of `spec` in `store`: (env, arch, seed) -> (records without wall time, digests).
-fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, String)> {
-    let exp = resolve_file(spec, None).expect("spec resolves");
-    let store = Store::open(store).expect("store");
-    let mut out = Vec::new();
-    for cell in &exp.cells {
-        for &seed in &cell.seeds {
-            assert!(
-                matches!(store.run_state(&cell.hash, seed), RunState::Done { .. }),
-                "{} seed {seed}: {}",
-                cell.spec.arch,
-                store.run_state(&cell.hash, seed)
-            );
-            let mut recs = store.read_records(&cell.hash, seed).expect("records");
-            for r in &mut recs {
-                r.wall_s = 0.0;
-            }
-            let m = store
-                .read_manifest(&cell.hash, seed)
-                .expect("manifest")
-                .expect("present");
-            assert_eq!(m.final_params.len(), 4, "final parameter digests recorded");
-            out.push((
-                cell.spec.env.to_string(),
-                cell.spec.arch.to_string(),
-                seed,
-                format!("{recs:?}"),
-                format!("{:?}", m.final_params),
-            ));
-        }
-    }
-    out
-}
+mod common;
+use common::grid_cli::{
+    BIN, grid, random_delay, results, spawn_grid, spec, wait_for_checkpoint, walk,
+};
 
 const SMALL: &str = r#"
 envs = ["HalfCheetah-v2", "Walker2d-v2"]
@@ -166,44 +102,6 @@ fn results_are_bit_identical_whatever_the_number_of_jobs() {
     let again = grid(&s, &tmp.path().join("a"), &["--jobs", "2"]);
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("0 completed, 8 already complete"), "{err}");
-}
-
-fn wait_for_checkpoint(store: &Path, deadline: Duration) -> bool {
-    let t = Instant::now();
-    while t.elapsed() < deadline {
-        let found = walk(store).iter().any(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("checkpoint-"))
-        });
-        if found {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    false
-}
-
-fn walk(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    if let Ok(rd) = std::fs::read_dir(dir) {
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                out.extend(walk(&p));
-            } else {
-                out.push(p);
-            }
-        }
-    }
-    out
-}
-
-/// A pseudo-random delay from the clock: the kill lands at a different point each time.
-fn random_delay(max_ms: u64) -> Duration {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    Duration::from_millis(u64::from(nanos) % max_ms)
 }
 
 #[test]

@@ -373,6 +373,7 @@ fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
         &wsrl::grid::RunOptions {
             checkpoint_every: 10,
         },
+        false,
         &wsrl::grid::Interrupt::manual(),
         &progress,
     )

@@ -297,6 +297,7 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
             epoch,
             of,
             interrupted,
+            ..
         } => (
             RunStatusKind::Partial,
             format!(

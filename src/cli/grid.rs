@@ -61,6 +61,10 @@ pub struct RunArgs {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Wait for runs other processes hold (another grid on this store, a Slurm task) until
+    /// they are done, and run any whose holder stops before the end.
+    #[arg(long)]
+    pub wait: bool,
 }
 
 /// Arguments of `wsrl grid status`.
@@ -239,8 +243,11 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
             let opts = RunOptions {
                 checkpoint_every: args.checkpoint_every,
             };
-            let summary = grid::run_plan(&plan, &store, jobs, &opts, &interrupt, &progress)
-                .map_err(|e| super::CliError::other(format!("cannot start {jobs} workers: {e}")))?;
+            let summary =
+                grid::run_plan(&plan, &store, jobs, &opts, args.wait, &interrupt, &progress)
+                    .map_err(|e| {
+                        super::CliError::other(format!("cannot start {jobs} workers: {e}"))
+                    })?;
             progress.finish();
             eprintln!(
                 "grid: {} completed, {} already complete, {} interrupted (checkpointed), {} failed, {} errors",
@@ -250,6 +257,21 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 summary.failed.len(),
                 summary.errors.len()
             );
+            if summary.finished_elsewhere > 0 {
+                eprintln!(
+                    "grid: {} finished by other processes while this one waited",
+                    summary.finished_elsewhere
+                );
+            }
+            if !summary.elsewhere.is_empty() {
+                eprintln!(
+                    "grid: {} running elsewhere, left to the processes that hold them (--wait waits for them):",
+                    summary.elsewhere.len()
+                );
+                for e in &summary.elsewhere {
+                    eprintln!("  {e}");
+                }
+            }
             for f in summary.failed.iter().chain(&summary.errors) {
                 eprintln!("  {f}");
             }

@@ -17,7 +17,8 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::spec::{Cell, Experiment};
-use crate::store::{RunState, Store};
+use crate::store::error::LockHolder;
+use crate::store::{RunState, Store, StoreError};
 
 /// One run of the plan and where it stands in the store.
 #[derive(Clone, Debug)]
@@ -31,11 +32,13 @@ pub struct PlannedRun {
 }
 
 impl PlannedRun {
-    /// Epochs already persisted.
+    /// Epochs a new session would not run again (a partial run resumes from its latest
+    /// checkpoint, even where records past it were kept).
     pub fn epochs_done(&self) -> u32 {
         match &self.state {
             RunState::Done { epochs } => *epochs,
-            RunState::Partial { epoch, .. } | RunState::Running { epoch, .. } => *epoch,
+            RunState::Partial { resumes_from, .. } => *resumes_from,
+            RunState::Running { epoch, .. } => *epoch,
             _ => 0,
         }
     }
@@ -192,16 +195,38 @@ pub struct GridSummary {
     pub interrupted: usize,
     /// Runs that failed, with their reasons.
     pub failed: Vec<String>,
-    /// Store or setup errors (a held lock, a full disk).
+    /// Store or setup errors (a full disk, a lock whose holder has gone silent).
     pub errors: Vec<String>,
+    /// Runs another live process holds (another grid, a Slurm task), with who holds them:
+    /// not errors of this grid. Empty after waiting for them.
+    pub elsewhere: Vec<String>,
+    /// Runs another process held and finished while this grid waited for them.
+    pub finished_elsewhere: usize,
 }
 
-/// Runs every unfinished run of `plan` on `jobs` workers.
+/// How often a waiting grid looks at the runs other processes hold.
+const WAIT_POLL: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// Who holds a run's lock, in a few words for the summary.
+fn holder_note(pid: u32, host: &str, since: &str, holder: LockHolder) -> String {
+    match holder {
+        LockHolder::Here => format!("pid {pid} on this host, since {since}"),
+        LockHolder::Heard { heard_s } | LockHolder::Silent { heard_s } => format!(
+            "pid {pid} on host {host}, since {since}, last heard from {} ago",
+            crate::store::error::human_age(heard_s)
+        ),
+    }
+}
+
+/// Runs every unfinished run of `plan` on `jobs` workers. A run another live process holds
+/// is left to it; with `wait`, the grid then waits until each such run is done, and runs it
+/// itself if its holder stops before the end.
 pub fn run_plan(
     plan: &Plan,
     store: &Store,
     jobs: usize,
     opts: &RunOptions,
+    wait: bool,
     interrupt: &Interrupt,
     progress: &GridProgress,
 ) -> Result<GridSummary, rayon::ThreadPoolBuildError> {
@@ -212,9 +237,9 @@ pub fn run_plan(
         cached: plan.runs.len() - plan.todo().count(),
         ..Default::default()
     });
-    let todo: Vec<&PlannedRun> = plan.todo().collect();
-    let next = AtomicUsize::new(0);
-    let run = |r: &PlannedRun| {
+    // Runs found locked by a live process: (cell, seed index, who holds it).
+    let held: Mutex<Vec<(usize, u32, String)>> = Mutex::new(Vec::new());
+    let run = |r: &'_ PlannedRun| {
         if interrupt.is_set() {
             return;
         }
@@ -246,6 +271,21 @@ pub fn run_plan(
                 progress.println(&format!("failed: {label} at epoch {epoch}: {reason}"));
                 s.failed.push(format!("{label}: epoch {epoch}: {reason}"));
             }
+            Err(RunError::Store(StoreError::Locked {
+                pid,
+                host,
+                since,
+                holder,
+                ..
+            })) if holder.is_active() => {
+                let who = holder_note(pid, &host, &since, holder);
+                progress.println(&format!("running elsewhere: {label} ({who})"));
+                held.lock().unwrap_or_else(|p| p.into_inner()).push((
+                    r.cell,
+                    r.seed_index,
+                    format!("{label}: {who}"),
+                ));
+            }
             Err(e) => {
                 progress.println(&format!("error: {label}: {e}"));
                 s.errors.push(format!("{label}: {e}"));
@@ -263,10 +303,70 @@ pub fn run_plan(
     // first, so runs nested, their wall times grew with everything run meanwhile, and
     // several replay memories stayed alive per core. A broadcast runs the loop exactly once
     // on each worker, so there is nothing left to steal.
-    pool.broadcast(|_| {
-        while let Some(r) = todo.get(next.fetch_add(1, Ordering::Relaxed)) {
-            run(r);
+    let drain = |todo: &[&PlannedRun]| {
+        let next = AtomicUsize::new(0);
+        pool.broadcast(|_| {
+            while let Some(r) = todo.get(next.fetch_add(1, Ordering::Relaxed)) {
+                run(r);
+            }
+        });
+    };
+    drain(&plan.todo().collect::<Vec<_>>());
+    while wait && !interrupt.is_set() {
+        let waiting = std::mem::take(&mut *held.lock().unwrap_or_else(|p| p.into_inner()));
+        if waiting.is_empty() {
+            break;
         }
-    });
-    Ok(summary.into_inner().unwrap_or_else(|p| p.into_inner()))
+        progress.message(format!(
+            "waiting for {} runs other processes hold",
+            waiting.len()
+        ));
+        std::thread::sleep(WAIT_POLL);
+        let mut again = Vec::new();
+        let mut orphaned = Vec::new();
+        for (ci, seed, who) in waiting {
+            let cell = &plan.cells[ci];
+            let label = format!("{} {} seed {seed}", cell.spec.env, cell.spec.arch);
+            match store.run_state(&cell.hash, seed) {
+                RunState::Running {
+                    heard_s: Some(h), ..
+                } if h > crate::store::lock::SILENT_AFTER_S => {
+                    let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
+                    s.errors.push(format!(
+                        "{who}: its holder fell silent (no heartbeat for {}) while this grid \
+                         waited",
+                        crate::store::error::human_age(h)
+                    ));
+                }
+                RunState::Running { .. } => again.push((ci, seed, who)),
+                RunState::Done { .. } => {
+                    let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
+                    s.finished_elsewhere += 1;
+                }
+                RunState::Failed { reason, epoch } => {
+                    let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
+                    s.failed
+                        .push(format!("{label}: epoch {epoch}: {reason} (run elsewhere)"));
+                }
+                // Its holder stopped before the end: run (resume) it here.
+                _ => orphaned.extend(
+                    plan.runs
+                        .iter()
+                        .find(|r| r.cell == ci && r.seed_index == seed),
+                ),
+            }
+        }
+        held.lock().unwrap_or_else(|p| p.into_inner()).extend(again);
+        if !orphaned.is_empty() {
+            drain(&orphaned);
+        }
+    }
+    let mut s = summary.into_inner().unwrap_or_else(|p| p.into_inner());
+    s.elsewhere = held
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+        .into_iter()
+        .map(|(_, _, who)| who)
+        .collect();
+    Ok(s)
 }

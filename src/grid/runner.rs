@@ -42,6 +42,15 @@ pub enum RunError {
     /// The trainer could not be built (model missing, bad checkpoint).
     #[error("{0}")]
     Setup(String),
+    /// A checkpoint could not be written (a full disk, say); the run stopped there, its
+    /// records kept where they still fit.
+    #[error("{source}; {kept}")]
+    Checkpoint {
+        /// The failed write.
+        source: StoreError,
+        /// What was kept, and where the run resumes.
+        kept: String,
+    },
 }
 
 /// Options of a run that do not change its results.
@@ -108,6 +117,7 @@ impl StoreSink<'_> {
 impl RunSink for StoreSink<'_> {
     fn on_epoch(&mut self, trainer: &Trainer, record: &EpochRecord) -> Flow {
         self.records.push(record.clone());
+        self.handle.heartbeat();
         (self.on_epoch)(record);
         let epoch = trainer.epoch();
         let stop = self.interrupt.is_set() && epoch < self.epochs;
@@ -192,8 +202,17 @@ pub fn run_one(
         sink.error.take(),
         sink.interrupted_at,
     );
-    if let Some(e) = error {
-        return Err(e.into());
+    if let Some(source) = error {
+        let resumes_from = handle.manifest().checkpoint_epoch.unwrap_or(0);
+        let n = records.len();
+        let kept = match handle.keep_records(&records) {
+            Ok(()) => format!(
+                "the records of epochs 1-{n} are kept; the run resumes from its checkpoint at \
+                 epoch {resumes_from} once there is space"
+            ),
+            Err(e) => format!("its records past epoch {resumes_from} could not be kept: {e}"),
+        };
+        return Err(RunError::Checkpoint { source, kept });
     }
     match result {
         Err(TrainError::Diverged { epoch, reason }) => {

@@ -52,6 +52,35 @@ fn host_tag() -> &'static str {
     })
 }
 
+/// Environment variable of the test suite's fault injection: a comma-separated list of file
+/// name prefixes (`replay-,checkpoint-`) whose atomic writes fail as on a full disk, after
+/// their bytes went to the temporary file. Read once per process.
+pub const FAULT_NO_SPACE_VAR: &str = "WSRL_FAULT_NO_SPACE";
+
+/// `ENOSPC` if [`FAULT_NO_SPACE_VAR`] names a prefix of `path`'s file name. Reproducing a full
+/// disk for real needs a small mounted file system, which a test cannot count on having.
+fn injected_no_space(path: &Path) -> std::io::Result<()> {
+    static PREFIXES: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    let prefixes = PREFIXES.get_or_init(|| {
+        std::env::var(FAULT_NO_SPACE_VAR)
+            .map(|v| {
+                v.split(',')
+                    .map(str::trim)
+                    .filter(|p| !p.is_empty())
+                    .map(String::from)
+                    .collect()
+            })
+            .unwrap_or_default()
+    });
+    let name = path.file_name().map(|n| n.to_string_lossy());
+    match name {
+        Some(n) if prefixes.iter().any(|p| n.starts_with(p.as_str())) => {
+            Err(std::io::Error::from_raw_os_error(libc::ENOSPC))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Writes `path` atomically with what `write` puts into the buffered writer.
 pub(crate) fn write_with<F>(path: &Path, write: F) -> Result<(), StoreError>
 where
@@ -67,6 +96,7 @@ where
     let mut w = BufWriter::with_capacity(1 << 20, file);
     let written = write(&mut w)
         .and_then(|()| w.flush().map_err(io(&tmp, "write")))
+        .and_then(|()| injected_no_space(path).map_err(io(&tmp, "write")))
         .and_then(|()| w.get_ref().sync_all().map_err(io(&tmp, "fsync")));
     drop(w);
     if let Err(e) = written {

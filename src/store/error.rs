@@ -1,6 +1,6 @@
 //! The store's error and warning types: every one names the file or directory concerned.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Why a store operation failed. Every variant carries the path it is about.
 #[derive(Debug, thiserror::Error)]
@@ -48,12 +48,10 @@ pub enum StoreError {
         /// What is inconsistent.
         problem: String,
     },
-    /// Another live process holds the run's lock.
-    #[error(
-        "{}: run is locked by pid {pid} on host {host} since {since}; if that process is gone \
-         (another host cannot be checked from here), delete this file",
-        path.display()
-    )]
+    /// Another process holds the run's lock: alive on this host, or on another host (which
+    /// cannot be checked from here). The message advises deleting the lock only when its
+    /// holder has been silent longer than [`SILENT_AFTER_S`](super::lock::SILENT_AFTER_S).
+    #[error("{}", locked_message(path, *pid, host, since, *holder))]
     Locked {
         /// The lock file.
         path: PathBuf,
@@ -63,6 +61,8 @@ pub enum StoreError {
         host: String,
         /// When the holder took the lock (RFC 3339, UTC).
         since: String,
+        /// What this host can tell about the holder.
+        holder: LockHolder,
     },
     /// The run finished already; running it again would overwrite its records.
     #[error("{}: run is already done ({epochs} epochs); remove its directory to run it again", path.display())]
@@ -126,6 +126,60 @@ impl StoreError {
             | StoreError::Conflict { path, .. }
             | StoreError::Encode { path, .. } => path,
         }
+    }
+}
+
+/// What this host can tell about the holder of a lock it could not take.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LockHolder {
+    /// A live process of this host: the run is going on here, in another process.
+    Here,
+    /// A process of another host whose lock was touched `heard_s` seconds ago (a run touches
+    /// its lock every epoch): presumably still going on there.
+    Heard {
+        /// Seconds since the holder last touched the lock.
+        heard_s: u64,
+    },
+    /// A process of another host that has not touched the lock for `heard_s` seconds, longer
+    /// than any epoch takes: probably gone, but this host cannot check.
+    Silent {
+        /// Seconds since the holder last touched the lock.
+        heard_s: u64,
+    },
+}
+
+impl LockHolder {
+    /// True if the run is presumably going on in another process (not an error of this one).
+    pub fn is_active(self) -> bool {
+        !matches!(self, LockHolder::Silent { .. })
+    }
+}
+
+/// A duration in seconds as a person reads it: 45 s, 12 min, 3.5 h.
+pub(crate) fn human_age(s: u64) -> String {
+    match s {
+        0..120 => format!("{s} s"),
+        120..7200 => format!("{} min", s / 60),
+        _ => format!("{:.1} h", s as f64 / 3600.0),
+    }
+}
+
+fn locked_message(path: &Path, pid: u32, host: &str, since: &str, holder: LockHolder) -> String {
+    let p = path.display();
+    match holder {
+        LockHolder::Here => {
+            format!("{p}: run is being run by pid {pid} on this host (since {since})")
+        }
+        LockHolder::Heard { heard_s } => format!(
+            "{p}: run is held by pid {pid} on host {host} since {since}, last heard from {} ago \
+             (another host cannot be checked from here)",
+            human_age(heard_s)
+        ),
+        LockHolder::Silent { heard_s } => format!(
+            "{p}: run is held by pid {pid} on host {host} since {since}, silent for {} (a run \
+             touches its lock every epoch); if that process is gone, delete this file",
+            human_age(heard_s)
+        ),
     }
 }
 

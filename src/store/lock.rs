@@ -15,6 +15,10 @@
 //! records the job's id (`SLURM_JOB_ID`); a caller that can ask the scheduler whether that job
 //! still runs may break such a lock with [`break_lock`] (`wsrl grid run-one` does, so a run
 //! whose task was killed on one node can be resumed on another).
+//!
+//! The holder touches its lock (sets its modification time) after every epoch: its
+//! heartbeat. A lock of another host that has not been touched for [`SILENT_AFTER_S`] is
+//! reported as silent, and only then does the error advise deleting it by hand.
 
 use std::fs::{self, OpenOptions};
 use std::io::Write;
@@ -23,11 +27,44 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::atomic::{remove, sync_dir, temp_path};
-use super::error::{StoreError, io};
+use super::error::{LockHolder, StoreError, io};
 use super::manifest::{hostname, now_rfc3339};
 
 /// File name of a run's lock.
 pub const LOCK_FILE: &str = "lock";
+
+/// Seconds without a heartbeat after which another host's lock is reported as silent
+/// (probably gone): 30 minutes, far longer than any epoch of the paper's robots takes (a few
+/// seconds; Humanoid at paper scale under 30 s even on a loaded core).
+pub const SILENT_AFTER_S: u64 = 30 * 60;
+
+/// Seconds since the lock at `path` was last touched (taken, or its holder's heartbeat).
+pub fn heard_s(path: &Path) -> Option<u64> {
+    let modified = fs::metadata(path).ok()?.modified().ok()?;
+    Some(
+        std::time::SystemTime::now()
+            .duration_since(modified)
+            .unwrap_or_default()
+            .as_secs(),
+    )
+}
+
+/// What this host can tell about the holder of the lock at `path`, read as `info`; `None` if
+/// the holder is gone (the lock is stale and may be taken over).
+pub fn holder(path: &Path, info: &LockInfo) -> Option<LockHolder> {
+    match liveness(info) {
+        Liveness::Dead => None,
+        Liveness::Alive => Some(LockHolder::Here),
+        Liveness::Unknown => {
+            let heard_s = heard_s(path).unwrap_or(0);
+            Some(if heard_s > SILENT_AFTER_S {
+                LockHolder::Silent { heard_s }
+            } else {
+                LockHolder::Heard { heard_s }
+            })
+        }
+    }
+}
 
 /// What a lock file says.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -149,23 +186,25 @@ impl RunLock {
                 }
                 Err(e) => return Err(e),
             };
-            match liveness(&held) {
-                Liveness::Dead => {
+            match holder(&path, &held) {
+                None => {
                     take_over(&path, &held)?;
                 }
-                Liveness::Alive | Liveness::Unknown => {
+                Some(holder) => {
                     return Err(StoreError::Locked {
                         path,
                         pid: held.pid,
                         host: held.host,
                         since: held.since,
+                        holder,
                     });
                 }
             }
         }
-        let holder = read_lock(&path)?;
-        Err(match holder {
+        let held = read_lock(&path)?;
+        Err(match held {
             Some(h) => StoreError::Locked {
+                holder: holder(&path, &h).unwrap_or(LockHolder::Here),
                 path,
                 pid: h.pid,
                 host: h.host,
@@ -186,6 +225,14 @@ impl RunLock {
     /// The lock file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The holder's heartbeat: touches the lock so that other hosts see the run is alive.
+    /// Best effort: a failed touch does not stop the run (the lock stays valid here).
+    pub fn heartbeat(&self) {
+        if let Ok(f) = OpenOptions::new().write(true).open(&self.path) {
+            let _ = f.set_modified(std::time::SystemTime::now());
+        }
     }
 }
 
@@ -356,12 +403,21 @@ mod tests {
         // pid 1 exists on every Linux system (kill answers EPERM or 0).
         write_lock(d.path(), &info(1, &hostname()));
         let e = RunLock::acquire(d.path()).unwrap_err();
-        assert!(matches!(e, StoreError::Locked { pid: 1, .. }), "{e:?}");
-        assert!(e.to_string().contains("locked by pid 1"), "{e}");
         assert!(
-            e.to_string()
-                .contains(&d.path().join(LOCK_FILE).display().to_string())
+            matches!(
+                e,
+                StoreError::Locked {
+                    pid: 1,
+                    holder: LockHolder::Here,
+                    ..
+                }
+            ),
+            "{e:?}"
         );
+        let msg = e.to_string();
+        assert!(msg.contains("being run by pid 1 on this host"), "{msg}");
+        assert!(msg.contains(&d.path().join(LOCK_FILE).display().to_string()));
+        assert!(!msg.contains("delete"), "a live holder's lock: {msg}");
     }
 
     #[test]
@@ -369,7 +425,66 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         write_lock(d.path(), &info(dead_pid(), "some-other-host"));
         let e = RunLock::acquire(d.path()).unwrap_err();
-        assert!(e.to_string().contains("some-other-host"), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains("some-other-host"), "{msg}");
+        assert!(
+            matches!(
+                e,
+                StoreError::Locked {
+                    holder: LockHolder::Heard { .. },
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(msg.contains("last heard from"), "{msg}");
+        assert!(!msg.contains("delete"), "a fresh lock: {msg}");
+    }
+
+    #[test]
+    fn only_a_silent_lock_of_another_host_is_advised_for_deletion() {
+        let d = tempfile::tempdir().unwrap();
+        write_lock(d.path(), &info(4242, "some-other-host"));
+        let path = d.path().join(LOCK_FILE);
+        let old =
+            std::time::SystemTime::now() - std::time::Duration::from_secs(SILENT_AFTER_S + 3600);
+        fs::File::options()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        let e = RunLock::acquire(d.path()).unwrap_err();
+        let StoreError::Locked { holder, .. } = &e else {
+            panic!("{e:?}")
+        };
+        assert!(
+            matches!(holder, LockHolder::Silent { heard_s } if *heard_s > SILENT_AFTER_S),
+            "{holder:?}"
+        );
+        assert!(!holder.is_active());
+        let msg = e.to_string();
+        assert!(msg.contains("silent for 90 min"), "{msg}");
+        assert!(msg.contains("delete this file"), "{msg}");
+        assert!(path.exists(), "never deleted by the store itself");
+    }
+
+    #[test]
+    fn the_heartbeat_touches_the_lock() {
+        let d = tempfile::tempdir().unwrap();
+        let lock = RunLock::acquire(d.path()).unwrap();
+        let path = d.path().join(LOCK_FILE);
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(600);
+        fs::File::options()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        assert!(heard_s(&path).unwrap() >= 599);
+        lock.heartbeat();
+        assert!(heard_s(&path).unwrap() < 60);
+        assert_eq!(read_lock(&path).unwrap().as_ref(), Some(lock.info()));
     }
 
     #[test]

@@ -29,6 +29,7 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+pub use atomic::FAULT_NO_SPACE_VAR;
 pub use checkpoint::{ReplayChunk, ReplayColumns};
 pub use error::{StoreError, StoreWarning};
 pub use external::{EXTERNAL_DIR, ExternalEpoch, ExternalRun, ExternalSource};
@@ -74,11 +75,18 @@ pub enum RunState {
         pid: u32,
         /// The lock holder's host.
         host: String,
+        /// When the holder took the lock (RFC 3339, UTC).
+        since: String,
+        /// Seconds since the holder's last heartbeat (it touches the lock every epoch).
+        heard_s: Option<u64>,
     },
-    /// Stopped before the end; resumable from `epoch`.
+    /// Stopped before the end; resumable from `resumes_from`.
     Partial {
-        /// Epochs persisted (the latest checkpoint's).
+        /// Epochs whose records are persisted.
         epoch: u32,
+        /// The latest checkpoint's epoch, where a new session starts: below `epoch` when a
+        /// checkpoint failed (a full disk) after its epochs' records were kept.
+        resumes_from: u32,
         /// Epochs it will run.
         of: u32,
         /// The manifest says running but no live process holds the lock (it died).
@@ -112,15 +120,31 @@ impl fmt::Display for RunState {
                 of,
                 pid,
                 host,
+                since,
+                heard_s,
             } => {
-                write!(f, "running at epoch {epoch} of {of} (pid {pid} on {host})")
+                write!(
+                    f,
+                    "running at epoch {epoch} of {of} (pid {pid} on {host} since {since}"
+                )?;
+                if let Some(s) = heard_s {
+                    write!(f, ", last heard from {} ago", error::human_age(*s))?;
+                }
+                f.write_str(")")
             }
             RunState::Partial {
                 epoch,
+                resumes_from,
                 of,
                 interrupted,
             } => {
                 write!(f, "partial at epoch {epoch} of {of}")?;
+                if resumes_from < epoch {
+                    write!(
+                        f,
+                        " (records kept; resumes from its checkpoint at epoch {resumes_from})"
+                    )?;
+                }
                 if *interrupted {
                     f.write_str(" (interrupted)")?;
                 }
@@ -484,6 +508,7 @@ fn run_state_at(dir: &Path) -> (RunState, Option<Manifest>) {
         }
     };
     let of = m.cell.epochs;
+    let resumes_from = m.checkpoint_epoch.unwrap_or(0).min(m.epochs_done);
     let state = match &m.status {
         RunStatus::Done => RunState::Done {
             epochs: m.epochs_done,
@@ -494,22 +519,29 @@ fn run_state_at(dir: &Path) -> (RunState, Option<Manifest>) {
         },
         RunStatus::Partial => RunState::Partial {
             epoch: m.epochs_done,
+            resumes_from,
             of,
             interrupted: false,
         },
-        RunStatus::Running => match lock::read_lock(&dir.join(lock::LOCK_FILE)) {
-            Ok(Some(l)) if lock::liveness(&l) != lock::Liveness::Dead => RunState::Running {
-                epoch: m.epochs_done,
-                of,
-                pid: l.pid,
-                host: l.host,
-            },
-            _ => RunState::Partial {
-                epoch: m.epochs_done,
-                of,
-                interrupted: true,
-            },
-        },
+        RunStatus::Running => {
+            let path = dir.join(lock::LOCK_FILE);
+            match lock::read_lock(&path) {
+                Ok(Some(l)) if lock::liveness(&l) != lock::Liveness::Dead => RunState::Running {
+                    epoch: m.epochs_done,
+                    of,
+                    heard_s: lock::heard_s(&path),
+                    pid: l.pid,
+                    host: l.host,
+                    since: l.since,
+                },
+                _ => RunState::Partial {
+                    epoch: m.epochs_done,
+                    resumes_from,
+                    of,
+                    interrupted: true,
+                },
+            }
+        }
     };
     (state, Some(m))
 }
@@ -570,6 +602,22 @@ impl RunHandle {
     /// This session's lock.
     pub fn lock(&self) -> &LockInfo {
         self.lock.info()
+    }
+
+    /// Tells other processes this session is alive (touches its lock; see [`lock`]).
+    pub fn heartbeat(&self) {
+        self.lock.heartbeat();
+    }
+
+    /// Keeps `records` (epochs `1..=n`, past the latest checkpoint) after a checkpoint could
+    /// not be written (a full disk): they are small and may still fit. The run is left
+    /// partial, to resume from its latest checkpoint, which recomputes the same records.
+    pub fn keep_records(mut self, records: &[EpochRecord]) -> Result<(), StoreError> {
+        self.check_records(records, records.len() as u32)?;
+        records::write_records(&self.dir.join(RECORDS_FILE), records)?;
+        self.manifest.status = RunStatus::Partial;
+        self.manifest.epochs_done = records.len() as u32;
+        self.write_manifest()
     }
 
     fn dims(&self) -> (usize, usize) {

@@ -464,7 +464,10 @@ fn listing_reports_every_state() {
             "1 partial at epoch 2 of 6".into(),
             "2 failed at epoch 2: critic loss is NaN".into(),
             "3 partial at epoch 3 of 6 (interrupted)".into(),
-            format!("4 running at epoch 0 of 6 (pid {pid} on {host})"),
+            format!(
+                "4 running at epoch 0 of 6 (pid {pid} on {host} since {}, last heard from 0 s ago)",
+                live.lock().since
+            ),
         ]
     );
     assert!(states[5].starts_with("5 unreadable: "), "{}", states[5]);

@@ -2,6 +2,8 @@
 //! decision whether they apply on this machine (they need not on another CPU, libm or MuJoCo).
 #![allow(dead_code)] // each test crate uses a part
 
+pub mod grid_cli;
+
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
