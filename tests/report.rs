@@ -395,13 +395,20 @@ fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
     if !common::golden_applies() {
         return;
     }
+    // Redacted by hand rather than with insta's `redactions` feature: that feature pulls in
+    // pest, whose features on memchr and syn would make `cargo test --release` rebuild
+    // polars and every proc macro instead of reusing `cargo build --release`'s artifacts.
+    v["generated"] = "[time]".into();
+    v["provenance"]["report_code"] = "[code version]".into();
+    for (list, placeholder) in [("code", "[code version]"), ("machines", "[machine]")] {
+        if let Some(items) = v["provenance"][list].as_array_mut() {
+            for item in items {
+                item["value"] = placeholder.into();
+            }
+        }
+    }
     insta::with_settings!({snapshot_path => "../golden", prepend_module_to_snapshot => false}, {
-        insta::assert_json_snapshot!("report_json_smoke", v, {
-            ".generated" => "[time]",
-            ".provenance.code[].value" => "[code version]",
-            ".provenance.report_code" => "[code version]",
-            ".provenance.machines[].value" => "[machine]",
-        });
+        insta::assert_json_snapshot!("report_json_smoke", v);
     });
 }
 
