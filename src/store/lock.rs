@@ -338,6 +338,13 @@ mod tests {
         fs::write(dir.join(LOCK_FILE), serde_json::to_vec(info).unwrap()).unwrap();
     }
 
+    /// Sets the lock file's modification time `secs` seconds back: a holder silent that long.
+    fn age(path: &Path, secs: u64) {
+        let then = std::time::SystemTime::now() - std::time::Duration::from_secs(secs);
+        let f = fs::File::options().write(true).open(path).unwrap();
+        f.set_modified(then).unwrap();
+    }
+
     fn dead_pid() -> u32 {
         let mut child = std::process::Command::new("true").spawn().unwrap();
         let pid = child.id();
@@ -446,14 +453,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         write_lock(d.path(), &info(4242, "some-other-host"));
         let path = d.path().join(LOCK_FILE);
-        let old =
-            std::time::SystemTime::now() - std::time::Duration::from_secs(SILENT_AFTER_S + 3600);
-        fs::File::options()
-            .write(true)
-            .open(&path)
-            .unwrap()
-            .set_modified(old)
-            .unwrap();
+        age(&path, SILENT_AFTER_S + 3600);
         let e = RunLock::acquire(d.path()).unwrap_err();
         let StoreError::Locked { holder, .. } = &e else {
             panic!("{e:?}")
@@ -474,13 +474,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let lock = RunLock::acquire(d.path()).unwrap();
         let path = d.path().join(LOCK_FILE);
-        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(600);
-        fs::File::options()
-            .write(true)
-            .open(&path)
-            .unwrap()
-            .set_modified(old)
-            .unwrap();
+        age(&path, 600);
         assert!(heard_s(&path).unwrap() >= 599);
         lock.heartbeat();
         assert!(heard_s(&path).unwrap() < 60);
