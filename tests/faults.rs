@@ -12,7 +12,7 @@ use wsrl::store::Store;
 
 mod common;
 use common::grid_cli::{
-    BIN, grid, random_delay, results, spawn_grid, spec, wait_for_checkpoint, walk,
+    BIN, grid, grid_command, random_delay, results, spawn_grid, spec, wait_for_checkpoint, walk,
 };
 
 /// 8 short runs: two robots, two architectures, two seeds.
@@ -292,12 +292,7 @@ fn a_full_disk_keeps_the_records_computed_before_the_failed_checkpoint() {
     // Every replay segment and checkpoint blob fails as on a full disk; records and the
     // manifest (small) still fit, as they often do on a disk that just filled up.
     let store = tmp.path().join("full");
-    let full = Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&store)
-        .args(["--quiet", "--checkpoint-every", "4"])
+    let full = grid_command(&s, &store, &["--checkpoint-every", "4"])
         .env(wsrl::store::FAULT_NO_SPACE_VAR, "replay-,checkpoint-")
         .output()
         .expect("wsrl runs");

@@ -17,28 +17,28 @@ pub fn spec(dir: &Path, name: &str, body: &str) -> PathBuf {
     p
 }
 
-/// Runs `wsrl grid run` of `spec` on `store` to its end (quiet).
-pub fn grid(spec: &Path, store: &Path, extra: &[&str]) -> std::process::Output {
-    Command::new(BIN)
-        .args(["grid", "run"])
+/// `wsrl grid run` of `spec` on `store` (quiet) with `extra` arguments, not yet started.
+pub fn grid_command(spec: &Path, store: &Path, extra: &[&str]) -> Command {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["grid", "run"])
         .arg(spec)
         .arg("--store")
         .arg(store)
         .args(["--quiet"])
-        .args(extra)
+        .args(extra);
+    cmd
+}
+
+/// Runs `wsrl grid run` of `spec` on `store` to its end (quiet).
+pub fn grid(spec: &Path, store: &Path, extra: &[&str]) -> std::process::Output {
+    grid_command(spec, store, extra)
         .output()
         .expect("wsrl runs")
 }
 
 /// Starts `wsrl grid run` of `spec` on `store` in the background (quiet, stdout discarded).
 pub fn spawn_grid(spec: &Path, store: &Path, extra: &[&str], stderr: Stdio) -> std::process::Child {
-    Command::new(BIN)
-        .args(["grid", "run"])
-        .arg(spec)
-        .arg("--store")
-        .arg(store)
-        .args(["--quiet"])
-        .args(extra)
+    grid_command(spec, store, extra)
         .stdout(Stdio::null())
         .stderr(stderr)
         .spawn()
