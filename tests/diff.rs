@@ -84,7 +84,7 @@ fn run_changed_code(cell: &Cell, store: &Path) {
         snap.setup.cfg.critic_l2_output = false;
         let replay = first.replay_since(0);
         let mut trainer = Trainer::from_snapshot(snap, &replay).expect("continues");
-        trainer.train(cell.spec.epochs, &mut sink).expect("epoch 2");
+        trainer.train(cell.epochs, &mut sink).expect("epoch 2");
         let st = trainer.learner_state();
         let params = [
             ("actor", &st.actor),
@@ -97,7 +97,12 @@ fn run_changed_code(cell: &Cell, store: &Path) {
         .collect();
         // Under the original cell: same experiment, other code.
         let handle = store
-            .begin_run(&cell.spec, seed_index, &wsrl::env::mujoco_version())
+            .begin_run(
+                &cell.spec,
+                seed_index,
+                cell.epochs,
+                &wsrl::env::mujoco_version(),
+            )
             .expect("begin run");
         handle
             .finish_with_params(&sink.records, params)

@@ -112,7 +112,7 @@ fn library_runs_give_the_golden_values() {
             };
             let mut trainer = Trainer::new(setup).expect("trainer builds");
             let mut sink = MemorySink::default();
-            trainer.train(cell.spec.epochs, &mut sink).expect("trains");
+            trainer.train(cell.epochs, &mut sink).expect("trains");
             let st = trainer.learner_state();
             let params: Vec<(&str, String)> = PARAMS
                 .into_iter()
@@ -156,7 +156,7 @@ fn store_blocks(store: &Path, cells: &[Cell]) -> Vec<String> {
     cells
         .iter()
         .map(|cell| {
-            let st = store.run_state(&cell.hash, 0);
+            let st = store.run_state(&cell.hash, 0, cell.epochs);
             assert!(
                 matches!(st, RunState::Done { .. }),
                 "{}: {st}",

@@ -54,7 +54,7 @@ fn every_cell_hash_of_every_experiment_at_every_profile() {
                     c.hash,
                     c.spec.env.id(),
                     c.spec.arch.id(),
-                    c.spec.epochs,
+                    c.epochs,
                     seeds(&c.seeds)
                 ));
                 cells += 1;

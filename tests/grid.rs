@@ -264,9 +264,10 @@ critic_lr = 1e30
         "{err}"
     );
     let exp = resolve_file(&s, None).expect("spec");
-    let st = Store::open(&store)
-        .expect("store")
-        .run_state(&exp.cells[0].hash, 0);
+    let st =
+        Store::open(&store)
+            .expect("store")
+            .run_state(&exp.cells[0].hash, 0, exp.cells[0].epochs);
     match st {
         RunState::Failed { reason, epoch } => {
             assert_eq!(epoch, 1);
@@ -315,7 +316,9 @@ fn a_cell_with_physics_options_resumes_from_its_checkpoint_with_the_same_bits() 
     if out.status.code() == Some(0) {
         eprintln!("the run finished before the interrupt landed; resume check is trivial");
     } else {
-        let state = Store::open(&store).unwrap().run_state(&cell.hash, 3);
+        let state = Store::open(&store)
+            .unwrap()
+            .run_state(&cell.hash, 3, cell.epochs);
         assert!(matches!(state, RunState::Partial { .. }), "{state}");
         let again = Command::new(BIN)
             .args([
@@ -324,6 +327,8 @@ fn a_cell_with_physics_options_resumes_from_its_checkpoint_with_the_same_bits() 
                 &cell.hash.to_hex(),
                 "--seed",
                 "3",
+                "--epochs",
+                &cell.epochs.to_string(),
                 "--store",
             ])
             .arg(&store)

@@ -84,8 +84,10 @@ fn write_run(store: &Store, exp: &Experiment, env: Robot, arch: Arch, seed: u32,
         .iter()
         .find(|c| c.spec.env == env && c.spec.arch == arch)
         .expect("cell in the spec");
-    let records = curve(cell.spec.epochs, seed, salt);
-    let mut h = store.begin_run(&cell.spec, seed, "3.17.0").expect("begin");
+    let records = curve(cell.epochs, seed, salt);
+    let mut h = store
+        .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+        .expect("begin");
     match (env, arch, seed) {
         (Robot::Walker2d, Arch::Baseline, 2) => {
             let (o, a) = (env.obs_dim(), env.act_dim());
@@ -348,7 +350,9 @@ fn packing_again_adds_new_runs_and_leaves_the_others_byte_for_byte() {
         .iter()
         .find(|c| c.spec.env == Robot::Walker2d && c.spec.arch == Arch::Baseline)
         .unwrap();
-    let h = store.begin_run(&cell.spec, 2, "3.17.0").expect("resume");
+    let h = store
+        .begin_run(&cell.spec, 2, cell.epochs, "3.17.0")
+        .expect("resume");
     h.finish(&curve(100, 2, 0)).expect("finish");
     let r = pack(&store, &out, &PackOptions::default()).expect("second pack");
     assert_eq!(r.added, [format!("{}/seed-2", cell.hash.short())]);
@@ -373,9 +377,13 @@ fn packing_again_adds_new_runs_and_leaves_the_others_byte_for_byte() {
         .iter()
         .find(|c| c.spec.env == Robot::HalfCheetah && c.spec.arch == Arch::Baseline)
         .unwrap();
-    let h = other.begin_run(&cheetah.spec, 7, "3.17.0").unwrap();
+    let h = other
+        .begin_run(&cheetah.spec, 7, cheetah.epochs, "3.17.0")
+        .unwrap();
     h.finish(&curve(100, 7, 0)).unwrap();
-    let h = other.begin_run(&cheetah.spec, 8, "3.17.0").unwrap();
+    let h = other
+        .begin_run(&cheetah.spec, 8, cheetah.epochs, "3.17.0")
+        .unwrap();
     h.finish(&curve(100, 8, 0)).unwrap();
     let opts = PackOptions {
         only: vec!["seed=8".parse().unwrap()],
@@ -415,7 +423,7 @@ fn conflicting_records_are_refused_and_change_nothing() {
         r.wall_s += 1.0;
     }
     rerun
-        .begin_run(&c0.spec, 0, "3.17.0")
+        .begin_run(&c0.spec, 0, c0.epochs, "3.17.0")
         .unwrap()
         .finish(&recs)
         .unwrap();
@@ -461,8 +469,16 @@ fn nothing_writes_into_a_packed_folder() {
         );
     };
     let cell = &exp.cells[0];
-    is_read_only(packed.begin_run(&cell.spec, 9, "3.17.0").unwrap_err());
-    is_read_only(packed.begin_run(&cell.spec, 0, "3.17.0").unwrap_err());
+    is_read_only(
+        packed
+            .begin_run(&cell.spec, 9, cell.epochs, "3.17.0")
+            .unwrap_err(),
+    );
+    is_read_only(
+        packed
+            .begin_run(&cell.spec, 0, cell.epochs, "3.17.0")
+            .unwrap_err(),
+    );
     is_read_only(packed.write_cell(&cell.spec).unwrap_err());
     let (src, runs) = store.read_external("original").unwrap().unwrap();
     is_read_only(packed.write_external(&src, &runs).unwrap_err());
@@ -478,7 +494,7 @@ fn nothing_writes_into_a_packed_folder() {
 
     // A folder that is neither new, empty nor packed is never packed into (a live store).
     let live = Store::open(tmp.path().join("live")).unwrap();
-    live.begin_run(&cell.spec, 0, "3.17.0")
+    live.begin_run(&cell.spec, 0, cell.epochs, "3.17.0")
         .unwrap()
         .finish(&curve(100, 0, 0))
         .unwrap();
@@ -554,11 +570,13 @@ fn unpacked_runs_are_done_in_the_store_and_pack_to_the_same_bytes() {
     // A grid run finds them done; the store stays writable for the rest.
     let cell = &exp.cells[0];
     assert!(matches!(
-        fresh.begin_run(&cell.spec, 0, "3.17.0").unwrap_err(),
+        fresh
+            .begin_run(&cell.spec, 0, cell.epochs, "3.17.0")
+            .unwrap_err(),
         StoreError::AlreadyDone { .. }
     ));
     fresh
-        .begin_run(&cell.spec, 5, "3.17.0")
+        .begin_run(&cell.spec, 5, cell.epochs, "3.17.0")
         .unwrap()
         .finish(&curve(100, 5, 0))
         .unwrap();
@@ -580,7 +598,9 @@ fn unpacked_runs_are_done_in_the_store_and_pack_to_the_same_bytes() {
     assert_eq!(tree(theirs.root()), before);
     // Nor does a packed run replace one in progress.
     let busy = Store::open(tmp.path().join("busy")).unwrap();
-    let mut h = busy.begin_run(&cell.spec, 1, "3.17.0").unwrap();
+    let mut h = busy
+        .begin_run(&cell.spec, 1, cell.epochs, "3.17.0")
+        .unwrap();
     h.save_checkpoint(
         10,
         &0u32,
@@ -657,7 +677,7 @@ fn the_cli_packs_a_real_grid_that_every_reader_reads() {
     let (code, text, err) = wsrl(&["store", "pack", "{}", "{}"], &[&runs, &out]);
     assert_eq!(code, Some(0), "{err}");
     assert!(
-        text.contains("2 runs added, 0 unchanged, 0 replaced"),
+        text.contains("2 runs added, 0 unchanged, 0 extended, 0 replaced"),
         "{text}"
     );
     assert!(text.contains("2 runs in 1 cells"), "{text}");
@@ -732,6 +752,8 @@ fn the_cli_packs_a_real_grid_that_every_reader_reads() {
             &spec_cell(&out),
             "--seed",
             "5",
+            "--epochs",
+            "2",
             "--store",
             "{}",
         ],

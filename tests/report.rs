@@ -129,13 +129,10 @@ fn write_fake_store(store: &Store, exp: &Experiment) {
             let collapse = ((env, arch, seed)
                 == (Robot::Ant, Arch::Commander2Bottleneck2Controller2, 1))
                 .then_some(150);
-            let records = curve(
-                cell.spec.epochs,
-                target + 50.0 * f64::from(seed),
-                seed,
-                collapse,
-            );
-            let mut h = store.begin_run(&cell.spec, seed, "3.17.0").expect("begin");
+            let records = curve(cell.epochs, target + 50.0 * f64::from(seed), seed, collapse);
+            let mut h = store
+                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+                .expect("begin");
             match (env, arch, seed) {
                 (Robot::Walker2d, Arch::Baseline, 3) => {
                     h.save_checkpoint(200, &0u32, ReplayChunk::EMPTY, &records[..200])
@@ -370,9 +367,7 @@ fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
         &plan,
         &store,
         2,
-        &wsrl::grid::RunOptions {
-            checkpoint_every: 10,
-        },
+        &wsrl::grid::RunOptions::default(),
         false,
         &wsrl::grid::Interrupt::manual(),
         &progress,

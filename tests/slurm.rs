@@ -82,7 +82,7 @@ fn results(spec: &Path, store: &Path) -> Vec<(String, u32, String, String)> {
     let mut out = Vec::new();
     for cell in &exp.cells {
         for &seed in &cell.seeds {
-            let state = store.run_state(&cell.hash, seed);
+            let state = store.run_state(&cell.hash, seed, cell.epochs);
             assert!(
                 matches!(state, RunState::Done { .. }),
                 "seed {seed}: {state}"
@@ -156,7 +156,7 @@ fn submitted_tasks_reproduce_a_local_run_through_a_sigterm_and_a_resume() {
     assert!(script.contains("#SBATCH --array=0-1\n"), "{script}");
     assert!(script.contains("#SBATCH --cpus-per-task=1\n"), "{script}");
     assert!(
-        script.contains("grid run-one \"$cell\" --seed \"$seed\""),
+        script.contains("grid run-one \"$cell\" --seed \"$seed\" --epochs \"$epochs\""),
         "{script}"
     );
     assert!(!Path::new(&store).exists());
@@ -215,7 +215,9 @@ fn submitted_tasks_reproduce_a_local_run_through_a_sigterm_and_a_resume() {
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(75), "interrupted and checkpointed");
-    let state = Store::open(&store).unwrap().run_state(&cell.hash, 1);
+    let state = Store::open(&store)
+        .unwrap()
+        .run_state(&cell.hash, 1, cell.epochs);
     assert!(
         matches!(state, RunState::Partial { epoch: 1 | 2, .. }),
         "{state}"
@@ -296,7 +298,9 @@ fn run_one_breaks_a_lock_of_another_node_only_once_slurm_says_its_job_ended() {
     let run_one = || {
         wsrl(
             &fake,
-            &["grid", "run-one", &short, "--seed", "0", "--store", &store],
+            &[
+                "grid", "run-one", &short, "--seed", "0", "--epochs", "1", "--store", &store,
+            ],
         )
     };
 
@@ -317,7 +321,7 @@ fn run_one_breaks_a_lock_of_another_node_only_once_slurm_says_its_job_ended() {
         text(&ran)
     );
     assert!(matches!(
-        Store::open(&store).unwrap().run_state(&hash, 0),
+        Store::open(&store).unwrap().run_state(&hash, 0, 1),
         RunState::Done { epochs: 1 }
     ));
     // A cell the store does not have is bad input.
@@ -329,6 +333,8 @@ fn run_one_breaks_a_lock_of_another_node_only_once_slurm_says_its_job_ended() {
             "0123456789ab",
             "--seed",
             "0",
+            "--epochs",
+            "1",
             "--store",
             &store,
         ],

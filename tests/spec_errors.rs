@@ -461,8 +461,9 @@ fn hash_prints_one_line_per_cell_and_show_json_agrees() {
     assert_eq!(cells[0]["spec"]["ddpg"]["gamma"], 0.995);
     let full = cells[0]["hash"].as_str().expect("hash");
     assert_eq!(full.len(), 64);
-    // Profiles change epochs, so the quick hash is not the paper one.
-    assert_ne!(&full[..12], first[0]);
+    // Profiles change epochs, which are not part of a cell's identity: the quick cell is the
+    // paper one, run less far.
+    assert_eq!(&full[..12], first[0]);
 
     let out = wsrl(&["spec", "show", &f]);
     let text = String::from_utf8(out.stdout).expect("utf-8");

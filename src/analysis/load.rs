@@ -233,6 +233,15 @@ fn cells_of(experiments: &[Experiment], compare: bool) -> Vec<ReportCell> {
     for e in experiments {
         for c in &e.cells {
             let short = c.hash.short();
+            // One report cell per cell and budget: a cell asked for at two budgets (two files
+            // at different epochs) is shown twice, the second labelled with its epochs.
+            let short = match cells
+                .iter()
+                .find(|rc| rc.cell == short && rc.epochs != c.epochs)
+            {
+                Some(_) => format!("{short}@{}", c.epochs),
+                None => short,
+            };
             if let Some(rc) = cells.iter_mut().find(|rc| rc.cell == short) {
                 for s in &c.seeds {
                     if !rc.seeds.contains(s) {
@@ -251,13 +260,13 @@ fn cells_of(experiments: &[Experiment], compare: bool) -> Vec<ReportCell> {
                 env: c.spec.env,
                 arch: c.spec.arch,
                 physics: c.spec.physics.tag(),
-                epochs: c.spec.epochs,
-                total_steps: c.spec.total_steps(),
+                epochs: c.epochs,
+                total_steps: c.total_steps(),
                 train_steps: c.spec.ddpg.train_steps,
                 seeds: c.seeds.clone(),
                 experiments: vec![e.name.clone()],
                 original_pool: if compare {
-                    original::pool_rule(&c.spec)
+                    original::pool_rule(&c.spec, c.epochs)
                 } else {
                     String::new()
                 },
@@ -285,7 +294,7 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
         detail: String::new(),
         manifest: None,
     };
-    let state = store.run_state(hash, seed);
+    let state = store.run_state(hash, seed, cell.epochs);
     info.manifest = store.read_manifest(hash, seed).ok().flatten();
     (info.status, info.detail) = match &state {
         RunState::Missing => (RunStatusKind::Missing, "not in the store".into()),
@@ -319,7 +328,7 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
     if matches!(state, RunState::Missing | RunState::Unreadable { .. }) {
         return info;
     }
-    match store.read_records(hash, seed) {
+    match store.read_records_upto(hash, seed, cell.epochs) {
         Ok(records) => {
             info.epochs_done = records.len() as u32;
             if info.status == RunStatusKind::Done && !info.complete() {
@@ -449,7 +458,7 @@ pub fn load(
         match original_runs(store)? {
             Ok((meta, ext)) => {
                 for c in &cells {
-                    let mut pool = original::pool(&ext, &c.spec);
+                    let mut pool = original::pool(&ext, &c.spec, c.epochs);
                     pool.sort_by_key(|r| (r.seed_index, r.budget_steps));
                     for r in pool {
                         runs.push(original_run(c, r, &mut fb));

@@ -23,15 +23,15 @@ pub fn noise_name(cell: &CellSpec) -> Option<String> {
     (p.initial_sigma == p.desired_distance).then(|| format!("adaptive-param_{}", p.initial_sigma))
 }
 
-/// The original runs `cell` is compared with, each with the epochs it has within the cut:
-/// one run per seed index.
+/// The original runs `cell` at `epochs` is compared with, each with the epochs it has within
+/// the cut: one run per seed index.
 ///
 /// Runs of the same seed index with different budgets are one run logged twice, not two
 /// samples: the original code is deterministic per seed and never reads its budget, so the 8M
 /// Humanoid runs repeat the 1M runs of their seed index value for value over all of the first
 /// 1000 epochs (all 16 such pairs in the original logs). Counting both would double those
 /// seeds in every statistic of a cell shorter than 1M steps; the longest log is kept.
-pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec) -> Vec<&'a ExternalRun> {
+pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec, epochs: u32) -> Vec<&'a ExternalRun> {
     let Some(noise) = noise_name(cell) else {
         return Vec::new();
     };
@@ -45,7 +45,7 @@ pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec) -> Vec<&'a ExternalRun
             && r.arch == cell.arch
             && r.train_steps as usize == cell.ddpg.train_steps
             && r.noise == noise
-            && r.budget_steps >= cell.total_steps()
+            && r.budget_steps >= cell.steps_of(epochs)
     }) {
         let longer = |kept: &&ExternalRun| {
             (r.epochs.len(), r.budget_steps) > (kept.epochs.len(), kept.budget_steps)
@@ -60,8 +60,8 @@ pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec) -> Vec<&'a ExternalRun
     by_seed.into_values().collect()
 }
 
-/// How a cell's pool was chosen, in words (for the report's provenance).
-pub fn pool_rule(cell: &CellSpec) -> String {
+/// How a cell's pool at `epochs` was chosen, in words (for the report's provenance).
+pub fn pool_rule(cell: &CellSpec, epochs: u32) -> String {
     match noise_name(cell) {
         None => "no original runs used this exploration noise".into(),
         Some(noise) => format!(
@@ -69,8 +69,8 @@ pub fn pool_rule(cell: &CellSpec) -> String {
             cell.env.id(),
             cell.arch.id(),
             cell.ddpg.train_steps,
-            cell.total_steps(),
-            cell.epochs
+            cell.steps_of(epochs),
+            epochs
         ),
     }
 }
@@ -113,7 +113,7 @@ mod tests {
         let mut runs: Vec<ExternalRun> = (0..5).map(|s| run(1_000_000, s, 1000)).collect();
         runs.extend((5..=10).map(|s| run(3_000_000, s, 3000)));
         runs.extend((0..5).map(|s| run(8_000_000, s, if s == 2 { 885 } else { 4000 })));
-        let pool = pool(&runs, cell);
+        let pool = pool(&runs, cell, 100);
         let seeds: Vec<u32> = pool.iter().map(|r| r.seed_index).collect();
         assert_eq!(seeds, (0..=10).collect::<Vec<_>>());
         // Seed 2's 8M log stopped at 885 epochs: its 1M log is the longer one.

@@ -438,15 +438,17 @@ pub fn of_store(
     let mut cells: BTreeMap<crate::spec::CellHash, crate::spec::Cell> = BTreeMap::new();
     for s in store.list()? {
         let Some(m) = s.manifest else { continue };
-        cells
+        let cell = cells
             .entry(m.cell_hash)
             .or_insert_with(|| crate::spec::Cell {
                 spec: m.cell.clone(),
                 hash: m.cell_hash,
                 seeds: Vec::new(),
-            })
-            .seeds
-            .push(m.seed_index);
+                epochs: m.epochs_goal,
+            });
+        // Runs asked for different budgets: judged over the epochs they all have.
+        cell.epochs = cell.epochs.min(m.epochs_goal);
+        cell.seeds.push(m.seed_index);
     }
     if cells.is_empty() {
         return Ok(Vec::new());

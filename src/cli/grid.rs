@@ -58,6 +58,10 @@ pub struct RunArgs {
     /// Checkpoint every N epochs (and always on Ctrl-C / SIGTERM).
     #[arg(long, default_value_t = 10)]
     pub checkpoint_every: u32,
+    /// Do not keep each run's last checkpoint (its replay memory: most of a run's disk). A run
+    /// is then extended later by recomputing it from its start, to the same bits.
+    #[arg(long)]
+    pub no_final_checkpoint: bool,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -132,6 +136,9 @@ pub struct RunOneArgs {
     /// Seed index.
     #[arg(long)]
     pub seed: u32,
+    /// Epochs to take the run to: a shorter run is extended, a longer one left as it is.
+    #[arg(long)]
+    pub epochs: u32,
     /// Store root (default: $WSRL_STORE or runs/).
     #[arg(long, env = "WSRL_STORE")]
     pub store: Option<PathBuf>,
@@ -162,7 +169,9 @@ fn load(target: &Target) -> Result<(Vec<Experiment>, Store, Plan), super::CliErr
     Ok((exps, store, plan))
 }
 
-fn print_plan(plan: &Plan, store: &Store, jobs: usize) {
+/// Prints the plan and its cost estimate (timing an epoch of each cell this machine has no rate
+/// for when `calibrate`), and returns the estimate.
+fn print_plan(plan: &Plan, store: &Store, jobs: usize, calibrate: bool) -> grid::Estimate {
     let (done, partial, failed, missing) = plan.counts();
     eprintln!(
         "plan: {} cells, {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing  (store {})",
@@ -177,13 +186,19 @@ fn print_plan(plan: &Plan, store: &Store, jobs: usize) {
             .filter(|r| std::ptr::eq(&plan.cells[r.cell], c))
             .collect();
         let left = runs.iter().filter(|r| !r.is_done()).count();
+        // A run extended or resumed runs only the epochs past its checkpoint.
+        let epochs_left: u32 = runs
+            .iter()
+            .filter(|r| !r.is_done())
+            .map(|r| c.epochs.saturating_sub(r.epochs_done()))
+            .sum();
         let physics = c.spec.physics.tag();
         eprintln!(
-            "  {} {:<15} {:<36} {:>5} epochs  seeds {:?}  {} to run{}",
+            "  {} {:<15} {:<36} {:>5} epochs  seeds {:?}  {} to run ({epochs_left} epochs){}",
             c.hash.short(),
             c.spec.env.id(),
             c.spec.arch.id(),
-            c.spec.epochs,
+            c.epochs,
             runs.iter().map(|r| r.seed_index).collect::<Vec<_>>(),
             left,
             if physics.is_empty() {
@@ -193,18 +208,25 @@ fn print_plan(plan: &Plan, store: &Store, jobs: usize) {
             }
         );
     }
-    let e = plan.estimate(store, jobs);
+    let e = plan.estimate(store, jobs, calibrate, &|cell| {
+        eprintln!("calibrating: one epoch of {cell} on this machine (cached for later estimates)")
+    });
     eprintln!(
         "estimate: {:.2} M env steps left, {} CPU time, {} wall time with {jobs} workers{}",
         e.steps as f64 / 1e6,
         format_hours(e.cpu_hours),
         format_hours(e.wall_hours),
         if e.uses_reference {
-            " (rates partly from the reference machine table: no runs of these cells in this store yet)"
+            " (rates partly from the reference machine table: no runs of these cells in this \
+             store and none timed on this machine yet; `--dry-run` times them)"
+        } else if e.uses_calibrated {
+            " (rates partly from one epoch timed on this machine: later epochs, with longer \
+             evaluation episodes, can cost more)"
         } else {
             ""
         }
     );
+    e
 }
 
 /// Runs `wsrl grid ...`; returns the exit code.
@@ -216,10 +238,11 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 .jobs
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
                 .max(1);
-            print_plan(&plan, &store, jobs);
+            let estimate = print_plan(&plan, &store, jobs, args.dry_run);
             if args.dry_run {
                 return Ok(0);
             }
+            let started = std::time::Instant::now();
             // A packed results folder is read-only: refuse before any worker starts.
             store.check_writable().map_err(super::CliError::bad_input)?;
             let interrupt = Interrupt::install().map_err(|e| {
@@ -228,7 +251,7 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
             let total: u64 = plan
                 .runs
                 .iter()
-                .map(|r| plan.cells[r.cell].spec.total_steps())
+                .map(|r| plan.cells[r.cell].total_steps())
                 .sum();
             let done: u64 = plan
                 .runs
@@ -242,6 +265,7 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
             let progress = GridProgress::new(total, done, visible);
             let opts = RunOptions {
                 checkpoint_every: args.checkpoint_every,
+                final_checkpoint: !args.no_final_checkpoint,
             };
             let summary =
                 grid::run_plan(&plan, &store, jobs, &opts, args.wait, &interrupt, &progress)
@@ -249,6 +273,15 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                         super::CliError::other(format!("cannot start {jobs} workers: {e}"))
                     })?;
             progress.finish();
+            if summary.completed > 0 && !interrupt.is_set() {
+                let took = started.elapsed().as_secs_f64() / 3600.0;
+                eprintln!(
+                    "grid: took {} wall; the estimate was {} ({:.2}x it)",
+                    format_hours(took),
+                    format_hours(estimate.wall_hours),
+                    took / estimate.wall_hours.max(1e-9)
+                );
+            }
             eprintln!(
                 "grid: {} completed, {} already complete, {} interrupted (checkpointed), {} failed, {} errors",
                 summary.completed,
@@ -366,7 +399,7 @@ fn status(args: &StatusArgs) -> Result<i32, super::CliError> {
                 let c = &plan.cells[r.cell];
                 let mut row = serde_json::json!({
                     "cell": c.hash.to_hex(), "env": c.spec.env.id(), "arch": c.spec.arch.id(),
-                    "seed": r.seed_index, "epochs": c.spec.epochs, "state": r.state.to_string(),
+                    "seed": r.seed_index, "epochs": c.epochs, "state": r.state.to_string(),
                     "epochs_done": r.epochs_done(),
                 });
                 if let Some(t) = by_run.get(&(c.hash.to_hex(), r.seed_index)) {
@@ -392,7 +425,7 @@ fn status(args: &StatusArgs) -> Result<i32, super::CliError> {
             c.hash.short(),
             c.spec.env.id(),
             c.spec.arch.id(),
-            c.spec.epochs
+            c.epochs
         );
         for r in plan
             .runs
@@ -459,7 +492,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
     let root = std::path::absolute(store.root()).map_err(CliError::other)?;
     let store = Store::open(&root).map_err(CliError::bad_input)?;
     let todo = plan.todo().count();
-    print_plan(&plan, &store, todo.max(1));
+    print_plan(&plan, &store, todo.max(1), false);
 
     let (_, _, by_run, notes) = slurm_view(&store);
     for n in &notes {
@@ -491,6 +524,7 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
             task: tasks.len() as u32,
             cell: cell.hash.to_hex(),
             seed: r.seed_index,
+            epochs: cell.epochs,
             env: cell.spec.env.id().to_string(),
             arch: cell.spec.arch.id().to_string(),
         });
@@ -515,8 +549,9 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
         Some(m) => slurm::check_mem(m).map_err(CliError::bad_input)?,
         None => {
             let runs = chosen.iter().map(|r| {
-                let c = &plan.cells[r.cell].spec;
-                let steps = c.total_steps().min(c.ddpg.memory_limit as u64);
+                let cell = &plan.cells[r.cell];
+                let c = &cell.spec;
+                let steps = cell.total_steps().min(c.ddpg.memory_limit as u64);
                 (c.env.obs_dim(), c.env.act_dim(), steps)
             });
             format!("{}M", slurm::default_mem_mib(runs))
@@ -696,7 +731,7 @@ fn run_one(args: &RunOneArgs) -> Result<i32, super::CliError> {
     if let Some(r) = &record {
         write_record(r);
     }
-    let epochs = cell.epochs;
+    let epochs = args.epochs;
     let label = format!("{} {} seed {}", cell.env, cell.arch, args.seed);
     eprintln!("wsrl: {label} (cell {}), {epochs} epochs", hash.short());
     let on_epoch = |rec: &crate::ddpg::EpochRecord| {
@@ -708,9 +743,10 @@ fn run_one(args: &RunOneArgs) -> Result<i32, super::CliError> {
     let warn = |w: String| eprintln!("warning: {label}: {w}");
     let opts = RunOptions {
         checkpoint_every: args.checkpoint_every,
+        ..RunOptions::default()
     };
     let outcome = grid::run_one(
-        &store, &cell, args.seed, &opts, &interrupt, &on_epoch, &warn,
+        &store, &cell, epochs, args.seed, &opts, &interrupt, &on_epoch, &warn,
     );
     let (code, text) = match outcome {
         Ok(RunOutcome::Done { resumed_from: 0 }) => (0, "done".to_string()),

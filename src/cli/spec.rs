@@ -133,13 +133,13 @@ fn cell_text(c: &Cell) -> String {
     let seeds: Vec<String> = c.seeds.iter().map(|i| i.to_string()).collect();
     let rule = spec.seed_rule;
     let mut s = format!(
-        "\ncell {}\n  env      {}\n  arch     {}\n  epochs   {} ({} env steps)\n  seeds    {} \
+        "\ncell {}\n  env      {}\n  arch     {}\n  epochs   {} ({} env steps; not part of the hash)\n  seeds    {} \
          (run seed = {} + {} x index)\n  schema   {}\n  hyperparameters\n",
         c.hash,
         spec.env,
         spec.arch,
-        spec.epochs,
-        spec.total_steps(),
+        c.epochs,
+        c.total_steps(),
         seeds.join(" "),
         rule.base,
         rule.stride,
@@ -170,8 +170,8 @@ fn json_doc(exp: &Experiment, full: bool) -> String {
                 "arch": c.spec.arch,
             });
             if full {
-                v["epochs"] = json!(c.spec.epochs);
-                v["total_steps"] = json!(c.spec.total_steps());
+                v["epochs"] = json!(c.epochs);
+                v["total_steps"] = json!(c.total_steps());
                 v["seeds"] = json!(c.seeds);
                 v["run_seeds"] = json!(c.runs().map(|(_, s)| s).collect::<Vec<_>>());
                 v["spec"] = serde_json::to_value(&c.spec).unwrap_or(Value::Null);

@@ -1,5 +1,6 @@
-//! `wsrl store pack|unpack`: a store's finished results as a read-only folder to commit, and
-//! back (the rules are in `store/pack.rs`).
+//! `wsrl store pack|unpack|migrate`: a store's finished results as a read-only folder to
+//! commit, and back (the rules are in `store/pack.rs`); an older release's store renamed to
+//! today's cell identities (`store/migrate.rs`).
 
 use std::path::PathBuf;
 
@@ -18,6 +19,23 @@ pub enum StoreCmd {
     /// Copy the runs of a packed DIR into STORE, where `grid status` counts them done and
     /// `grid run` skips them.
     Unpack(UnpackArgs),
+    /// Rename the cells of a store or packed folder written by a release whose cell hashes
+    /// included the epochs (before runs could be extended) to today's hashes. Nothing is
+    /// recomputed; runs of one cell at two budgets merge when one is the other's prefix.
+    Migrate(MigrateArgs),
+}
+
+/// Arguments of `wsrl store migrate`.
+#[derive(Debug, Args)]
+pub struct MigrateArgs {
+    /// The store or packed results folder, migrated in place.
+    pub dir: PathBuf,
+    /// Show what would be renamed and merged, write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// One JSON document instead of the text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `wsrl store pack`.
@@ -63,6 +81,8 @@ fn store_error(e: StoreError) -> CliError {
         | StoreError::Conflict { .. }
         | StoreError::Invalid { .. }
         | StoreError::CellMismatch { .. }
+        | StoreError::Corrupt { .. }
+        | StoreError::OldFormat { .. }
         | StoreError::Locked { .. } => CliError::bad_input(e),
         e => CliError::other(e),
     }
@@ -84,13 +104,17 @@ pub fn human_bytes(n: u64) -> String {
 
 fn print_report(verb: &str, r: &PackReport) {
     println!(
-        "{verb} {} into {}: {} runs added, {} unchanged, {} replaced",
+        "{verb} {} into {}: {} runs added, {} unchanged, {} extended, {} replaced",
         r.from.display(),
         r.into.display(),
         r.added.len(),
         r.unchanged.len(),
+        r.extended.len(),
         r.replaced.len()
     );
+    for name in &r.extended {
+        println!("  extended {name}");
+    }
     for name in &r.replaced {
         println!("  replaced {name}");
     }
@@ -187,6 +211,41 @@ pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
                 r.into.display(),
                 r.runs,
                 r.cells
+            );
+            Ok(0)
+        }
+        StoreCmd::Migrate(args) => {
+            let r = store::migrate(&args.dir, args.dry_run).map_err(store_error)?;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).map_err(CliError::other)?
+                );
+                return Ok(0);
+            }
+            let verb = if args.dry_run {
+                "would rename"
+            } else {
+                "renamed"
+            };
+            for (from, to, runs) in &r.renamed {
+                println!("  {verb} {from} -> {to} ({runs} runs)");
+            }
+            for m in &r.merged {
+                println!("  merged {m} (its prefix)");
+            }
+            let moved: usize = r.renamed.iter().map(|(_, _, n)| n).sum();
+            println!(
+                "{}: {} cells {verb} ({moved} runs), {} merged, {} already current{}",
+                r.root.display(),
+                r.renamed.len(),
+                r.merged.len(),
+                r.current,
+                if args.dry_run {
+                    "; nothing written"
+                } else {
+                    ""
+                }
             );
             Ok(0)
         }

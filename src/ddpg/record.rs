@@ -33,3 +33,24 @@ pub struct EpochRecord {
     /// Wall-clock seconds since the run started, evaluation included (volatile).
     pub wall_s: f64,
 }
+
+impl EpochRecord {
+    /// Whether `other` holds the same results bit for bit: every field but the volatile wall
+    /// time, floats compared by their bits (so NaN equals NaN). A resumed run that recomputes
+    /// epochs it had kept checks its new records with this.
+    pub fn same_result(&self, other: &EpochRecord) -> bool {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        self.epoch == other.epoch
+            && self.step == other.step
+            && self.eval_return.to_bits() == other.eval_return.to_bits()
+            && bits(&self.eval_returns) == bits(&other.eval_returns)
+            && self.eval_lengths == other.eval_lengths
+            && self.rollout_return.to_bits() == other.rollout_return.to_bits()
+            && self.rollout_episodes == other.rollout_episodes
+            && self.actor_loss.to_bits() == other.actor_loss.to_bits()
+            && self.critic_loss.to_bits() == other.critic_loss.to_bits()
+            && self.q_mean.to_bits() == other.q_mean.to_bits()
+            && self.param_noise_sigma.to_bits() == other.param_noise_sigma.to_bits()
+            && self.param_noise_distance.to_bits() == other.param_noise_distance.to_bits()
+    }
+}

@@ -373,18 +373,17 @@ impl Side {
             };
             let run = side_run(&m, &s.state, records);
             let hash = m.cell_hash.to_hex();
-            by_cell
-                .entry(hash.clone())
-                .or_insert_with(|| SideCell {
-                    hash,
-                    env: m.cell.env,
-                    arch: m.cell.arch,
-                    epochs: m.cell.epochs,
-                    steps_per_epoch: m.cell.ddpg.steps_per_epoch() as u64,
-                    runs: Vec::new(),
-                })
-                .runs
-                .push(run);
+            let cell = by_cell.entry(hash.clone()).or_insert_with(|| SideCell {
+                hash,
+                env: m.cell.env,
+                arch: m.cell.arch,
+                epochs: m.epochs_goal,
+                steps_per_epoch: m.cell.ddpg.steps_per_epoch() as u64,
+                runs: Vec::new(),
+            });
+            // Runs of one cell may have been asked for different budgets: the longest.
+            cell.epochs = cell.epochs.max(m.epochs_goal);
+            cell.runs.push(run);
         }
         let mut cells: Vec<SideCell> = by_cell.into_values().collect();
         for c in &mut cells {

@@ -41,9 +41,15 @@ pub fn assets_dir() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("WSRL_DEFAULT_ASSETS")))
 }
 
+/// Warnings MuJoCo gives about the robot models as gym shipped them, which a user cannot and
+/// need not act on, so they are not printed. `settotalmass`: the 2018 half_cheetah.xml sets
+/// its total mass with this compiler attribute, deprecated since MuJoCo 3 but applied as
+/// before (the masses scaled to 14 kg at compile time; `env/physics.rs` relies on it). The
+/// models are used as shipped, so the warning would come with every process that loads it.
+const EXPECTED_WARNINGS: [&str; 1] = ["compiler attribute 'settotalmass' is deprecated"];
+
 /// Routes MuJoCo's messages to stderr, each distinct warning once per process, and never to
-/// `MUJOCO_LOG.TXT` in the working directory (the 2018 half_cheetah.xml draws a deprecation
-/// warning at every load, which would otherwise repeat for every run of a grid).
+/// `MUJOCO_LOG.TXT` in the working directory; [`EXPECTED_WARNINGS`] are left out.
 fn no_log_file() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
@@ -62,6 +68,9 @@ fn log_once(message: &mujoco_rs::wrappers::mj_logging::MjLogMessage) {
         return; // debug and info topics
     }
     let text = message.subject().to_string();
+    if EXPECTED_WARNINGS.iter().any(|w| text.contains(w)) {
+        return;
+    }
     let mut seen = SEEN.lock().unwrap_or_else(|p| p.into_inner());
     if seen.insert(text.clone()) {
         eprintln!("MuJoCo warning: {text}");

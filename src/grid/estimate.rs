@@ -2,8 +2,8 @@
 //!
 //! Throughput per (robot, architecture) comes from the store's own finished and partial runs
 //! on this machine (steps over wall seconds, evaluation included); where the store has none,
-//! from a table measured on this project's reference machine (2-core Xeon, see
-//! `docs/performance.md`), scaled by the architecture's actor size.
+//! from an epoch timed on this machine (`calibrate.rs`); failing that, from a table measured
+//! on this project's reference machine (2-core Xeon, see `docs/performance.md`).
 
 use std::collections::BTreeMap;
 
@@ -14,6 +14,7 @@ use crate::env::Robot;
 #[derive(Clone, Debug, Default)]
 pub struct Throughput {
     measured: BTreeMap<(Robot, Arch), (f64, f64)>,
+    calibrated: BTreeMap<(Robot, Arch), f64>,
 }
 
 /// Where an estimate's rate came from.
@@ -21,6 +22,8 @@ pub struct Throughput {
 pub enum RateSource {
     /// From runs in this store.
     Measured,
+    /// From an epoch timed on this machine.
+    Calibrated,
     /// From the built-in reference table.
     Reference,
 }
@@ -35,10 +38,25 @@ impl Throughput {
         }
     }
 
+    /// Sets the rate timed on this machine for `robot` x `arch` (env steps per second).
+    pub fn calibrated(&mut self, robot: Robot, arch: Arch, steps_per_s: f64) {
+        if steps_per_s > 0.0 {
+            self.calibrated.insert((robot, arch), steps_per_s);
+        }
+    }
+
+    /// Whether the store has runs of `robot` x `arch` to measure by.
+    pub fn is_measured(&self, robot: Robot, arch: Arch) -> bool {
+        self.measured.contains_key(&(robot, arch))
+    }
+
     /// Steps per second for a run of `robot` x `arch` at `train_steps` per cycle.
     pub fn rate(&self, robot: Robot, arch: Arch, train_steps: usize) -> (f64, RateSource) {
         if let Some((s, w)) = self.measured.get(&(robot, arch)) {
             return (s / w, RateSource::Measured);
+        }
+        if let Some(r) = self.calibrated.get(&(robot, arch)) {
+            return (*r, RateSource::Calibrated);
         }
         // Reference rates at 25 train steps per cycle, baseline actor, evaluation included.
         let base = match robot {
@@ -64,8 +82,10 @@ pub struct Estimate {
     pub cpu_hours: f64,
     /// Wall hours with `jobs` workers (longest-run bound included).
     pub wall_hours: f64,
-    /// True if any rate came from the reference table rather than this store.
+    /// True if any rate came from the reference table rather than this machine.
     pub uses_reference: bool,
+    /// True if any rate came from an epoch timed on this machine rather than this store.
+    pub uses_calibrated: bool,
 }
 
 /// Estimates `runs` (robot, arch, train_steps, remaining steps) on `jobs` workers.
@@ -73,10 +93,11 @@ pub fn estimate(tp: &Throughput, runs: &[(Robot, Arch, usize, u64)], jobs: usize
     let mut cpu_s = 0.0f64;
     let mut longest = 0.0f64;
     let mut steps = 0;
-    let mut uses_reference = false;
+    let (mut uses_reference, mut uses_calibrated) = (false, false);
     for &(robot, arch, train_steps, remaining) in runs {
         let (rate, src) = tp.rate(robot, arch, train_steps);
         uses_reference |= src == RateSource::Reference;
+        uses_calibrated |= src == RateSource::Calibrated;
         let s = remaining as f64 / rate;
         cpu_s += s;
         longest = longest.max(s);
@@ -88,6 +109,7 @@ pub fn estimate(tp: &Throughput, runs: &[(Robot, Arch, usize, u64)], jobs: usize
         cpu_hours: cpu_s / 3600.0,
         wall_hours: (cpu_s / jobs).max(longest) / 3600.0,
         uses_reference,
+        uses_calibrated,
     }
 }
 
@@ -118,6 +140,28 @@ mod tests {
         assert!(
             (e.wall_hours - 1.0).abs() < 1e-12,
             "one run cannot be split over workers"
+        );
+    }
+
+    #[test]
+    fn a_rate_timed_here_beats_the_table_and_the_store_beats_both() {
+        let mut tp = Throughput::default();
+        assert_eq!(
+            tp.rate(Robot::Ant, Arch::Baseline, 25).1,
+            RateSource::Reference
+        );
+        tp.calibrated(Robot::Ant, Arch::Baseline, 450.0);
+        assert_eq!(
+            tp.rate(Robot::Ant, Arch::Baseline, 25),
+            (450.0, RateSource::Calibrated)
+        );
+        let e = estimate(&tp, &[(Robot::Ant, Arch::Baseline, 25, 450 * 3600)], 1);
+        assert!(e.uses_calibrated && !e.uses_reference);
+        assert!((e.cpu_hours - 1.0).abs() < 1e-12);
+        tp.observe(Robot::Ant, Arch::Baseline, 10_000, 10.0);
+        assert_eq!(
+            tp.rate(Robot::Ant, Arch::Baseline, 25).1,
+            RateSource::Measured
         );
     }
 }

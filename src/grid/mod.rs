@@ -2,6 +2,7 @@
 //! what is missing on a rayon pool, one single-threaded run per worker.
 //!
 //! Results do not depend on `--jobs`: every run draws only from its own seeded streams.
+pub mod calibrate;
 mod estimate;
 mod interrupt;
 mod progress;
@@ -99,14 +100,18 @@ impl Only {
 }
 
 /// Expands `experiments` into runs, keeps those every `only` filter accepts, and reads each
-/// run's state from `store`. A cell present in two files is planned once.
+/// run's state from `store`. A cell present in two files is planned once, to the larger of
+/// their epochs (a run to more epochs holds the shorter one as its prefix).
 pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
     let mut cells: Vec<Cell> = Vec::new();
     let mut runs = Vec::new();
     for exp in experiments {
         for cell in &exp.cells {
             let idx = match cells.iter().position(|c| c.hash == cell.hash) {
-                Some(i) => i,
+                Some(i) => {
+                    cells[i].epochs = cells[i].epochs.max(cell.epochs);
+                    i
+                }
                 None => {
                     cells.push(cell.clone());
                     cells.len() - 1
@@ -123,11 +128,15 @@ pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
                     runs.push(PlannedRun {
                         cell: idx,
                         seed_index: seed,
-                        state: store.run_state(&cell.hash, seed),
+                        state: RunState::Missing,
                     });
                 }
             }
         }
+    }
+    for r in &mut runs {
+        let c = &cells[r.cell];
+        r.state = store.run_state(&c.hash, r.seed_index, c.epochs);
     }
     Plan { cells, runs }
 }
@@ -152,17 +161,56 @@ impl Plan {
         c
     }
 
-    /// Cost of what is left, from this store's measured throughput.
-    pub fn estimate(&self, store: &Store, jobs: usize) -> Estimate {
+    /// Cost of what is left, from this store's measured throughput, else rates timed on this
+    /// machine (cached; with `calibrate`, an epoch of each cell without one is timed now, and
+    /// `on_calibrate` told which), else the reference table.
+    pub fn estimate(
+        &self,
+        store: &Store,
+        jobs: usize,
+        calibrate: bool,
+        on_calibrate: &dyn Fn(&str),
+    ) -> Estimate {
+        let tp = self.throughput(store, calibrate, on_calibrate);
         let runs: Vec<_> = self.todo().map(|r| self.remaining(r)).collect();
-        estimate(&store_throughput(store), &runs, jobs)
+        estimate(&tp, &runs, jobs)
+    }
+
+    /// [`store_throughput`] with this machine's rates for the cells the store has no runs of.
+    pub fn throughput(
+        &self,
+        store: &Store,
+        calibrate: bool,
+        on_calibrate: &dyn Fn(&str),
+    ) -> Throughput {
+        let mut tp = store_throughput(store);
+        let mut seen = Vec::new();
+        for r in self.todo() {
+            let c = &self.cells[r.cell].spec;
+            if tp.is_measured(c.env, c.arch) || seen.contains(&(c.env, c.arch)) {
+                continue;
+            }
+            seen.push((c.env, c.arch));
+            let rate = match calibrate::cached(c.env, c.arch, &c.ddpg) {
+                Some(r) => Some(r),
+                None if calibrate => {
+                    on_calibrate(&format!("{} {}", c.env, c.arch));
+                    calibrate::measure(c.env, c.arch, &c.ddpg, c.physics).ok()
+                }
+                None => None,
+            };
+            if let Some(rate) = rate {
+                tp.calibrated(c.env, c.arch, rate);
+            }
+        }
+        tp
     }
 
     /// (robot, arch, train steps, env steps left) of one run, as [`estimate`] takes them.
     pub fn remaining(&self, r: &PlannedRun) -> (crate::env::Robot, crate::arch::Arch, usize, u64) {
-        let c = &self.cells[r.cell].spec;
-        let left =
-            u64::from(c.epochs.saturating_sub(r.epochs_done())) * c.ddpg.steps_per_epoch() as u64;
+        let cell = &self.cells[r.cell];
+        let c = &cell.spec;
+        let left = c.steps_of(cell.epochs.saturating_sub(r.epochs_done()));
         (c.env, c.arch, c.ddpg.train_steps, left)
     }
 }
@@ -245,7 +293,7 @@ pub fn run_plan(
         }
         let cell = &plan.cells[r.cell];
         let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
-        let line = progress.start_run(label.clone(), cell.spec.epochs, r.epochs_done());
+        let line = progress.start_run(label.clone(), cell.epochs, r.epochs_done());
         let steps_per_epoch = cell.spec.ddpg.steps_per_epoch() as u64;
         let on_epoch = |rec: &crate::ddpg::EpochRecord| {
             line.epoch(rec.epoch, rec.eval_return);
@@ -255,6 +303,7 @@ pub fn run_plan(
         let outcome = run_one(
             store,
             &cell.spec,
+            cell.epochs,
             r.seed_index,
             opts,
             interrupt,
@@ -327,7 +376,7 @@ pub fn run_plan(
         for (ci, seed, who) in waiting {
             let cell = &plan.cells[ci];
             let label = format!("{} {} seed {seed}", cell.spec.env, cell.spec.arch);
-            match store.run_state(&cell.hash, seed) {
+            match store.run_state(&cell.hash, seed, cell.epochs) {
                 RunState::Running {
                     heard_s: Some(h), ..
                 } if h > crate::store::lock::SILENT_AFTER_S => {

@@ -1,6 +1,7 @@
-//! Runs one seed of one cell against the store: lock, resume from the newest valid
-//! checkpoint, train with a sink that checkpoints every N epochs and on interruption, then
-//! mark the run done or failed. The only place where the trainer meets the store.
+//! Runs one seed of one cell against the store, to the epochs asked for: lock, resume from the
+//! newest valid checkpoint (a shorter done run's final one, when extending it), train with a
+//! sink that checkpoints every N epochs, on interruption and at the last epoch, then mark the
+//! run done or failed. The only place where the trainer meets the store.
 
 use crate::ddpg::memory::Batch;
 use crate::ddpg::{EpochRecord, Flow, RunSetup, RunSink, TrainError, Trainer};
@@ -58,12 +59,17 @@ pub enum RunError {
 pub struct RunOptions {
     /// Checkpoint every this many epochs (and on interruption).
     pub checkpoint_every: u32,
+    /// Keep a checkpoint of the last epoch, so that asking for more epochs later extends the
+    /// run from there (without it, an extension recomputes the run from its start). It holds
+    /// the replay memory, the bulk of a run's disk (`docs/performance.md`, "Disk").
+    pub final_checkpoint: bool,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
         RunOptions {
             checkpoint_every: 10,
+            final_checkpoint: true,
         }
     }
 }
@@ -88,6 +94,7 @@ struct StoreSink<'a> {
     records: Vec<EpochRecord>,
     every: u32,
     epochs: u32,
+    final_checkpoint: bool,
     saved_total: u64,
     interrupt: &'a Interrupt,
     on_epoch: &'a (dyn Fn(&EpochRecord) + Sync),
@@ -121,7 +128,9 @@ impl RunSink for StoreSink<'_> {
         (self.on_epoch)(record);
         let epoch = trainer.epoch();
         let stop = self.interrupt.is_set() && epoch < self.epochs;
-        if (stop || (epoch.is_multiple_of(self.every) && epoch < self.epochs))
+        let last = epoch == self.epochs;
+        let periodic = epoch.is_multiple_of(self.every) && !last;
+        if (stop || periodic || (last && self.final_checkpoint))
             && let Err(e) = self.checkpoint(trainer)
         {
             self.error = Some(e);
@@ -135,18 +144,21 @@ impl RunSink for StoreSink<'_> {
     }
 }
 
-/// Runs (or resumes) seed `seed_index` of `cell` to completion, an interruption or a
-/// failure. `on_epoch` sees every new record (progress display).
+/// Runs (or resumes, or extends) seed `seed_index` of `cell` to `epochs`, an interruption or
+/// a failure. `on_epoch` sees every new record (progress display).
+#[allow(clippy::too_many_arguments)]
 pub fn run_one(
     store: &Store,
     cell: &CellSpec,
+    epochs: u32,
     seed_index: u32,
     opts: &RunOptions,
     interrupt: &Interrupt,
     on_epoch: &(dyn Fn(&EpochRecord) + Sync),
     warn: &(dyn Fn(String) + Sync),
 ) -> Result<RunOutcome, RunError> {
-    let mut handle = match store.begin_run(cell, seed_index, &crate::env::mujoco_version()) {
+    let mut handle = match store.begin_run(cell, seed_index, epochs, &crate::env::mujoco_version())
+    {
         Ok(h) => h,
         Err(StoreError::AlreadyDone { .. }) => return Ok(RunOutcome::Cached),
         Err(e) => return Err(e.into()),
@@ -189,20 +201,27 @@ pub fn run_one(
         handle: &mut handle,
         records,
         every,
-        epochs: cell.epochs,
+        epochs,
+        final_checkpoint: opts.final_checkpoint,
         saved_total,
         interrupt,
         on_epoch,
         error: None,
         interrupted_at: None,
     };
-    let result = trainer.train(cell.epochs, &mut sink);
+    // The budget only bounds the loop: nothing in training reads it (see `CellSpec`).
+    let result = trainer.train(epochs, &mut sink);
     let (records, error, interrupted_at) = (
         std::mem::take(&mut sink.records),
         sink.error.take(),
         sink.interrupted_at,
     );
     if let Some(source) = error {
+        if let StoreError::Corrupt { .. } = source {
+            // Recomputed records that differ from the stored ones: not a full disk.
+            handle.fail(&source.to_string(), trainer.epoch())?;
+            return Err(source.into());
+        }
         let resumes_from = handle.manifest().checkpoint_epoch.unwrap_or(0);
         let n = records.len();
         let kept = match handle.keep_records(&records) {

@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use crate::store::{LockInfo, Store, StoreError};
 
 /// Format of `submission.json`.
-pub const SUBMISSION_FORMAT: u32 = 1;
+pub const SUBMISSION_FORMAT: u32 = 2;
 /// The script's file name in the submission directory.
 pub const SCRIPT_FILE: &str = "job.sbatch";
 /// The task map's file name.
@@ -160,6 +160,10 @@ pub struct Task {
     pub cell: String,
     /// Seed index.
     pub seed: u32,
+    /// Epochs to take the run to (cell identities leave them out; 0 in a submission written
+    /// before they did, whose cells named their epochs).
+    #[serde(default)]
+    pub epochs: u32,
     /// Robot id, for humans.
     pub env: String,
     /// Architecture id, for humans.
@@ -274,7 +278,8 @@ pub fn render_script(p: &ScriptParams<'_>) -> String {
     s.push_str("#!/bin/bash\n");
     s.push_str(&format!(
         "# Written by `wsrl grid submit --slurm`: one array task per run of the grid that was not\n\
-         # done. {TASKS_FILE} beside this file maps each task to a cell hash and a seed index.\n\
+         # done. {TASKS_FILE} beside this file maps each task to a cell hash, a seed index\n\
+         # and the epochs to take the run to.\n\
          # A task stopped by SIGTERM (time limit, scancel, preemption) checkpoints and exits;\n\
          # `wsrl grid submit` again resumes what is left.\n"
     ));
@@ -311,14 +316,16 @@ pub fn render_script(p: &ScriptParams<'_>) -> String {
     }
     s.push_str(&format!("tasks={}\n", q(&p.dir.join(TASKS_FILE))));
     s.push_str("task=${SLURM_ARRAY_TASK_ID:?not run as an array task}\n");
-    s.push_str("line=$(awk -F'\\t' -v t=\"$task\" '$1 == t { print $2 \" \" $3 }' \"$tasks\")\n");
+    s.push_str(
+        "line=$(awk -F'\\t' -v t=\"$task\" '$1 == t { print $2 \" \" $3 \" \" $4 }' \"$tasks\")\n",
+    );
     s.push_str("if [ -z \"$line\" ]; then echo \"task $task is not in $tasks\" >&2; exit 2; fi\n");
-    s.push_str("read -r cell seed <<<\"$line\"\n");
+    s.push_str("read -r cell seed epochs <<<\"$line\"\n");
     s.push_str(
         "echo \"wsrl: task $task (job ${SLURM_JOB_ID:-?}): cell $cell seed $seed on $(hostname) at $(date -u +%FT%TZ)\" >&2\n",
     );
     s.push_str(&format!(
-        "exec {} grid run-one \"$cell\" --seed \"$seed\" --store {} \\\n    --submission {} --task \"$task\" --checkpoint-every {}\n",
+        "exec {} grid run-one \"$cell\" --seed \"$seed\" --epochs \"$epochs\" --store {} \\\n    --submission {} --task \"$task\" --checkpoint-every {}\n",
         q(p.bin),
         q(p.store),
         p.name,
@@ -327,13 +334,13 @@ pub fn render_script(p: &ScriptParams<'_>) -> String {
     s
 }
 
-/// `tasks.tsv`: a header, then `task<TAB>cell<TAB>seed<TAB>env<TAB>arch` per task.
+/// `tasks.tsv`: a header, then `task<TAB>cell<TAB>seed<TAB>epochs<TAB>env<TAB>arch` per task.
 pub fn render_tasks(tasks: &[Task]) -> String {
-    let mut s = String::from("task\tcell\tseed\tenv\tarch\n");
+    let mut s = String::from("task\tcell\tseed\tepochs\tenv\tarch\n");
     for t in tasks {
         s.push_str(&format!(
-            "{}\t{}\t{}\t{}\t{}\n",
-            t.task, t.cell, t.seed, t.env, t.arch
+            "{}\t{}\t{}\t{}\t{}\t{}\n",
+            t.task, t.cell, t.seed, t.epochs, t.env, t.arch
         ));
     }
     s
@@ -780,6 +787,7 @@ mod tests {
                 task: i,
                 cell: format!("{:064x}", i + 10),
                 seed: i * 2,
+                epochs: 100,
                 env: "HalfCheetah-v2".into(),
                 arch: "baseline".into(),
             })
@@ -837,7 +845,7 @@ mod tests {
         assert_eq!(
             String::from_utf8_lossy(&out.stdout).trim(),
             format!(
-                "grid run-one {:064x} --seed 4 --store {} --submission wsrl-x --task 2 --checkpoint-every 10",
+                "grid run-one {:064x} --seed 4 --epochs 100 --store {} --submission wsrl-x --task 2 --checkpoint-every 10",
                 12,
                 store.display()
             )

@@ -26,7 +26,9 @@ use crate::env::{Physics, Robot};
 
 /// Version of the resolved cell form; part of every cell's identity. Bump it when the meaning
 /// of a resolved field changes without its value changing (so old runs stop matching).
-pub const CELL_SCHEMA_VERSION: u32 = 1;
+/// Version 2 left the training budget (`epochs`) out of the identity: `wsrl store migrate`
+/// renames a version-1 store's cells.
+pub const CELL_SCHEMA_VERSION: u32 = 2;
 
 /// Epochs of a cell when neither the file nor the profile says (1000 = 1M env steps).
 pub const DEFAULT_EPOCHS: u32 = 1000;
@@ -83,7 +85,11 @@ impl SeedRule {
 }
 
 /// A cell's fully resolved form: everything that determines its results, and nothing else.
-/// Its canonical JSON is the cell's identity ([`CellSpec::hash`]); seeds are not part of it.
+/// Its canonical JSON is the cell's identity ([`CellSpec::hash`]). Seeds are not part of it,
+/// and neither is the training budget: nothing in the algorithm reads the total number of
+/// epochs (`ddpg-spec.md` §10: `nb_epochs` only bounds the outer loop; no schedule, decay or
+/// noise adaptation depends on it), so a 100-epoch run is the first tenth of the 1000-epoch
+/// run of the same cell and seed, and extending it gives the same bits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CellSpec {
@@ -93,8 +99,6 @@ pub struct CellSpec {
     pub env: Robot,
     /// The actor architecture.
     pub arch: Arch,
-    /// Training epochs (each `ddpg.steps_per_epoch()` env steps).
-    pub epochs: u32,
     /// Seed index -> run seed.
     pub seed_rule: SeedRule,
     /// Every hyperparameter.
@@ -117,13 +121,14 @@ impl CellSpec {
         CellHash::of_canonical(&self.canonical_json())
     }
 
-    /// Env steps of the whole training budget.
-    pub fn total_steps(&self) -> u64 {
-        u64::from(self.epochs) * self.ddpg.steps_per_epoch() as u64
+    /// Env steps of `epochs` epochs.
+    pub fn steps_of(&self, epochs: u32) -> u64 {
+        u64::from(epochs) * self.ddpg.steps_per_epoch() as u64
     }
 }
 
-/// One cell of an experiment: a resolved spec, its hash and the seed indices to run.
+/// One cell of an experiment: a resolved spec, its hash, the seed indices to run and how far
+/// to run them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cell {
     /// The identity-bearing resolved form.
@@ -132,9 +137,17 @@ pub struct Cell {
     pub hash: CellHash,
     /// Seed indices, ascending, unique, non-empty.
     pub seeds: Vec<u32>,
+    /// Training epochs asked for (each `ddpg.steps_per_epoch()` env steps): how far each run
+    /// goes, not what it is.
+    pub epochs: u32,
 }
 
 impl Cell {
+    /// Env steps of the training budget asked for.
+    pub fn total_steps(&self) -> u64 {
+        self.spec.steps_of(self.epochs)
+    }
+
     /// `(seed index, derived seed)` of every run of this cell.
     pub fn runs(&self) -> impl Iterator<Item = (u32, u64)> + '_ {
         self.seeds
@@ -845,7 +858,6 @@ pub fn resolve_str(
                 schema: CELL_SCHEMA_VERSION,
                 env: robot,
                 arch: *arch,
-                epochs,
                 seed_rule: SeedRule::ORIGINAL,
                 ddpg: ddpg.clone(),
                 physics,
@@ -855,6 +867,7 @@ pub fn resolve_str(
                 spec,
                 hash,
                 seeds: seeds.clone(),
+                epochs,
             });
         }
     }

@@ -44,10 +44,10 @@ fn builtin_profiles_parse_and_defaults_are_valid() {
     assert_eq!(e.profile, "paper");
     resolve::check_ddpg(&DdpgConfig::default()).unwrap();
     let c = &e.cells[0];
-    assert_eq!(c.spec.epochs, DEFAULT_EPOCHS);
+    assert_eq!(c.epochs, DEFAULT_EPOCHS);
     assert_eq!(c.seeds, (0..10).collect::<Vec<_>>());
     assert_eq!(c.spec.ddpg, DdpgConfig::default());
-    assert_eq!(c.spec.total_steps(), 1_000_000);
+    assert_eq!(c.total_steps(), 1_000_000);
 }
 
 #[test]
@@ -76,8 +76,8 @@ fn canonical_form_of_the_default_cell_is_pinned() {
             r#""normalize_returns":false,"obs_clip":5.0,"param_noise":{"adaptation_interval":50,"#,
             r#""adoption_coefficient":1.01,"desired_distance":0.2,"initial_sigma":0.2,"#,
             r#""refresh":"episode-end"},"reward_scale":1.0,"rollout_steps":50,"tau":0.01,"#,
-            r#""timeout_terminal":true,"train_steps":25},"env":"Ant-v2","epochs":1000,"#,
-            r#""schema":1,"seed_rule":{"base":72314,"stride":347}}"#
+            r#""timeout_terminal":true,"train_steps":25},"env":"Ant-v2","#,
+            r#""schema":2,"seed_rule":{"base":72314,"stride":347}}"#
         )
     );
     assert_eq!(c.hash, CellHash::of_canonical(&c.spec.canonical_json()));
@@ -191,7 +191,7 @@ fn changing_any_hyperparameter_changes_the_hash() {
 }
 
 #[test]
-fn env_arch_and_epochs_are_part_of_the_identity() {
+fn env_and_arch_are_part_of_the_identity_and_epochs_are_not() {
     let base = one_hash(BASE);
     assert_ne!(
         one_hash("envs = [\"Walker2d-v2\"]\narchs = [\"baseline\"]"),
@@ -201,7 +201,10 @@ fn env_arch_and_epochs_are_part_of_the_identity() {
         one_hash("envs = [\"Ant-v2\"]\narchs = [\"commander2-controller1\"]"),
         base
     );
-    assert_ne!(one_hash(&format!("{BASE}epochs = 999")), base);
+    // The budget is how far a run goes, not what it is (issue 17): a 999-epoch run is a
+    // prefix of the 1000-epoch one.
+    assert_eq!(one_hash(&format!("{BASE}epochs = 999")), base);
+    assert_eq!(resolve(&format!("{BASE}epochs = 999")).cells[0].epochs, 999);
 }
 
 #[test]
@@ -227,19 +230,19 @@ hyperparameters.train_steps = 5
     let paper = resolve(text);
     let (ant, hum) = (&paper.cells[0], &paper.cells[1]);
     assert_eq!(
-        (ant.spec.env, ant.spec.epochs, ant.seeds.len()),
+        (ant.spec.env, ant.epochs, ant.seeds.len()),
         (Robot::Ant, 1000, 10)
     );
-    assert_eq!((hum.spec.env, hum.spec.epochs), (Robot::Humanoid, 3000));
+    assert_eq!((hum.spec.env, hum.epochs), (Robot::Humanoid, 3000));
     assert_eq!(hum.seeds, [5, 6, 7, 8, 9, 10]);
     assert_eq!((ant.spec.ddpg.gamma, hum.spec.ddpg.gamma), (0.995, 0.99));
     assert_eq!(hum.spec.ddpg.train_steps, 50);
 
     // The file's quick keeps the built-in's epochs = 100 and overrides max_seeds.
     let quick = resolve_at(text, "quick");
-    assert_eq!(quick.cells[0].spec.epochs, 100);
+    assert_eq!(quick.cells[0].epochs, 100);
     assert_eq!(quick.cells[0].seeds, [0, 1]);
-    assert_eq!(quick.cells[1].spec.epochs, 300);
+    assert_eq!(quick.cells[1].epochs, 300);
     assert_eq!(quick.cells[1].seeds, [5, 6]);
     assert!(quick.profile_description.contains("100 epochs"));
 
@@ -248,14 +251,14 @@ hyperparameters.train_steps = 5
         smoke
             .cells
             .iter()
-            .all(|c| c.spec.epochs == 2 && c.seeds.len() == 2)
+            .all(|c| c.epochs == 2 && c.seeds.len() == 2)
     );
 
     let fast = resolve_at(text, "fast");
     assert!(
         fast.cells
             .iter()
-            .all(|c| c.spec.epochs == 10 && c.spec.ddpg.train_steps == 5)
+            .all(|c| c.epochs == 10 && c.spec.ddpg.train_steps == 5)
     );
     assert_eq!(fast.cells[1].spec.ddpg.gamma, 0.99);
 }
@@ -283,8 +286,8 @@ archs = ["baseline", "mirrored-deep"]
 #[test]
 fn default_profile_from_the_file_and_the_cli_overrides_it() {
     let text = format!("{BASE}default_profile = \"smoke\"\n");
-    assert_eq!(resolve(&text).cells[0].spec.epochs, 2);
-    assert_eq!(resolve_at(&text, "paper").cells[0].spec.epochs, 1000);
+    assert_eq!(resolve(&text).cells[0].epochs, 2);
+    assert_eq!(resolve_at(&text, "paper").cells[0].epochs, 1000);
 }
 
 #[test]
@@ -402,7 +405,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
         } else {
             1000
         };
-        assert_eq!(c.spec.epochs, epochs, "{:?}", c.spec.env);
+        assert_eq!(c.epochs, epochs, "{:?}", c.spec.env);
         assert_eq!(c.seeds, (0..10).collect::<Vec<_>>());
         assert_eq!(c.spec.ddpg, DdpgConfig::default());
     }
@@ -418,7 +421,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
     assert_eq!(c2c2(&f3), c2c2(&f5));
     let m = resolve_file(&shipped("paper/humanoid-mirrored.toml"), None).unwrap();
     assert_eq!(m.cells.len(), 3);
-    assert!(m.cells.iter().all(|c| c.spec.epochs == 3000));
+    assert!(m.cells.iter().all(|c| c.epochs == 3000));
 
     let smoke = resolve_file(&shipped("smoke.toml"), None).unwrap();
     assert_eq!(smoke.profile, "smoke");
@@ -427,7 +430,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
         smoke
             .cells
             .iter()
-            .all(|c| c.spec.epochs <= 3 && c.seeds.len() == 2)
+            .all(|c| c.epochs <= 3 && c.seeds.len() == 2)
     );
     // smoke.toml is figure 3 at another default scale: at paper scale, the same cells.
     let smoke_at_paper = resolve_file(&shipped("smoke.toml"), Some("paper")).unwrap();
@@ -443,7 +446,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
         verdict
             .cells
             .iter()
-            .all(|c| c.seeds.len() == 10 && c.spec.epochs == 100)
+            .all(|c| c.seeds.len() == 10 && c.epochs == 100)
     );
 }
 

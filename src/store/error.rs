@@ -64,13 +64,28 @@ pub enum StoreError {
         /// What this host can tell about the holder.
         holder: LockHolder,
     },
-    /// The run finished already; running it again would overwrite its records.
+    /// The run has the epochs asked for already; running it again would overwrite its records.
     #[error("{}: run is already done ({epochs} epochs); remove its directory to run it again", path.display())]
     AlreadyDone {
         /// The run directory.
         path: PathBuf,
         /// Epochs it completed.
         epochs: u32,
+    },
+    /// A file written by an older release whose cells' identity included their epochs
+    /// (manifest format 1, cell schema 1): `wsrl store migrate` renames such a store.
+    #[error(
+        "{}: written by an older wsrl (format {found}), whose cell hashes included the epochs; \
+         run `wsrl store migrate {}` to rename its cells (nothing is recomputed)",
+        path.display(), root.display()
+    )]
+    OldFormat {
+        /// The file.
+        path: PathBuf,
+        /// The store (or packed folder) root to migrate.
+        root: PathBuf,
+        /// The format or schema version found.
+        found: u32,
     },
     /// The directory of a 12-character hash prefix holds a different cell.
     #[error("{}: holds cell {found}, not {expected} (a 12-character hash prefix collision)", path.display())]
@@ -122,6 +137,7 @@ impl StoreError {
             | StoreError::Locked { path, .. }
             | StoreError::AlreadyDone { path, .. }
             | StoreError::CellMismatch { path, .. }
+            | StoreError::OldFormat { path, .. }
             | StoreError::ReadOnly { path }
             | StoreError::Conflict { path, .. }
             | StoreError::Encode { path, .. } => path,

@@ -9,8 +9,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::spec::{CellHash, CellSpec};
 
-/// Version of the manifest format.
-pub const MANIFEST_FORMAT: u32 = 1;
+/// Version of the manifest format. Format 2 (cells identified without their epochs) added
+/// `epochs_goal` and `former_cell_hashes`; `wsrl store migrate` rewrites format 1.
+pub const MANIFEST_FORMAT: u32 = 2;
 
 /// Where a run stands.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,7 +21,8 @@ pub enum RunStatus {
     Running,
     /// Stopped cleanly before the end; resumable from its latest checkpoint.
     Partial,
-    /// All epochs done; `records.parquet` is complete.
+    /// `epochs_goal` epochs done; `records.parquet` holds them all, and the final checkpoint
+    /// is kept (unless the grid was told not to) so that the run can be extended.
     Done,
     /// Stopped by an error.
     Failed {
@@ -207,9 +209,13 @@ pub struct Manifest {
     pub seed_index: u32,
     /// The seed derived from it by the cell's seed rule.
     pub seed: u64,
-    /// Where the run stands.
+    /// Where the run stands, against `epochs_goal`.
     pub status: RunStatus,
-    /// Epochs in `records.parquet` (= the latest checkpoint's epoch, or all when done).
+    /// Epochs the latest session was asked to reach; `done` means this many. A later session
+    /// may ask for more (it extends the run) or read fewer (a prefix of its records).
+    pub epochs_goal: u32,
+    /// Epochs in `records.parquet`: the latest checkpoint's epoch, or more when a resume
+    /// recomputes epochs whose records were kept (see `RunHandle::load_latest_checkpoint`).
     pub epochs_done: u32,
     /// Epoch of the latest checkpoint, if any is kept.
     pub checkpoint_epoch: Option<u32>,
@@ -219,6 +225,10 @@ pub struct Manifest {
     pub updated: String,
     /// Every session that ran it, the first one first.
     pub sessions: Vec<Session>,
+    /// Hashes this run's cell had under older identity rules (`wsrl store migrate`): its
+    /// checkpoints written before the migration name one of them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub former_cell_hashes: Vec<CellHash>,
     /// BLAKE3 digests of the final network parameters (little-endian f32 bytes) by name
     /// (`actor`, `actor_target`, `critic`, `critic_target`), once done: bit-identity checks
     /// compare these.

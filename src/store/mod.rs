@@ -18,6 +18,7 @@ pub mod external;
 pub mod layout;
 pub mod lock;
 pub mod manifest;
+pub mod migrate;
 pub mod pack;
 pub mod records;
 mod submission;
@@ -36,6 +37,7 @@ pub use external::{EXTERNAL_DIR, ExternalEpoch, ExternalRun, ExternalSource};
 pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV};
 pub use lock::{LockInfo, RunLock};
 pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};
+pub use migrate::{MigrateReport, migrate};
 pub use pack::{PACKED_FILE, PackOptions, PackReport, PackedMarker, RunFilter, pack, unpack};
 pub use submission::SUBMISSIONS_DIR;
 
@@ -197,7 +199,9 @@ pub struct Resume<S> {
 }
 
 impl Store {
-    /// A store rooted at `root`.
+    /// A store rooted at `root`. A store written by a release whose cell hashes included the
+    /// epochs is refused with [`StoreError::OldFormat`], which names `wsrl store migrate`:
+    /// read with today's hashes, its runs would look missing and be run again.
     pub fn open(root: impl Into<PathBuf>) -> Result<Store, StoreError> {
         let root = root.into();
         if root.exists() && !root.is_dir() {
@@ -206,7 +210,28 @@ impl Store {
                 problem: "store root exists and is not a directory".into(),
             });
         }
-        Ok(Store { root })
+        let store = Store { root };
+        store.check_current()?;
+        Ok(store)
+    }
+
+    /// Refuses a store with a cell file in the old format (see [`Store::open`]).
+    fn check_current(&self) -> Result<(), StoreError> {
+        if !self.root.is_dir() {
+            return Ok(());
+        }
+        for (name, path) in checkpoint::list_dir(&self.root)? {
+            if name.starts_with('.') || name == EXTERNAL_DIR || name == SUBMISSIONS_DIR {
+                continue;
+            }
+            // Other problems are the runs' own, reported where they are read.
+            if let Err(e @ StoreError::OldFormat { .. }) =
+                read_json::<CellFile>(&path.join(CELL_FILE))
+            {
+                return Err(e);
+            }
+        }
+        Ok(())
     }
 
     /// The store named by the command line's `--store`, else `$WSRL_STORE`, else `./runs`.
@@ -229,16 +254,24 @@ impl Store {
         layout::run_dir(&self.root, hash, seed_index)
     }
 
-    /// Starts a session on run `seed_index` of `cell`: creates its directories, writes
-    /// `cell.json` if new, takes the run's lock and records the session in the manifest.
-    /// `mujoco_version` is what the caller's MuJoCo reports. A done run is refused, and so
-    /// is every run of a packed results folder ([`Store::check_writable`]).
+    /// Starts a session on run `seed_index` of `cell` that takes it to `epochs`: creates its
+    /// directories, writes `cell.json` if new, takes the run's lock and records the session in
+    /// the manifest. `mujoco_version` is what the caller's MuJoCo reports. A run that has
+    /// `epochs` already is refused ([`StoreError::AlreadyDone`]); a shorter one is extended.
+    /// Every run of a packed results folder is refused ([`Store::check_writable`]).
     pub fn begin_run(
         &self,
         cell: &CellSpec,
         seed_index: u32,
+        epochs: u32,
         mujoco_version: &str,
     ) -> Result<RunHandle, StoreError> {
+        if epochs == 0 {
+            return Err(StoreError::Invalid {
+                path: self.run_dir(&cell.hash(), seed_index),
+                problem: "a session must ask for at least 1 epoch".into(),
+            });
+        }
         self.check_writable()?;
         let hash = self.write_cell(cell)?;
         let cdir = self.cell_dir(&hash);
@@ -269,12 +302,13 @@ impl Store {
                         ),
                     });
                 }
-                if m.status == RunStatus::Done {
+                if m.epochs_done >= epochs {
                     return Err(StoreError::AlreadyDone {
                         path: dir,
                         epochs: m.epochs_done,
                     });
                 }
+                m.epochs_goal = epochs;
                 m.status = RunStatus::Running;
                 m.updated = now;
                 m.sessions.push(session);
@@ -287,11 +321,13 @@ impl Store {
                 seed_index,
                 seed: cell.seed_rule.derive(seed_index),
                 status: RunStatus::Running,
+                epochs_goal: epochs,
                 epochs_done: 0,
                 checkpoint_epoch: None,
                 created: now.clone(),
                 updated: now,
                 sessions: vec![session],
+                former_cell_hashes: Vec::new(),
                 final_params: Default::default(),
             },
         };
@@ -302,6 +338,7 @@ impl Store {
             lock,
             last: None,
             replay_total: 0,
+            kept: Vec::new(),
         })
     }
 
@@ -408,18 +445,31 @@ impl Store {
         records::read_records(&path)
     }
 
-    /// Where one run stands.
-    pub fn run_state(&self, hash: &CellHash, seed_index: u32) -> RunState {
-        run_state_at(&self.run_dir(hash, seed_index)).0
+    /// Where one run stands against `epochs` asked for: done when it has them (whatever it
+    /// was asked for before), else how far it has got.
+    pub fn run_state(&self, hash: &CellHash, seed_index: u32, epochs: u32) -> RunState {
+        run_state_at(&self.run_dir(hash, seed_index), Some(epochs)).0
     }
 
-    /// Every run of `cell`, missing ones included.
+    /// A run's first `epochs` records (fewer if it has fewer).
+    pub fn read_records_upto(
+        &self,
+        hash: &CellHash,
+        seed_index: u32,
+        epochs: u32,
+    ) -> Result<Vec<EpochRecord>, StoreError> {
+        let mut r = self.read_records(hash, seed_index)?;
+        r.truncate(epochs as usize);
+        Ok(r)
+    }
+
+    /// Every run of `cell`, missing ones included, against the epochs the cell asks for.
     pub fn cell_runs(&self, cell: &Cell) -> Vec<RunSummary> {
         cell.seeds
             .iter()
             .map(|&i| {
                 let dir = self.run_dir(&cell.hash, i);
-                let (state, manifest) = run_state_at(&dir);
+                let (state, manifest) = run_state_at(&dir, Some(cell.epochs));
                 RunSummary {
                     cell_dir: cell.hash.short(),
                     seed_index: i,
@@ -450,7 +500,8 @@ impl Store {
         external::read_source(&self.root, name)
     }
 
-    /// Every run on disk, by cell directory then seed index.
+    /// Every run on disk, by cell directory then seed index, against the epochs each was
+    /// last asked for.
     pub fn list(&self) -> Result<Vec<RunSummary>, StoreError> {
         let mut out = Vec::new();
         let mut cells = checkpoint::list_dir(&self.root)?;
@@ -470,7 +521,7 @@ impl Store {
                 .collect();
             runs.sort();
             for (seed_index, dir) in runs {
-                let (state, manifest) = run_state_at(&dir);
+                let (state, manifest) = run_state_at(&dir, None);
                 out.push(RunSummary {
                     cell_dir: cell_dir.clone(),
                     seed_index,
@@ -484,7 +535,8 @@ impl Store {
     }
 }
 
-fn run_state_at(dir: &Path) -> (RunState, Option<Manifest>) {
+/// Where the run in `dir` stands against `want` epochs (`None`: its own `epochs_goal`).
+fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
     let path = dir.join(MANIFEST_FILE);
     let m = match read_json::<Manifest>(&path) {
         Ok(Some(m)) => m,
@@ -507,11 +559,20 @@ fn run_state_at(dir: &Path) -> (RunState, Option<Manifest>) {
             );
         }
     };
-    let of = m.cell.epochs;
+    let of = want.unwrap_or(m.epochs_goal);
     let resumes_from = m.checkpoint_epoch.unwrap_or(0).min(m.epochs_done);
+    // Its records are final whatever it is doing now: a run that has `of` epochs is done for
+    // a reader that asks for `of` (a prefix of a longer or still running run).
+    if m.epochs_done >= of && of > 0 {
+        return (RunState::Done { epochs: of }, Some(m));
+    }
     let state = match &m.status {
-        RunStatus::Done => RunState::Done {
-            epochs: m.epochs_done,
+        // Done with fewer epochs than asked for: extendable from its final checkpoint.
+        RunStatus::Done => RunState::Partial {
+            epoch: m.epochs_done,
+            resumes_from,
+            of,
+            interrupted: false,
         },
         RunStatus::Failed { reason, epoch } => RunState::Failed {
             reason: reason.clone(),
@@ -528,7 +589,7 @@ fn run_state_at(dir: &Path) -> (RunState, Option<Manifest>) {
             match lock::read_lock(&path) {
                 Ok(Some(l)) if lock::liveness(&l) != lock::Liveness::Dead => RunState::Running {
                     epoch: m.epochs_done,
-                    of,
+                    of: m.epochs_goal,
                     heard_s: lock::heard_s(&path),
                     pid: l.pid,
                     host: l.host,
@@ -552,12 +613,23 @@ fn read_json<T: DeserializeOwned>(path: &Path) -> Result<Option<T>, StoreError> 
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(io(path, "read")(e)),
     };
-    serde_json::from_slice(&bytes)
-        .map(Some)
-        .map_err(|source| StoreError::Json {
-            path: path.to_path_buf(),
-            source,
-        })
+    serde_json::from_slice(&bytes).map(Some).map_err(|source| {
+        // A file of an older release says so by its version; name the command that helps.
+        match serde_json::from_slice::<serde_json::Value>(&bytes)
+            .ok()
+            .and_then(|v| migrate::old_version(&v, path))
+        {
+            Some((found, root)) => StoreError::OldFormat {
+                path: path.to_path_buf(),
+                root,
+                found,
+            },
+            None => StoreError::Json {
+                path: path.to_path_buf(),
+                source,
+            },
+        }
+    })
 }
 
 /// A session on one run, holding its lock (released on drop).
@@ -571,6 +643,11 @@ pub struct RunHandle {
     last: Option<(u32, Vec<SegmentRef>)>,
     /// Transitions covered by `last`.
     replay_total: u64,
+    /// Records on disk past the checkpoint this session resumed from (a checkpoint that
+    /// failed after its records were kept, a run extended without a final checkpoint): they
+    /// stay in `records.parquet` while the session recomputes them, and each recomputed one
+    /// must equal its kept one bit for bit.
+    kept: Vec<EpochRecord>,
 }
 
 impl RunHandle {
@@ -614,6 +691,10 @@ impl RunHandle {
     /// partial, to resume from its latest checkpoint, which recomputes the same records.
     pub fn keep_records(mut self, records: &[EpochRecord]) -> Result<(), StoreError> {
         self.check_records(records, records.len() as u32)?;
+        if records.len() <= self.kept.len() {
+            // Still recomputing epochs that are kept already: they stay as they are.
+            return self.suspend();
+        }
         records::write_records(&self.dir.join(RECORDS_FILE), records)?;
         self.manifest.status = RunStatus::Partial;
         self.manifest.epochs_done = records.len() as u32;
@@ -679,13 +760,14 @@ impl RunHandle {
                 "checkpoint epoch {epoch} is not after the latest one, {last}"
             )));
         }
-        if epoch > self.manifest.cell.epochs {
+        if epoch > self.manifest.epochs_goal {
             return Err(self.invalid(format!(
-                "checkpoint epoch {epoch} is past the cell's {} epochs",
-                self.manifest.cell.epochs
+                "checkpoint epoch {epoch} is past the {} epochs this session runs to",
+                self.manifest.epochs_goal
             )));
         }
         self.check_records(records, epoch)?;
+        self.check_against_kept(records)?;
         new_transitions
             .check(obs_dim, act_dim)
             .map_err(|p| self.invalid(p))?;
@@ -718,15 +800,48 @@ impl RunHandle {
             state,
         };
         checkpoint::write_blob(&self.dir.join(checkpoint::blob_name(epoch)), &body)?;
-        records::write_records(&self.dir.join(RECORDS_FILE), records)?;
+        self.write_records_past_kept(records)?;
         self.manifest.status = RunStatus::Running;
-        self.manifest.epochs_done = epoch;
         self.manifest.checkpoint_epoch = Some(epoch);
         self.write_manifest()?;
 
         let previous = self.last.replace((epoch, segments));
         self.replay_total = total;
         self.prune(previous.as_ref())
+    }
+
+    /// Refuses records that differ from the kept ones they recompute: the code or the machine
+    /// no longer gives the bits that were stored.
+    fn check_against_kept(&self, records: &[EpochRecord]) -> Result<(), StoreError> {
+        match records
+            .iter()
+            .zip(&self.kept)
+            .find(|(new, old)| !new.same_result(old))
+        {
+            Some((r, _)) => Err(StoreError::Corrupt {
+                path: self.dir.join(RECORDS_FILE),
+                problem: format!(
+                    "the recomputed record of epoch {} differs from the one stored: this code or \
+                     machine does not give the bits of the session that wrote it (see the \
+                     manifest's sessions); move the run away to recompute it from scratch",
+                    r.epoch
+                ),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Writes `records` unless the kept ones are longer (they stay, being the same results);
+    /// sets `epochs_done` to what `records.parquet` then holds.
+    fn write_records_past_kept(&mut self, records: &[EpochRecord]) -> Result<(), StoreError> {
+        if records.len() > self.kept.len() {
+            records::write_records(&self.dir.join(RECORDS_FILE), records)?;
+            self.kept.clear();
+            self.manifest.epochs_done = records.len() as u32;
+        } else {
+            self.manifest.epochs_done = self.kept.len() as u32;
+        }
+        Ok(())
     }
 
     /// Deletes checkpoint blobs other than the newest and `previous`, and segments neither
@@ -754,7 +869,9 @@ impl RunHandle {
 
     /// Loads the newest valid checkpoint. A corrupt, truncated or undecodable one is skipped
     /// with a warning naming its path, and the previous one is tried, down to a fresh start.
-    /// `records.parquet` and the manifest are then made to match what was loaded.
+    /// Records on disk past the loaded epoch are kept when the checkpoint's records are their
+    /// prefix (the session recomputes them and checks each against its kept one); otherwise
+    /// `records.parquet` is made to match the checkpoint. The manifest follows.
     pub fn load_latest_checkpoint<S: DeserializeOwned>(&mut self) -> Result<Resume<S>, StoreError> {
         let mut warnings = Vec::new();
         let mut found = None;
@@ -779,10 +896,43 @@ impl RunHandle {
             w.action = action.clone();
         }
         let records_path = self.dir.join(RECORDS_FILE);
+        let on_disk = match records_path.exists() {
+            true => match records::read_records(&records_path) {
+                Ok(r) => r,
+                Err(e) => {
+                    warnings.push(StoreWarning {
+                        path: records_path.clone(),
+                        problem: e.to_string(),
+                        action: "recomputing its records".into(),
+                    });
+                    Vec::new()
+                }
+            },
+            false => Vec::new(),
+        };
+        let from = found.as_ref().map_or(&[][..], |(l, _, _)| &l.records[..]);
+        let keeps = on_disk.len() > from.len()
+            && on_disk
+                .iter()
+                .zip(from)
+                .all(|(disk, ckpt)| disk.same_result(ckpt));
+        if !keeps && !on_disk.is_empty() && on_disk.len() > from.len() {
+            warnings.push(StoreWarning {
+                path: records_path.clone(),
+                problem: format!(
+                    "its first {} records differ from the checkpoint's",
+                    from.len()
+                ),
+                action: "keeping the checkpoint's and recomputing the rest".into(),
+            });
+        }
+        self.kept = if keeps { on_disk } else { Vec::new() };
         match found {
             Some((loaded, segments, total)) => {
-                records::write_records(&records_path, &loaded.records)?;
-                self.manifest.epochs_done = loaded.epoch;
+                if self.kept.is_empty() {
+                    records::write_records(&records_path, &loaded.records)?;
+                }
+                self.manifest.epochs_done = loaded.epoch.max(self.kept.len() as u32);
                 self.manifest.checkpoint_epoch = Some(loaded.epoch);
                 self.write_manifest()?;
                 self.last = Some((loaded.epoch, segments));
@@ -793,8 +943,10 @@ impl RunHandle {
                 })
             }
             None => {
-                atomic::remove(&records_path)?;
-                self.manifest.epochs_done = 0;
+                if self.kept.is_empty() {
+                    atomic::remove(&records_path)?;
+                }
+                self.manifest.epochs_done = self.kept.len() as u32;
                 self.manifest.checkpoint_epoch = None;
                 self.write_manifest()?;
                 self.last = None;
@@ -817,7 +969,10 @@ impl RunHandle {
         let body: Body<S> = checkpoint::read_blob(path).map_err(bad)?;
         let (obs_dim, act_dim) = self.dims();
         let m = &self.manifest;
-        if body.cell_hash != m.cell_hash.to_hex() || body.seed_index != m.seed_index {
+        let ours = std::iter::once(&m.cell_hash)
+            .chain(&m.former_cell_hashes)
+            .any(|h| h.to_hex() == body.cell_hash);
+        if !ours || body.seed_index != m.seed_index {
             return Err(bad(format!(
                 "belongs to cell {} seed {}, not this run",
                 &body.cell_hash[..body.cell_hash.len().min(12)],
@@ -872,8 +1027,9 @@ impl RunHandle {
         ))
     }
 
-    /// Ends the run as done: writes all its records (one per epoch of the cell), marks the
-    /// manifest done, deletes its checkpoints and replay segments, releases the lock.
+    /// Ends the run as done: writes all its records (one per epoch asked for), marks the
+    /// manifest done, deletes its checkpoints and replay segments but the one saved at the
+    /// last epoch, if any (what an extension resumes from), releases the lock.
     pub fn finish(self, records: &[EpochRecord]) -> Result<(), StoreError> {
         self.finish_with_params(records, Default::default())
     }
@@ -885,15 +1041,24 @@ impl RunHandle {
         final_params: std::collections::BTreeMap<String, String>,
     ) -> Result<(), StoreError> {
         self.manifest.final_params = final_params;
-        let epochs = self.manifest.cell.epochs;
+        let epochs = self.manifest.epochs_goal;
         self.check_records(records, epochs)?;
+        self.check_against_kept(records)?;
         records::write_records(&self.dir.join(RECORDS_FILE), records)?;
+        self.kept.clear();
         self.manifest.status = RunStatus::Done;
         self.manifest.epochs_done = epochs;
-        self.manifest.checkpoint_epoch = None;
+        if self.last.as_ref().is_none_or(|(e, _)| *e != epochs) {
+            self.last = None;
+        }
+        self.manifest.checkpoint_epoch = self.last.as_ref().map(|(e, _)| *e);
         self.write_manifest()?;
-        self.last = None;
         self.prune(None)
+    }
+
+    /// Whether the newest checkpoint of this session is at `epoch`.
+    pub fn has_checkpoint_at(&self, epoch: u32) -> bool {
+        self.last.as_ref().is_some_and(|(e, _)| *e == epoch)
     }
 
     /// Ends the session with an error at `epoch`; checkpoints are kept for a later resume.

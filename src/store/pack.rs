@@ -26,8 +26,10 @@
 //!
 //! - a run not yet there is added;
 //! - a run there whose `records.parquet` is byte-identical is left as it is;
-//! - a run there whose records differ is a [`StoreError::Conflict`] naming it, and nothing is
-//!   changed, unless [`PackOptions::replace`] is set;
+//! - a run there whose records are a prefix of the store's (the store's run was extended
+//!   since) is replaced by it and counted as extended;
+//! - a run there whose records differ otherwise is a [`StoreError::Conflict`] naming it, and
+//!   nothing is changed, unless [`PackOptions::replace`] is set;
 //! - runs in the folder that the store no longer has are kept.
 //!
 //! External sources (the imported original runs, 3.2 MB) are copied only when asked
@@ -48,9 +50,10 @@
 //! taken over when its process is gone), removed when it ends.
 //!
 //! [`unpack`] goes the other way: it copies a packed folder's runs into a store, where
-//! `grid status` counts them done and `grid run` skips them (a done run is never extended: a
-//! longer budget is another cell). Packing that store again finds the same bytes, so
-//! published results, new seeds run beside them, and a fresh pack compose.
+//! `grid status` counts them done for as many epochs as they hold. Asking for more extends
+//! them, from scratch (a packed run has no checkpoint; the recomputed epochs are checked
+//! against the unpacked records bit for bit). Packing that store again finds the same bytes
+//! or an extension, so published results, new seeds run beside them, and a fresh pack compose.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -117,6 +120,9 @@ pub struct PackEntry {
     pub added: usize,
     /// Runs replaced (`--replace`).
     pub replaced: usize,
+    /// Runs extended (the store's run longer, the folder's a prefix of it).
+    #[serde(default)]
+    pub extended: usize,
     /// Runs already there, byte-identical.
     pub unchanged: usize,
     /// Runs of the store left out because they are not done (or cannot be read).
@@ -233,6 +239,8 @@ pub struct PackReport {
     pub added: Vec<String>,
     /// Runs replaced.
     pub replaced: Vec<String>,
+    /// Runs there that the store's run extends (their records a prefix of its), replaced by it.
+    pub extended: Vec<String>,
     /// Runs already there with byte-identical records, left as they were.
     pub unchanged: Vec<String>,
     /// Runs of the source not packed (not done, or unreadable).
@@ -274,6 +282,7 @@ impl PackReport {
             into: into.to_path_buf(),
             added: Vec::new(),
             replaced: Vec::new(),
+            extended: Vec::new(),
             unchanged: Vec::new(),
             left_out,
             filtered,
@@ -360,6 +369,8 @@ struct SourceExternal {
 enum Action {
     Add,
     Replace,
+    /// The folder's run is a prefix of the store's, which extended it: replaced, no conflict.
+    Extend,
     Unchanged,
 }
 
@@ -396,12 +407,12 @@ fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, Str
         .ok_or_else(|| format!("done, but {} is missing", records_path.display()))?;
     let records =
         records::decode_records(&records_bytes, &records_path).map_err(|e| e.to_string())?;
-    if records.len() != parsed.cell.epochs as usize || parsed.epochs_done != parsed.cell.epochs {
+    if records.len() != parsed.epochs_goal as usize || parsed.epochs_done != parsed.epochs_goal {
         return Err(format!(
             "done, but {} holds {} of {} epochs",
             records_path.display(),
             records.len(),
-            parsed.cell.epochs
+            parsed.epochs_goal
         ));
     }
     let hash_short = parsed.cell_hash.short();
@@ -523,6 +534,13 @@ fn external_names(root: &Path) -> Result<Vec<String>, StoreError> {
 }
 
 /// How the records of a run differ, for a conflict message.
+/// Whether the records in `theirs_bytes` are a strict prefix of `ours`, result for result.
+fn is_prefix_of(theirs_bytes: &[u8], path: &Path, ours: &[EpochRecord]) -> bool {
+    records::decode_records(theirs_bytes, path).is_ok_and(|theirs| {
+        theirs.len() < ours.len() && theirs.iter().zip(ours).all(|(a, b)| a.same_result(b))
+    })
+}
+
 fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) -> String {
     let Ok(theirs) = records::decode_records(theirs_bytes, path) else {
         return "the records there cannot be read".into();
@@ -717,6 +735,34 @@ fn new_marker(census: &Census, history: Vec<PackEntry>) -> PackedMarker {
     }
 }
 
+/// Rewrites the marker of the packed folder `root` after `wsrl store migrate` renamed its
+/// cells: the counts of what is now on disk, and an entry in its history saying so.
+pub(crate) fn remark_after_migration(root: &Path, moved: usize) -> Result<(), StoreError> {
+    let path = root.join(PACKED_FILE);
+    let Some(marker) = super::read_json::<PackedMarker>(&path)? else {
+        return Ok(());
+    };
+    let store = Store::open(root)?;
+    let mut c = census(&store)?;
+    c.total_bytes = c
+        .total_bytes
+        .saturating_sub(fs::metadata(&path).map_or(0, |m| m.len()));
+    let mut history = marker.history;
+    history.push(PackEntry {
+        packed: now_rfc3339(),
+        from: "wsrl store migrate: cells renamed to identities without their epochs".into(),
+        code: CodeVersion::current(),
+        only: Vec::new(),
+        added: 0,
+        replaced: 0,
+        extended: 0,
+        unchanged: moved,
+        left_out: 0,
+        external: Vec::new(),
+    });
+    atomic::write_json(&path, &new_marker(&c, history))
+}
+
 fn conflict_error(into: &Path, conflicts: &[String], what: &str) -> StoreError {
     let shown: Vec<&str> = conflicts.iter().take(20).map(String::as_str).collect();
     let more = conflicts.len().saturating_sub(shown.len());
@@ -815,6 +861,7 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
             let path = run_dir.join(RECORDS_FILE);
             match read_bytes(&path)? {
                 Some(b) if b == r.records_bytes => Action::Unchanged,
+                Some(b) if is_prefix_of(&b, &path, &r.records) => Action::Extend,
                 Some(b) => {
                     conflicts.push(format!(
                         "{}: {}",
@@ -901,6 +948,7 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
         )?;
         match action {
             Action::Add => report.added.push(r.name.clone()),
+            Action::Extend => report.extended.push(r.name.clone()),
             _ => report.replaced.push(r.name.clone()),
         }
     }
@@ -924,6 +972,7 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
     c.total_bytes = c.total_bytes.saturating_sub(marker_bytes(into));
     let changed = !report.added.is_empty()
         || !report.replaced.is_empty()
+        || !report.extended.is_empty()
         || !report.external_written.is_empty();
     let stale = marker.as_ref().is_none_or(|m| {
         (m.cells, m.runs, &m.external, m.bytes) != (c.cells, c.runs, &c.external, c.total_bytes)
@@ -938,6 +987,7 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
                 only: opts.only.iter().map(ToString::to_string).collect(),
                 added: report.added.len(),
                 replaced: report.replaced.len(),
+                extended: report.extended.len(),
                 unchanged: report.unchanged.len(),
                 left_out: report.left_out.len(),
                 external: report.external_written.clone(),
@@ -986,7 +1036,7 @@ pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
         let action = if !run_dir.join(MANIFEST_FILE).exists() {
             Action::Add
         } else {
-            let state = super::run_state_at(&run_dir).0;
+            let state = super::run_state_at(&run_dir, Some(r.records.len() as u32)).0;
             match (&state, read_bytes(&path)?) {
                 (RunState::Done { .. }, Some(b)) if b == r.records_bytes => Action::Unchanged,
                 (RunState::Done { .. }, Some(b)) => {

@@ -227,24 +227,10 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
     Ok(out)
 }
 
-/// Equality that treats NaN as equal to NaN (bit for bit), field by field.
+/// Equality that treats NaN as equal to NaN (bit for bit), field by field, wall time included.
 #[cfg(test)]
 pub(crate) fn same_record(a: &EpochRecord, b: &EpochRecord) -> bool {
-    let f = |x: f64, y: f64| x.to_bits() == y.to_bits();
-    let fv = |x: &[f64], y: &[f64]| x.len() == y.len() && x.iter().zip(y).all(|(a, b)| f(*a, *b));
-    a.epoch == b.epoch
-        && a.step == b.step
-        && f(a.eval_return, b.eval_return)
-        && fv(&a.eval_returns, &b.eval_returns)
-        && a.eval_lengths == b.eval_lengths
-        && f(a.rollout_return, b.rollout_return)
-        && a.rollout_episodes == b.rollout_episodes
-        && f(a.actor_loss, b.actor_loss)
-        && f(a.critic_loss, b.critic_loss)
-        && f(a.q_mean, b.q_mean)
-        && f(a.param_noise_sigma, b.param_noise_sigma)
-        && f(a.param_noise_distance, b.param_noise_distance)
-        && f(a.wall_s, b.wall_s)
+    a.same_result(b) && a.wall_s.to_bits() == b.wall_s.to_bits()
 }
 
 /// Sample records for tests: NaN where the trainer writes it, odd values elsewhere.

@@ -54,7 +54,7 @@ const ACT: usize = 6;
 
 /// Saves checkpoints after epochs 1..=n, 10 new transitions each.
 fn run_epochs(h: &mut RunHandle, from: u32, to: u32) {
-    let all = sample_records(6);
+    let all = sample_records(to.max(6));
     for e in from..=to {
         let chunk = transitions(u64::from(e - 1) * 10, 10, OBS, ACT);
         h.save_checkpoint(e, &state(e), chunk.as_chunk(), &all[..e as usize])
@@ -80,7 +80,7 @@ fn checkpoint_round_trip_with_ring_window_and_pruning() {
     let d = tempfile::tempdir().unwrap();
     let store = Store::open(d.path().join("runs")).unwrap();
     let c = cell();
-    let mut h = store.begin_run(&c, 3, "3.17.0").unwrap();
+    let mut h = store.begin_run(&c, 3, 6, "3.17.0").unwrap();
     let dir = h.dir().to_path_buf();
     assert_eq!(dir, store.run_dir(&c.hash(), 3));
     assert_eq!(h.seed(), 72314 + 347 * 3);
@@ -104,7 +104,7 @@ fn checkpoint_round_trip_with_ring_window_and_pruning() {
     assert_eq!(h.manifest().epochs_done, 4);
     drop(h);
 
-    let mut h = store.begin_run(&c, 3, "3.17.0").unwrap();
+    let mut h = store.begin_run(&c, 3, 6, "3.17.0").unwrap();
     assert_eq!(h.manifest().sessions.len(), 2);
     let r = h.load_latest_checkpoint::<State>().unwrap();
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
@@ -129,13 +129,32 @@ fn checkpoint_round_trip_with_ring_window_and_pruning() {
     assert!(bits_equal(&l.replay.obs1, &expect.obs1));
     assert_eq!(l.replay.terminals, expect.terminals);
 
-    // Continue where it stopped, finish: checkpoints and segments go, records stay.
+    // Continue where it stopped, finish: checkpoints and segments go but the last one and
+    // what it needs (what an extension resumes from), records stay.
     run_epochs(&mut h, 5, 5);
     assert!(!names(&dir).contains(&"replay-0-10.seg".to_string()));
     assert!(!names(&dir).contains(&"checkpoint-3.bin".to_string()));
     run_epochs(&mut h, 6, 6);
     h.finish(&sample_records(6)).unwrap();
-    assert_eq!(names(&dir), ["manifest.json", "records.parquet"]);
+    assert_eq!(
+        names(&dir),
+        [
+            "checkpoint-6.bin",
+            "manifest.json",
+            "records.parquet",
+            "replay-30-40.seg",
+            "replay-40-50.seg",
+            "replay-50-60.seg",
+        ]
+    );
+    assert_eq!(
+        store
+            .read_manifest(&c.hash(), 3)
+            .unwrap()
+            .unwrap()
+            .checkpoint_epoch,
+        Some(6)
+    );
     let back = store.read_records(&c.hash(), 3).unwrap();
     assert_eq!(back.len(), 6);
     assert!(
@@ -143,11 +162,133 @@ fn checkpoint_round_trip_with_ring_window_and_pruning() {
             .zip(&sample_records(6))
             .all(|(a, b)| same_record(a, b))
     );
-    assert_eq!(store.run_state(&c.hash(), 3), RunState::Done { epochs: 6 });
-    match store.begin_run(&c, 3, "3.17.0") {
+    assert_eq!(
+        store.run_state(&c.hash(), 3, 6),
+        RunState::Done { epochs: 6 }
+    );
+    match store.begin_run(&c, 3, 6, "3.17.0") {
         Err(StoreError::AlreadyDone { epochs: 6, .. }) => {}
         other => panic!("{other:?}"),
     }
+    // Fewer epochs: the prefix, done.
+    assert_eq!(
+        store.run_state(&c.hash(), 3, 4),
+        RunState::Done { epochs: 4 }
+    );
+    assert_eq!(store.read_records_upto(&c.hash(), 3, 4).unwrap().len(), 4);
+    assert!(matches!(
+        store.begin_run(&c, 3, 4, "x"),
+        Err(StoreError::AlreadyDone { .. })
+    ));
+}
+
+#[test]
+fn a_done_run_extends_from_its_final_checkpoint() {
+    let d = tempfile::tempdir().unwrap();
+    let store = Store::open(d.path().join("runs")).unwrap();
+    let c = cell();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
+    run_epochs(&mut h, 1, 6);
+    h.finish(&sample_records(6)).unwrap();
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 8),
+        RunState::Partial {
+            epoch: 6,
+            resumes_from: 6,
+            of: 8,
+            interrupted: false
+        }
+    );
+
+    let mut h = store.begin_run(&c, 0, 8, "x").unwrap();
+    assert_eq!(h.manifest().epochs_goal, 8);
+    let l = h
+        .load_latest_checkpoint::<State>()
+        .unwrap()
+        .checkpoint
+        .unwrap();
+    assert_eq!(l.epoch, 6);
+    assert_eq!((l.replay.first, l.replay.total), (35, 60));
+    run_epochs(&mut h, 7, 8);
+    h.finish(&sample_records(8)).unwrap();
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 8),
+        RunState::Done { epochs: 8 }
+    );
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 6),
+        RunState::Done { epochs: 6 }
+    );
+    let m = store.read_manifest(&c.hash(), 0).unwrap().unwrap();
+    assert_eq!(
+        (m.epochs_done, m.checkpoint_epoch, m.sessions.len()),
+        (8, Some(8), 2)
+    );
+}
+
+#[test]
+fn an_extension_without_a_checkpoint_keeps_the_records_and_checks_their_recomputation() {
+    let d = tempfile::tempdir().unwrap();
+    let store = Store::open(d.path().join("runs")).unwrap();
+    let c = cell();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
+    run_epochs(&mut h, 1, 5);
+    h.finish(&sample_records(6)).unwrap(); // no checkpoint at 6: none kept
+    let dir = store.run_dir(&c.hash(), 0);
+    assert_eq!(names(&dir), ["manifest.json", "records.parquet"]);
+
+    // Extending recomputes from the start; the 6 stored records stay while it does.
+    let mut h = store.begin_run(&c, 0, 8, "x").unwrap();
+    assert!(
+        h.load_latest_checkpoint::<State>()
+            .unwrap()
+            .checkpoint
+            .is_none()
+    );
+    assert_eq!(store.read_records(&c.hash(), 0).unwrap().len(), 6);
+    run_epochs(&mut h, 1, 3);
+    drop(h); // killed at epoch 3: the 6 records are still there, and done for 6
+    assert_eq!(store.read_records(&c.hash(), 0).unwrap().len(), 6);
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 6),
+        RunState::Done { epochs: 6 }
+    );
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 8),
+        RunState::Partial {
+            epoch: 6,
+            resumes_from: 3,
+            of: 8,
+            interrupted: true
+        }
+    );
+
+    // A recomputed record that differs from the stored one is refused.
+    let mut h = store.begin_run(&c, 0, 8, "x").unwrap();
+    let l = h
+        .load_latest_checkpoint::<State>()
+        .unwrap()
+        .checkpoint
+        .unwrap();
+    assert_eq!(l.epoch, 3);
+    let mut other = sample_records(8);
+    other[3].eval_return += 1.0;
+    let chunk = transitions(30, 10, OBS, ACT);
+    match h.save_checkpoint(4, &state(4), chunk.as_chunk(), &other[..4]) {
+        Err(StoreError::Corrupt { problem, .. }) => {
+            assert!(problem.contains("epoch 4 differs"), "{problem}")
+        }
+        r => panic!("{r:?}"),
+    }
+    drop(h);
+    let mut h = store.begin_run(&c, 0, 8, "x").unwrap();
+    h.load_latest_checkpoint::<State>().unwrap();
+    run_epochs(&mut h, 4, 8);
+    h.finish(&sample_records(8)).unwrap();
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 8),
+        RunState::Done { epochs: 8 }
+    );
 }
 
 fn corrupt_and_load(
@@ -156,12 +297,12 @@ fn corrupt_and_load(
     let d = tempfile::tempdir().unwrap().keep();
     let store = Store::open(d.join("runs")).unwrap();
     let c = cell();
-    let mut h = store.begin_run(&c, 0, "3.17.0").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "3.17.0").unwrap();
     run_epochs(&mut h, 1, 3);
     let dir = h.dir().to_path_buf();
     drop(h);
     damage(&dir);
-    let mut h = store.begin_run(&c, 0, "3.17.0").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "3.17.0").unwrap();
     let r = h.load_latest_checkpoint::<State>().unwrap();
     (r, dir, store, c)
 }
@@ -195,16 +336,11 @@ fn assert_fell_back_to_2(
         &l.replay.obs1,
         &transitions(0, 20, OBS, ACT).obs1
     ));
-    // records.parquet and the manifest now match the checkpoint used.
-    assert_eq!(store.read_records(&c.hash(), 0).unwrap().len(), 2);
-    assert_eq!(
-        store
-            .read_manifest(&c.hash(), 0)
-            .unwrap()
-            .unwrap()
-            .epochs_done,
-        2
-    );
+    // Epoch 3's record stays (the session recomputes it, checked against it); the manifest
+    // resumes from the checkpoint used.
+    assert_eq!(store.read_records(&c.hash(), 0).unwrap().len(), 3);
+    let m = store.read_manifest(&c.hash(), 0).unwrap().unwrap();
+    assert_eq!((m.epochs_done, m.checkpoint_epoch), (3, Some(2)));
 }
 
 #[test]
@@ -280,15 +416,10 @@ fn all_checkpoints_bad_means_a_fresh_start_with_every_path_reported() {
         [dir.join("checkpoint-3.bin"), dir.join("checkpoint-2.bin")]
     );
     assert!(r.warnings.iter().all(|w| w.action.contains("afresh")));
-    assert!(store.read_records(&c.hash(), 0).unwrap().is_empty());
-    assert_eq!(
-        store
-            .read_manifest(&c.hash(), 0)
-            .unwrap()
-            .unwrap()
-            .checkpoint_epoch,
-        None
-    );
+    // The records stay, to be checked as the fresh session recomputes them.
+    assert_eq!(store.read_records(&c.hash(), 0).unwrap().len(), 3);
+    let m = store.read_manifest(&c.hash(), 0).unwrap().unwrap();
+    assert_eq!((m.epochs_done, m.checkpoint_epoch), (3, None));
 }
 
 #[test]
@@ -296,10 +427,10 @@ fn a_checkpoint_of_another_state_type_is_not_used() {
     let d = tempfile::tempdir().unwrap();
     let store = Store::open(d.path()).unwrap();
     let c = cell();
-    let mut h = store.begin_run(&c, 0, "x").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
     run_epochs(&mut h, 1, 1);
     drop(h);
-    let mut h = store.begin_run(&c, 0, "x").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
     let r = h.load_latest_checkpoint::<OtherState>().unwrap();
     assert!(r.checkpoint.is_none());
     assert!(
@@ -319,12 +450,12 @@ fn a_resumed_run_after_fallback_overwrites_the_bad_checkpoint() {
     // The handle of corrupt_and_load is gone; a new session resumes from 2 and saves 3.
     let store = Store::open(dir.parent().unwrap().parent().unwrap()).unwrap();
     let c = cell();
-    let mut h = store.begin_run(&c, 0, "x").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
     let r = h.load_latest_checkpoint::<State>().unwrap();
     assert_eq!(r.checkpoint.unwrap().epoch, 2);
     run_epochs(&mut h, 3, 3);
     drop(h);
-    let mut h = store.begin_run(&c, 0, "x").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
     let r = h.load_latest_checkpoint::<State>().unwrap();
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
     assert_eq!(r.checkpoint.unwrap().replay.total, 30);
@@ -334,7 +465,7 @@ fn a_resumed_run_after_fallback_overwrites_the_bad_checkpoint() {
 fn inconsistent_calls_are_refused() {
     let d = tempfile::tempdir().unwrap();
     let store = Store::open(d.path()).unwrap();
-    let mut h = store.begin_run(&cell(), 1, "x").unwrap();
+    let mut h = store.begin_run(&cell(), 1, 6, "x").unwrap();
     let recs = sample_records(2);
     let e = h
         .save_checkpoint(2, &state(2), ReplayChunk::EMPTY, &recs[..1])
@@ -362,8 +493,8 @@ fn inconsistent_calls_are_refused() {
 fn a_second_session_on_a_running_run_is_refused() {
     let d = tempfile::tempdir().unwrap();
     let store = Store::open(d.path()).unwrap();
-    let _h = store.begin_run(&cell(), 0, "x").unwrap();
-    match store.begin_run(&cell(), 0, "x") {
+    let _h = store.begin_run(&cell(), 0, 6, "x").unwrap();
+    match store.begin_run(&cell(), 0, 6, "x") {
         Err(StoreError::Locked { pid, .. }) => assert_eq!(pid, std::process::id()),
         other => panic!("{other:?}"),
     }
@@ -374,7 +505,7 @@ fn cell_file_and_manifest_describe_the_run() {
     let d = tempfile::tempdir().unwrap();
     let store = Store::open(d.path()).unwrap();
     let c = cell();
-    let h = store.begin_run(&c, 2, "3.17.0").unwrap();
+    let h = store.begin_run(&c, 2, 6, "3.17.0").unwrap();
     let cf = store.read_cell(&c.hash()).unwrap().unwrap();
     assert_eq!(
         cf,
@@ -412,7 +543,7 @@ fn a_hash_prefix_collision_is_refused() {
     })
     .unwrap();
     fs::write(dir.join(CELL_FILE), json).unwrap();
-    let e = store.begin_run(&c, 0, "x").unwrap_err();
+    let e = store.begin_run(&c, 0, 6, "x").unwrap_err();
     assert!(matches!(e, StoreError::CellMismatch { .. }), "{e}");
 }
 
@@ -424,23 +555,23 @@ fn listing_reports_every_state() {
     let c = cell();
     let all = sample_records(6);
 
-    let mut h = store.begin_run(&c, 0, "x").unwrap();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
     run_epochs(&mut h, 1, 6);
     h.finish(&all).unwrap();
 
-    let mut h = store.begin_run(&c, 1, "x").unwrap();
+    let mut h = store.begin_run(&c, 1, 6, "x").unwrap();
     run_epochs(&mut h, 1, 2);
     h.suspend().unwrap();
 
-    let mut h = store.begin_run(&c, 2, "x").unwrap();
+    let mut h = store.begin_run(&c, 2, 6, "x").unwrap();
     run_epochs(&mut h, 1, 1);
     h.fail("critic loss is NaN", 2).unwrap();
 
-    let mut h = store.begin_run(&c, 3, "x").unwrap();
+    let mut h = store.begin_run(&c, 3, 6, "x").unwrap();
     run_epochs(&mut h, 1, 3);
     drop(h); // killed: manifest still says running, the lock is gone
 
-    let live = store.begin_run(&c, 4, "x").unwrap();
+    let live = store.begin_run(&c, 4, 6, "x").unwrap();
 
     fs::create_dir_all(store.run_dir(&c.hash(), 5)).unwrap();
     fs::write(
@@ -478,6 +609,7 @@ fn listing_reports_every_state() {
         hash: c.hash(),
         spec: c.clone(),
         seeds: vec![0, 7],
+        epochs: 6,
     };
     let runs = store.cell_runs(&cell);
     assert_eq!(runs[0].state, RunState::Done { epochs: 6 });
@@ -519,7 +651,7 @@ fn a_cell_written_before_any_run_is_found_by_its_hash_prefix() {
     ));
     assert!(store.find_cell("0123456789ab").is_err(), "absent");
     // Nothing ran: the run is still missing, and the listing holds no run.
-    assert_eq!(store.run_state(&hash, 0), RunState::Missing);
+    assert_eq!(store.run_state(&hash, 0, 6), RunState::Missing);
     assert!(store.list().unwrap().is_empty());
     assert_eq!(store.read_lock(&hash, 0).unwrap(), None);
 }

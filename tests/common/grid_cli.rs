@@ -53,10 +53,13 @@ pub fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, S
     for cell in &exp.cells {
         for &seed in &cell.seeds {
             assert!(
-                matches!(store.run_state(&cell.hash, seed), RunState::Done { .. }),
+                matches!(
+                    store.run_state(&cell.hash, seed, cell.epochs),
+                    RunState::Done { .. }
+                ),
                 "{} seed {seed}: {}",
                 cell.spec.arch,
-                store.run_state(&cell.hash, seed)
+                store.run_state(&cell.hash, seed, cell.epochs)
             );
             let mut recs = store.read_records(&cell.hash, seed).expect("records");
             for r in &mut recs {

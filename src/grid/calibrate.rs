@@ -1,0 +1,93 @@
+//! Rates measured on the machine at hand for cells the store has no runs of, so that an
+//! estimate holds here and not only on the reference machine (whose fixed table was off by 2x
+//! for Ant on a slower host). One epoch of the cell's real schedule (rollouts, gradient steps,
+//! noise adaptation, evaluation) is timed per robot and architecture; the rates are cached
+//! per host, CPU and build in `$XDG_CACHE_HOME/wsrl/rates.json` (else `~/.cache/wsrl/`), so a
+//! machine pays the seconds once.
+//!
+//! An epoch-1 rate is a lower bound of the cost of later epochs where evaluation episodes get
+//! longer as the robot learns to stay up (Walker2d, Humanoid); the store's own measured rates
+//! replace it once runs exist.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use crate::arch::Arch;
+use crate::ddpg::{DdpgConfig, RunSetup, Trainer};
+use crate::env::{Physics, Robot};
+use crate::store::{CodeVersion, HostInfo};
+
+/// The cache file, if a cache directory can be named.
+fn cache_path() -> Option<PathBuf> {
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+    Some(base.join("wsrl").join("rates.json"))
+}
+
+/// What a cached rate holds for: this host, CPU and build, and the cell's cost-bearing fields.
+fn key(robot: Robot, arch: Arch, cfg: &DdpgConfig) -> String {
+    let h = HostInfo::current();
+    format!(
+        "{}|{}|{}|{}|{}|train_steps={}|eval_episodes={}",
+        h.hostname,
+        h.cpu_model.unwrap_or_default(),
+        CodeVersion::current().build_commit,
+        robot.id(),
+        arch.id(),
+        cfg.train_steps,
+        cfg.eval_episodes
+    )
+}
+
+fn read_cache() -> BTreeMap<String, f64> {
+    cache_path()
+        .and_then(|p| std::fs::read(p).ok())
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default()
+}
+
+fn write_cache(rates: &BTreeMap<String, f64>) {
+    let Some(path) = cache_path() else { return };
+    let Some(dir) = path.parent() else { return };
+    // A cache: failing to write it only costs the next estimate its seconds again.
+    let tmp = path.with_extension(format!("{}.tmp", std::process::id()));
+    let ok = std::fs::create_dir_all(dir).is_ok()
+        && serde_json::to_vec_pretty(rates)
+            .ok()
+            .is_some_and(|b| std::fs::write(&tmp, b).is_ok());
+    if !ok || std::fs::rename(&tmp, &path).is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+}
+
+/// The cached rate (env steps per second, evaluation included) of `robot` x `arch` at `cfg`.
+pub fn cached(robot: Robot, arch: Arch, cfg: &DdpgConfig) -> Option<f64> {
+    read_cache().get(&key(robot, arch, cfg)).copied()
+}
+
+/// Times one epoch of `robot` x `arch` at `cfg` on this thread and caches the rate; returns
+/// env steps per second, evaluation included.
+pub fn measure(
+    robot: Robot,
+    arch: Arch,
+    cfg: &DdpgConfig,
+    physics: Physics,
+) -> Result<f64, String> {
+    let mut t = Trainer::new(RunSetup {
+        robot,
+        arch,
+        cfg: cfg.clone(),
+        seed: 0,
+        physics,
+    })
+    .map_err(|e| e.to_string())?;
+    let start = Instant::now();
+    t.run_epoch().map_err(|e| e.to_string())?;
+    let rate = cfg.steps_per_epoch() as f64 / start.elapsed().as_secs_f64().max(1e-6);
+    let mut all = read_cache();
+    all.insert(key(robot, arch, cfg), rate);
+    write_cache(&all);
+    Ok(rate)
+}
