@@ -21,25 +21,42 @@ setup:
 setup-venv: setup
     @python3 scripts/setup.py --venv
 
-# Build the release binary.
+# Build the release binary (cargo shows its progress; a first build on 2 cores takes minutes, see the README's timing table).
 build: setup
-    cargo build --release --quiet
+    cargo build --release
 
-# Run the smoke grid and write its HTML report to reports/smoke/, the original runs' same epochs beside ours.
-demo: build
+# The demo: setup, build, a 50-epoch grid (HalfCheetah, Walker2d; baseline vs commander2-controller2; 2 seeds) and its HTML report beside the original runs, in reports/demo/.
+demo:
+    @echo "== demo 1/4: setup (MuJoCo 3.17.0 and the 2018 gym robot models from PyPI into .deps/; once)"
+    @python3 scripts/setup.py
+    @echo "== demo 2/4: build the release binary (cold: see the README's timing table; then seconds)"
+    cargo build --release --timings
+    @echo "where the build went: {{CARGO_TARGET_DIR}}/cargo-timings/cargo-timing.html"
+    @echo "== demo 3/4: train 8 runs x 50 epochs on every core (the estimate first, then a line or bar per run)"
+    {{bin}} grid run experiments/demo.toml
+    @echo "== demo 4/4: the report, with the original runs' same 50 epochs"
+    {{bin}} report experiments/demo.toml --out reports/demo --compare original
+    @echo "report: {{root}}/reports/demo/index.html"
+
+# The smoke grid (every figure-3 cell, 2 epochs, 2 seeds: does each run end to end) and its report in reports/smoke/.
+smoke: build
     {{bin}} grid run experiments/smoke.toml
     {{bin}} report experiments/smoke.toml --out reports/smoke --compare original
     @echo "report: {{root}}/reports/smoke/index.html"
 
-# Screenshot a report page in headless Chromium (default: the smoke report) to DIR/shot.png.
-report-shot DIR="reports/smoke":
-    test -f {{DIR}}/index.html || {{bin}} report experiments/smoke.toml --out {{DIR}}
+# Screenshot a report page in headless Chromium (default: the demo report) to DIR/shot.png.
+report-shot DIR="reports/demo":
+    test -f {{DIR}}/index.html || {{bin}} report experiments/demo.toml --out {{DIR}} --compare original
     chromium --headless --no-sandbox --disable-gpu --disable-background-networking --disable-component-update --disable-sync --no-first-run --user-data-dir="$(mktemp -d)" --screenshot={{DIR}}/shot.png --window-size=1400,4000 "file://$(realpath {{DIR}})/index.html" 2>/dev/null
     @echo "screenshot: {{DIR}}/shot.png"
 
 # The whole default test suite (unit, integration, parity, golden snapshots), built in the release profile so that it reuses `just build`'s (and `just demo`'s) compiled dependencies.
 test: setup-venv
+    @echo "== test 1/3: build the tests (release profile: reuses the demo's and build's compiled dependencies)"
+    cargo test --release --no-run
+    @echo "== test 2/3: the suite (unit, integration, parity against gymnasium, golden snapshots; several minutes)"
     cargo test --release --quiet --no-fail-fast 2>&1
+    @echo "== test 3/3: Slurm, against a real one-node Slurm on this machine"
     just test-slurm
 
 # The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale), against the shipped original runs.

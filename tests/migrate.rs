@@ -168,7 +168,8 @@ fn a_migrated_store_holds_the_same_records_merges_budgets_and_resumes_old_checkp
             epoch: 1,
             resumes_from: 1,
             of: 3,
-            interrupted: true
+            interrupted: true,
+            extends: false
         }
     );
     let m = s.read_manifest(&hash, 2).unwrap().unwrap();

@@ -306,13 +306,18 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
             epoch,
             of,
             interrupted,
+            extends,
             ..
         } => (
             RunStatusKind::Partial,
-            format!(
-                "stopped at epoch {epoch} of {of}{}",
-                if *interrupted { " (interrupted)" } else { "" }
-            ),
+            if *extends {
+                format!("run to epoch {epoch} of the {of} asked for (`wsrl grid run` extends it)")
+            } else {
+                format!(
+                    "stopped at epoch {epoch} of {of}{}",
+                    if *interrupted { " (interrupted)" } else { "" }
+                )
+            },
         ),
         RunState::Done { .. } => (RunStatusKind::Done, String::new()),
         RunState::Failed { reason, epoch } => (

@@ -262,7 +262,8 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 })
                 .sum();
             let visible = !args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr());
-            let progress = GridProgress::new(total, done, visible);
+            let todo = plan.todo().count();
+            let progress = GridProgress::with_log(total, done, visible, !args.quiet, todo);
             let opts = RunOptions {
                 checkpoint_every: args.checkpoint_every,
                 final_checkpoint: !args.no_final_checkpoint,

@@ -311,6 +311,14 @@ pub fn run_plan(
             &warn,
         );
         line.finish();
+        let how = match &outcome {
+            Ok(RunOutcome::Done { .. }) => "done".to_string(),
+            Ok(RunOutcome::Cached) => "already done".to_string(),
+            Ok(RunOutcome::Interrupted { epoch }) => format!("interrupted at epoch {epoch}"),
+            Ok(RunOutcome::Failed { epoch, .. }) => format!("failed at epoch {epoch}"),
+            Err(_) => "not run (see below)".to_string(),
+        };
+        progress.run_ended(&label, &how);
         let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
         match outcome {
             Ok(RunOutcome::Done { .. }) => s.completed += 1,

@@ -1,4 +1,6 @@
-//! Progress display: an overall bar with ETA (in env steps) and one line per active run.
+//! Progress display: an overall bar with ETA (in env steps) and one line per active run on a
+//! terminal; elsewhere (a log, a pipe, CI) one line per run that ends, with the same ETA, so a
+//! long grid is never silent.
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -7,6 +9,9 @@ pub struct GridProgress {
     multi: MultiProgress,
     overall: ProgressBar,
     visible: bool,
+    log: bool,
+    ended: std::sync::atomic::AtomicUsize,
+    runs: usize,
 }
 
 /// The line of one active run.
@@ -18,6 +23,18 @@ pub struct RunLine {
 impl GridProgress {
     /// An overall bar over `total_steps` env steps, of which `done_steps` are already done.
     pub fn new(total_steps: u64, done_steps: u64, visible: bool) -> Self {
+        Self::with_log(total_steps, done_steps, visible, false, 0)
+    }
+
+    /// [`GridProgress::new`]; with `log` (and no bars visible), a line on stderr as each of
+    /// the `runs` to do ends.
+    pub fn with_log(
+        total_steps: u64,
+        done_steps: u64,
+        visible: bool,
+        log: bool,
+        runs: usize,
+    ) -> Self {
         let target = if visible {
             ProgressDrawTarget::stderr()
         } else {
@@ -33,10 +50,15 @@ impl GridProgress {
         );
         overall.set_prefix("grid");
         overall.set_position(done_steps);
+        // The steps done before this grid are not its speed.
+        overall.reset_eta();
         GridProgress {
             multi,
             overall,
             visible,
+            log: log && !visible,
+            ended: Default::default(),
+            runs,
         }
     }
 
@@ -68,6 +90,29 @@ impl GridProgress {
         if !self.visible || self.multi.println(line).is_err() {
             eprintln!("{line}");
         }
+    }
+
+    /// Says that run `label` ended (`how`: done, failed, ...), with the grid's progress.
+    pub fn run_ended(&self, label: &str, how: &str) {
+        let n = self
+            .ended
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            + 1;
+        if !self.log {
+            return;
+        }
+        let len = self.overall.length().unwrap_or(0).max(1);
+        let pct = 100 * self.overall.position() / len;
+        let eta = self.overall.eta().as_secs();
+        eprintln!(
+            "grid: [{n}/{}] {label}: {how}; {pct}% of the env steps done, about {} left",
+            self.runs,
+            if eta >= 120 {
+                format!("{} min", eta.div_ceil(60))
+            } else {
+                format!("{eta} s")
+            }
+        );
     }
 
     /// Removes the bars.

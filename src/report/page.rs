@@ -155,6 +155,15 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
             String::new()
         }
     );
+    // What each experiment is for and what it can show, as its spec says (`description`).
+    for e in p.experiments.iter().filter(|e| !e.description.is_empty()) {
+        let _ = write!(
+            h,
+            "<p class=\"about\"><b>{}</b>: {}</p>",
+            esc(&e.name),
+            esc(&e.description)
+        );
+    }
     h.push_str(if compare {
         "<nav><ul><li><a href=\"#verdict\">Verdict</a></li><li><a href=\"#claims\">Claims</a></li><li><a href=\"#trace\">Where they part</a></li>"
     } else {

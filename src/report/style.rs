@@ -41,6 +41,7 @@ h3 { font-size: 1.08em; margin: 1.4em 0 .4em; }
 p, li { max-width: 980px; }
 .muted { color: var(--muted); }
 .note { background: #fff8e1; border-left: 4px solid #f0b400; padding: .5em .8em; margin: .6em 0; max-width: 980px; }
+.about { background: #eef4fb; border-left: 4px solid #3b78c2; padding: .5em .8em; margin: .6em 0; max-width: 980px; }
 nav ul { display: flex; flex-wrap: wrap; gap: .4em 1.4em; list-style: none; padding: 0; }
 nav a, a { color: #0b5cad; text-decoration: none; }
 figure { margin: 1em 0 1.6em; break-inside: avoid; page-break-inside: avoid; }

@@ -93,6 +93,9 @@ pub enum RunState {
         of: u32,
         /// The manifest says running but no live process holds the lock (it died).
         interrupted: bool,
+        /// Its last session finished what it was asked for, fewer epochs than asked now: a
+        /// run to extend.
+        extends: bool,
     },
     /// All epochs done.
     Done {
@@ -138,7 +141,22 @@ impl fmt::Display for RunState {
                 epoch,
                 resumes_from,
                 of,
+                extends: true,
+                ..
+            } => {
+                write!(f, "done to epoch {epoch}; extends to {of} ")?;
+                if *resumes_from > 0 {
+                    write!(f, "from its checkpoint at epoch {resumes_from}")
+                } else {
+                    f.write_str("by recomputing it from its start (no checkpoint kept)")
+                }
+            }
+            RunState::Partial {
+                epoch,
+                resumes_from,
+                of,
                 interrupted,
+                ..
             } => {
                 write!(f, "partial at epoch {epoch} of {of}")?;
                 if resumes_from < epoch {
@@ -573,6 +591,7 @@ fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
             resumes_from,
             of,
             interrupted: false,
+            extends: true,
         },
         RunStatus::Failed { reason, epoch } => RunState::Failed {
             reason: reason.clone(),
@@ -583,6 +602,7 @@ fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
             resumes_from,
             of,
             interrupted: false,
+            extends: false,
         },
         RunStatus::Running => {
             let path = dir.join(lock::LOCK_FILE);
@@ -600,6 +620,7 @@ fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
                     resumes_from,
                     of,
                     interrupted: true,
+                    extends: false,
                 },
             }
         }

@@ -196,10 +196,15 @@ fn a_done_run_extends_from_its_final_checkpoint() {
             epoch: 6,
             resumes_from: 6,
             of: 8,
-            interrupted: false
+            interrupted: false,
+            extends: true
         }
     );
 
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 8).to_string(),
+        "done to epoch 6; extends to 8 from its checkpoint at epoch 6"
+    );
     let mut h = store.begin_run(&c, 0, 8, "x").unwrap();
     assert_eq!(h.manifest().epochs_goal, 8);
     let l = h
@@ -259,7 +264,8 @@ fn an_extension_without_a_checkpoint_keeps_the_records_and_checks_their_recomput
             epoch: 6,
             resumes_from: 3,
             of: 8,
-            interrupted: true
+            interrupted: true,
+            extends: false
         }
     );
 
