@@ -469,5 +469,8 @@ fn hash_prints_one_line_per_cell_and_show_json_agrees() {
     let text = String::from_utf8(out.stdout).expect("utf-8");
     assert!(text.contains("16 cells, 160 runs"), "{text}");
     assert!(text.contains("param_noise.initial_sigma = 0.2"), "{text}");
-    assert!(text.contains("epochs   3000 (3000000 env steps)"), "{text}");
+    assert!(
+        text.contains("epochs   3000 (3000000 env steps; not part of the hash)"),
+        "{text}"
+    );
 }
