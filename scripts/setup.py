@@ -33,7 +33,9 @@ VENV_STAMP = DEPS / f".stamp-venv-mujoco{MUJOCO}-gymnasium{GYMNASIUM}-v5"
 # imageio: gymnasium's MuJoCo module imports it at load time (the gymnasium[mujoco] extra).
 # pandas < 3: rliable's dependency `arch` 7.2 breaks on pandas 3 at import.
 VENV_PACKAGES = [f"mujoco=={MUJOCO}", f"gymnasium=={GYMNASIUM}", "numpy==2.4.6", "scipy==1.17.1",
-                 "rliable==1.2.0", "imageio==2.38.2", "pandas==2.3.3"]
+                 "rliable==1.2.0", "imageio==2.38.2", "pandas==2.3.3",
+                 # Reads records.parquet for the analysis scripts (scripts/sigma_vs_return.py).
+                 "pyarrow==26.0.1"]
 
 
 def pip_download(spec, dest, sdist=False):
@@ -115,7 +117,7 @@ def venv():
         subprocess.run([sys.executable, "-m", "venv", str(DEPS / "venv")], check=True)
     subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
                     *VENV_PACKAGES], check=True)
-    VENV_STAMP.write_text("ok\n")
+    VENV_STAMP.write_text(" ".join(VENV_PACKAGES) + "\n")
 
 
 def main():
@@ -123,7 +125,9 @@ def main():
     if not STAMP.exists():
         print(f"setup: fetching MuJoCo {MUJOCO} and the robot models into {DEPS}", file=sys.stderr)
         fetch()
-    if "--venv" in sys.argv and not VENV_STAMP.exists():
+    # The stamp names the packages installed: a changed list installs again.
+    current = VENV_STAMP.exists() and VENV_STAMP.read_text().split() == VENV_PACKAGES
+    if "--venv" in sys.argv and not current:
         print("setup: building the parity venv (mujoco, gymnasium, scipy, rliable)", file=sys.stderr)
         venv()
 
