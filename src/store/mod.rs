@@ -578,7 +578,12 @@ fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
         }
     };
     let of = want.unwrap_or(m.epochs_goal);
-    let resumes_from = m.checkpoint_epoch.unwrap_or(0).min(m.epochs_done);
+    // The checkpoint the manifest names, if its file is there: an unpacked (published) run's
+    // manifest names its final checkpoint, which packing never copies.
+    let resumes_from = match m.checkpoint_epoch {
+        Some(e) if dir.join(checkpoint::blob_name(e)).exists() => e.min(m.epochs_done),
+        _ => 0,
+    };
     // Its records are final whatever it is doing now: a run that has `of` epochs is done for
     // a reader that asks for `of` (a prefix of a longer or still running run).
     if m.epochs_done >= of && of > 0 {

@@ -205,6 +205,15 @@ fn a_done_run_extends_from_its_final_checkpoint() {
         store.run_state(&c.hash(), 0, 8).to_string(),
         "done to epoch 6; extends to 8 from its checkpoint at epoch 6"
     );
+    // Without the checkpoint's file (a published run unpacked), it is recomputed instead.
+    let blob = store.run_dir(&c.hash(), 0).join("checkpoint-6.bin");
+    let bytes = fs::read(&blob).unwrap();
+    fs::remove_file(&blob).unwrap();
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 8).to_string(),
+        "done to epoch 6; extends to 8 by recomputing it from its start (no checkpoint kept)"
+    );
+    fs::write(&blob, bytes).unwrap();
     let mut h = store.begin_run(&c, 0, 8, "x").unwrap();
     assert_eq!(h.manifest().epochs_goal, 8);
     let l = h
