@@ -26,68 +26,85 @@ fn cache_path() -> Option<PathBuf> {
     Some(base.join("wsrl").join("rates.json"))
 }
 
-/// What a cached rate holds for: this host, CPU and build, and the cell's cost-bearing fields.
-fn key(robot: Robot, arch: Arch, cfg: &DdpgConfig) -> String {
-    let h = HostInfo::current();
-    format!(
-        "{}|{}|{}|{}|{}|train_steps={}|eval_episodes={}",
-        h.hostname,
-        h.cpu_model.unwrap_or_default(),
-        CodeVersion::current().build_commit,
-        robot.id(),
-        arch.id(),
-        cfg.train_steps,
-        cfg.eval_episodes
-    )
+/// The rates timed on this machine, as cached: read once, written back after each new one.
+pub struct Rates {
+    /// This host, CPU and build: what a cached rate holds for, besides the cell.
+    machine: String,
+    cached: BTreeMap<String, f64>,
 }
 
-fn read_cache() -> BTreeMap<String, f64> {
-    cache_path()
-        .and_then(|p| std::fs::read(p).ok())
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or_default()
-}
-
-fn write_cache(rates: &BTreeMap<String, f64>) {
-    let Some(path) = cache_path() else { return };
-    let Some(dir) = path.parent() else { return };
-    // A cache: failing to write it only costs the next estimate its seconds again.
-    let tmp = path.with_extension(format!("{}.tmp", std::process::id()));
-    let ok = std::fs::create_dir_all(dir).is_ok()
-        && serde_json::to_vec_pretty(rates)
-            .ok()
-            .is_some_and(|b| std::fs::write(&tmp, b).is_ok());
-    if !ok || std::fs::rename(&tmp, &path).is_err() {
-        let _ = std::fs::remove_file(&tmp);
+impl Rates {
+    /// The cache as it is on disk (empty if absent or unreadable).
+    pub fn load() -> Rates {
+        let h = HostInfo::current();
+        Rates {
+            machine: format!(
+                "{}|{}|{}",
+                h.hostname,
+                h.cpu_model.unwrap_or_default(),
+                CodeVersion::current().build_commit
+            ),
+            cached: cache_path()
+                .and_then(|p| std::fs::read(p).ok())
+                .and_then(|b| serde_json::from_slice(&b).ok())
+                .unwrap_or_default(),
+        }
     }
-}
 
-/// The cached rate (env steps per second, evaluation included) of `robot` x `arch` at `cfg`.
-pub fn cached(robot: Robot, arch: Arch, cfg: &DdpgConfig) -> Option<f64> {
-    read_cache().get(&key(robot, arch, cfg)).copied()
-}
+    /// The cell's cost-bearing fields, after the machine's.
+    fn key(&self, robot: Robot, arch: Arch, cfg: &DdpgConfig) -> String {
+        format!(
+            "{}|{}|{}|train_steps={}|eval_episodes={}",
+            self.machine,
+            robot.id(),
+            arch.id(),
+            cfg.train_steps,
+            cfg.eval_episodes
+        )
+    }
 
-/// Times one epoch of `robot` x `arch` at `cfg` on this thread and caches the rate; returns
-/// env steps per second, evaluation included.
-pub fn measure(
-    robot: Robot,
-    arch: Arch,
-    cfg: &DdpgConfig,
-    physics: Physics,
-) -> Result<f64, String> {
-    let mut t = Trainer::new(RunSetup {
-        robot,
-        arch,
-        cfg: cfg.clone(),
-        seed: 0,
-        physics,
-    })
-    .map_err(|e| e.to_string())?;
-    let start = Instant::now();
-    t.run_epoch().map_err(|e| e.to_string())?;
-    let rate = cfg.steps_per_epoch() as f64 / start.elapsed().as_secs_f64().max(1e-6);
-    let mut all = read_cache();
-    all.insert(key(robot, arch, cfg), rate);
-    write_cache(&all);
-    Ok(rate)
+    /// The cached rate (env steps per second, evaluation included) of `robot` x `arch` at
+    /// `cfg`.
+    pub fn get(&self, robot: Robot, arch: Arch, cfg: &DdpgConfig) -> Option<f64> {
+        self.cached.get(&self.key(robot, arch, cfg)).copied()
+    }
+
+    /// Times one epoch of `robot` x `arch` at `cfg` on this thread and caches the rate;
+    /// returns env steps per second, evaluation included.
+    pub fn measure(
+        &mut self,
+        robot: Robot,
+        arch: Arch,
+        cfg: &DdpgConfig,
+        physics: Physics,
+    ) -> Result<f64, String> {
+        let mut t = Trainer::new(RunSetup {
+            robot,
+            arch,
+            cfg: cfg.clone(),
+            seed: 0,
+            physics,
+        })
+        .map_err(|e| e.to_string())?;
+        let start = Instant::now();
+        t.run_epoch().map_err(|e| e.to_string())?;
+        let rate = cfg.steps_per_epoch() as f64 / start.elapsed().as_secs_f64().max(1e-6);
+        self.cached.insert(self.key(robot, arch, cfg), rate);
+        self.save();
+        Ok(rate)
+    }
+
+    fn save(&self) {
+        let Some(path) = cache_path() else { return };
+        let Some(dir) = path.parent() else { return };
+        // A cache: failing to write it only costs the next estimate its seconds again.
+        let tmp = path.with_extension(format!("{}.tmp", std::process::id()));
+        let ok = std::fs::create_dir_all(dir).is_ok()
+            && serde_json::to_vec_pretty(&self.cached)
+                .ok()
+                .is_some_and(|b| std::fs::write(&tmp, b).is_ok());
+        if !ok || std::fs::rename(&tmp, &path).is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+    }
 }

@@ -184,6 +184,7 @@ impl Plan {
         on_calibrate: &dyn Fn(&str),
     ) -> Throughput {
         let mut tp = store_throughput(store);
+        let mut rates = calibrate::Rates::load();
         let mut seen = Vec::new();
         for r in self.todo() {
             let c = &self.cells[r.cell].spec;
@@ -191,11 +192,11 @@ impl Plan {
                 continue;
             }
             seen.push((c.env, c.arch));
-            let rate = match calibrate::cached(c.env, c.arch, &c.ddpg) {
+            let rate = match rates.get(c.env, c.arch, &c.ddpg) {
                 Some(r) => Some(r),
                 None if calibrate => {
                     on_calibrate(&format!("{} {}", c.env, c.arch));
-                    calibrate::measure(c.env, c.arch, &c.ddpg, c.physics).ok()
+                    rates.measure(c.env, c.arch, &c.ddpg, c.physics).ok()
                 }
                 None => None,
             };

@@ -26,7 +26,7 @@ use super::error::{StoreError, io};
 use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::lock::{self, RunLock};
 use super::manifest::{MANIFEST_FORMAT, Manifest};
-use super::{CellFile, EXTERNAL_DIR, SUBMISSIONS_DIR, atomic, checkpoint, records};
+use super::{CellFile, atomic, checkpoint, records};
 use crate::spec::{CELL_SCHEMA_VERSION, CellHash, CellSpec, canonical_json};
 
 /// The format of manifests, and schema of cells, that identified cells with their epochs.
@@ -220,15 +220,8 @@ pub fn migrate(root: &Path, dry: bool) -> Result<MigrateReport, StoreError> {
         ..Default::default()
     };
     let mut cells: BTreeMap<CellHash, NewCell> = BTreeMap::new();
-    let mut entries = checkpoint::list_dir(root)?;
-    entries.sort();
-    for (name, path) in entries {
-        if !path.is_dir()
-            || name.starts_with('.')
-            || name == EXTERNAL_DIR
-            || name == SUBMISSIONS_DIR
-            || !path.join(CELL_FILE).exists()
-        {
+    for (name, path) in super::cell_dirs(root)? {
+        if !path.join(CELL_FILE).exists() {
             continue;
         }
         let file = read_cell_file(&path.join(CELL_FILE))?;
@@ -271,7 +264,8 @@ pub fn migrate(root: &Path, dry: bool) -> Result<MigrateReport, StoreError> {
 
     // Plan: per new cell and seed, the run kept; the others must be its prefix.
     let mut conflicts = Vec::new();
-    let mut plan: Vec<(CellHash, u32, usize, Vec<usize>)> = Vec::new();
+    // (new cell, seed) -> the run kept and the runs dropped, as indices into its `Found`s.
+    let mut plan: BTreeMap<(CellHash, u32), (usize, Vec<usize>)> = BTreeMap::new();
     for (hash, new) in &cells {
         for (seed, found) in &new.runs {
             let keep = (0..found.len())
@@ -290,8 +284,7 @@ pub fn migrate(root: &Path, dry: bool) -> Result<MigrateReport, StoreError> {
                         true => records::read_records(&f.dir.join(RECORDS_FILE))?,
                         false => Vec::new(),
                     };
-                    let prefix = shorter.len() <= longest.len()
-                        && shorter.iter().zip(&longest).all(|(a, b)| a.same_result(b));
+                    let prefix = records::is_prefix(&shorter, &longest);
                     let (a, b) = (&f.cell_dir, &found[keep].cell_dir);
                     let what = format!(
                         "{a}/seed-{seed} ({} epochs) in {b}/seed-{seed} ({} epochs)",
@@ -306,7 +299,7 @@ pub fn migrate(root: &Path, dry: bool) -> Result<MigrateReport, StoreError> {
                     }
                 }
             }
-            plan.push((*hash, *seed, keep, drop));
+            plan.insert((*hash, *seed), (keep, drop));
         }
     }
     if !conflicts.is_empty() {
@@ -344,34 +337,32 @@ pub fn migrate(root: &Path, dry: bool) -> Result<MigrateReport, StoreError> {
         return Ok(report);
     }
 
-    // Write: each run rewritten in place, then renamed into its new cell directory.
-    for (hash, seed, keep, drop) in &plan {
-        let new = &cells[hash];
-        let found = &new.runs[seed];
+    // Write: per new cell its cell file, then each run rewritten in place and renamed into
+    // the new cell directory.
+    for (hash, new) in cells.iter().filter(|(_, c)| !c.runs.is_empty()) {
         let target = layout::cell_dir(root, hash);
-        if !target.join(CELL_FILE).exists() {
-            atomic::ensure_dir(&target)?;
-        }
+        atomic::ensure_dir(&target)?;
         let cell_path = target.join(CELL_FILE);
-        let current = read_value(&cell_path)
-            .ok()
-            .and_then(|v| serde_json::from_value::<CellFile>(v).ok());
-        if current.as_ref().is_none_or(|c| c.hash != *hash)
+        let current = super::read_json::<CellFile>(&cell_path).ok().flatten();
+        if current.is_none_or(|c| c.hash != *hash)
             && let Some(file) = &new.file
         {
             atomic::write_json(&cell_path, file)?;
         }
-        for &i in drop {
-            remove_tree(&found[i].dir)?;
-        }
-        let k = &found[*keep];
-        if k.rewrite {
-            atomic::write_json(&k.dir.join(MANIFEST_FILE), &k.manifest)?;
-        }
-        let dest = target.join(layout::seed_dir_name(*seed));
-        if k.dir != dest {
-            fs::rename(&k.dir, &dest).map_err(io(&dest, "rename"))?;
-            atomic::sync_dir(&target)?;
+        for (seed, found) in &new.runs {
+            let (keep, drop) = &plan[&(*hash, *seed)];
+            for &i in drop {
+                remove_tree(&found[i].dir)?;
+            }
+            let k = &found[*keep];
+            if k.rewrite {
+                atomic::write_json(&k.dir.join(MANIFEST_FILE), &k.manifest)?;
+            }
+            let dest = target.join(layout::seed_dir_name(*seed));
+            if k.dir != dest {
+                fs::rename(&k.dir, &dest).map_err(io(&dest, "rename"))?;
+                atomic::sync_dir(&target)?;
+            }
         }
     }
     // Old cell directories left with no runs go.

@@ -238,10 +238,7 @@ impl Store {
         if !self.root.is_dir() {
             return Ok(());
         }
-        for (name, path) in checkpoint::list_dir(&self.root)? {
-            if name.starts_with('.') || name == EXTERNAL_DIR || name == SUBMISSIONS_DIR {
-                continue;
-            }
+        for (_, path) in cell_dirs(&self.root)? {
             // Other problems are the runs' own, reported where they are read.
             if let Err(e @ StoreError::OldFormat { .. }) =
                 read_json::<CellFile>(&path.join(CELL_FILE))
@@ -522,16 +519,7 @@ impl Store {
     /// last asked for.
     pub fn list(&self) -> Result<Vec<RunSummary>, StoreError> {
         let mut out = Vec::new();
-        let mut cells = checkpoint::list_dir(&self.root)?;
-        cells.sort();
-        for (cell_dir, cpath) in cells {
-            if !cpath.is_dir()
-                || cell_dir.starts_with('.')
-                || cell_dir == EXTERNAL_DIR
-                || cell_dir == SUBMISSIONS_DIR
-            {
-                continue;
-            }
+        for (cell_dir, cpath) in cell_dirs(&self.root)? {
             let mut runs: Vec<(u32, PathBuf)> = checkpoint::list_dir(&cpath)?
                 .into_iter()
                 .filter_map(|(n, p)| layout::parse_seed_dir(&n).map(|i| (i, p)))
@@ -551,6 +539,22 @@ impl Store {
         }
         Ok(out)
     }
+}
+
+/// The cell directories under a store's `root`, by name: every directory but hidden ones,
+/// the external sources and the Slurm submissions.
+fn cell_dirs(root: &Path) -> Result<Vec<(String, PathBuf)>, StoreError> {
+    let mut dirs: Vec<_> = checkpoint::list_dir(root)?
+        .into_iter()
+        .filter(|(name, path)| {
+            path.is_dir()
+                && !name.starts_with('.')
+                && name != EXTERNAL_DIR
+                && name != SUBMISSIONS_DIR
+        })
+        .collect();
+    dirs.sort();
+    Ok(dirs)
 }
 
 /// Where the run in `dir` stands against `want` epochs (`None`: its own `epochs_goal`).
@@ -937,11 +941,7 @@ impl RunHandle {
             false => Vec::new(),
         };
         let from = found.as_ref().map_or(&[][..], |(l, _, _)| &l.records[..]);
-        let keeps = on_disk.len() > from.len()
-            && on_disk
-                .iter()
-                .zip(from)
-                .all(|(disk, ckpt)| disk.same_result(ckpt));
+        let keeps = on_disk.len() > from.len() && records::is_prefix(from, &on_disk);
         if !keeps && !on_disk.is_empty() && on_disk.len() > from.len() {
             warnings.push(StoreWarning {
                 path: records_path.clone(),

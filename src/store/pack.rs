@@ -536,9 +536,8 @@ fn external_names(root: &Path) -> Result<Vec<String>, StoreError> {
 /// How the records of a run differ, for a conflict message.
 /// Whether the records in `theirs_bytes` are a strict prefix of `ours`, result for result.
 fn is_prefix_of(theirs_bytes: &[u8], path: &Path, ours: &[EpochRecord]) -> bool {
-    records::decode_records(theirs_bytes, path).is_ok_and(|theirs| {
-        theirs.len() < ours.len() && theirs.iter().zip(ours).all(|(a, b)| a.same_result(b))
-    })
+    records::decode_records(theirs_bytes, path)
+        .is_ok_and(|theirs| theirs.len() < ours.len() && records::is_prefix(&theirs, ours))
 }
 
 fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) -> String {
@@ -548,12 +547,7 @@ fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) ->
     if ours.len() != theirs.len() {
         return format!("{} epochs there, {} in the store", theirs.len(), ours.len());
     }
-    let key = |r: &EpochRecord| {
-        let mut r = r.clone();
-        r.wall_s = 0.0;
-        bincode::serde::encode_to_vec(&r, bincode::config::standard()).unwrap_or_default()
-    };
-    match ours.iter().zip(&theirs).find(|(a, b)| key(a) != key(b)) {
+    match ours.iter().zip(&theirs).find(|(a, b)| !a.same_result(b)) {
         Some((a, _)) => format!("records differ from epoch {} on", a.epoch),
         None => "records differ in wall-clock times only (another run of the same code)".into(),
     }

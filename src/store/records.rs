@@ -227,6 +227,12 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
     Ok(out)
 }
 
+/// Whether `prefix` is the first `prefix.len()` records of `of`, result for result (wall time
+/// aside): a shorter run of the same cell and seed, or a checkpoint's records under the file's.
+pub(crate) fn is_prefix(prefix: &[EpochRecord], of: &[EpochRecord]) -> bool {
+    prefix.len() <= of.len() && prefix.iter().zip(of).all(|(a, b)| a.same_result(b))
+}
+
 /// Equality that treats NaN as equal to NaN (bit for bit), field by field, wall time included.
 #[cfg(test)]
 pub(crate) fn same_record(a: &EpochRecord, b: &EpochRecord) -> bool {
