@@ -9,6 +9,7 @@ use polars::prelude::*;
 use serde::Serialize;
 
 use super::load::Source;
+use super::stats;
 use crate::arch::Arch;
 use crate::env::Robot;
 
@@ -44,118 +45,81 @@ pub struct Curve {
     pub p75_smooth: Vec<f64>,
 }
 
-fn smooth(c: &str) -> Expr {
-    col(c)
-        .rolling_mean(RollingOptionsFixedWindow {
-            window_size: SMOOTHING_WINDOW,
-            min_periods: 1,
-            ..Default::default()
-        })
-        .alias(format!("{c}_smooth"))
-}
-
-fn f64s(df: &DataFrame, name: &str) -> PolarsResult<Vec<f64>> {
-    let c = df.column(name)?.cast(&DataType::Float64)?;
-    Ok(c.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
-}
-
 /// The curves of every (source, cell) in `frame` (the [`Dataset`](super::load::Dataset)
 /// frame), in (source, cell) order.
 pub fn curves(frame: &DataFrame) -> PolarsResult<Vec<Curve>> {
     if frame.height() == 0 {
         return Ok(Vec::new());
     }
-    let keys = [col("source"), col("cell"), col("env"), col("arch")];
-    let stats = frame
-        .clone()
-        .lazy()
-        // A non-finite eval return (a diverged epoch) is left out, as pandas skips NaN.
-        .filter(col("eval_return").is_finite())
-        .group_by([
-            col("source"),
-            col("cell"),
-            col("env"),
-            col("arch"),
-            col("step"),
-        ])
-        .agg([
-            col("eval_return").mean().alias("mean"),
-            col("eval_return")
-                .quantile(lit(0.25), QuantileMethod::Linear)
-                .alias("p25"),
-            col("eval_return")
-                .quantile(lit(0.75), QuantileMethod::Linear)
-                .alias("p75"),
-            col("eval_return").len().alias("n"),
-        ])
-        .sort(
-            ["source", "cell", "step"],
-            SortMultipleOptions::default().with_maintain_order(true),
-        )
-        .with_columns([
-            smooth("mean").over(keys.clone())?,
-            smooth("p25").over(keys.clone())?,
-            smooth("p75").over(keys)?,
-        ])
-        .collect()?;
-    let strs = |c: &str| -> PolarsResult<Vec<String>> {
-        Ok(stats
+    // A non-finite eval return (a diverged epoch) is left out, as pandas skips NaN.
+    let finite: BooleanChunked = frame
+        .column("eval_return")?
+        .f64()?
+        .iter()
+        .map(|v| Some(v.is_some_and(f64::is_finite)))
+        .collect();
+    let rows = frame.filter(&finite)?.sort(
+        ["source", "cell", "step"],
+        SortMultipleOptions::default().with_maintain_order(true),
+    )?;
+    rows.partition_by_stable(["source", "cell"], true)?
+        .iter()
+        .map(curve)
+        .collect()
+}
+
+/// One (source, cell) part of the frame, sorted by step, as its curve.
+fn curve(part: &DataFrame) -> PolarsResult<Curve> {
+    let key = |c: &str| -> PolarsResult<String> {
+        Ok(part
             .column(c)?
             .str()?
-            .iter()
-            .map(|v| v.unwrap_or_default().to_string())
-            .collect())
+            .get(0)
+            .unwrap_or_default()
+            .to_string())
     };
-    let (source, cell, env, arch) = (strs("source")?, strs("cell")?, strs("env")?, strs("arch")?);
-    let step = f64s(&stats, "step")?;
-    let n: Vec<u32> = stats
-        .column("n")?
-        .cast(&DataType::UInt32)?
-        .u32()?
-        .iter()
-        .map(|v| v.unwrap_or(0))
+    let (source, cell, env, arch) = (key("source")?, key("cell")?, key("env")?, key("arch")?);
+    let env = Robot::from_id(&env)
+        .ok_or_else(|| polars_err!(ComputeError: "unknown env `{}` in frame", env))?;
+    let arch = Arch::from_id(&arch)
+        .ok_or_else(|| polars_err!(ComputeError: "unknown arch `{}` in frame", arch))?;
+    let steps: Vec<u64> = part.column("step")?.u64()?.into_no_null_iter().collect();
+    let returns: Vec<f64> = part
+        .column("eval_return")?
+        .f64()?
+        .into_no_null_iter()
         .collect();
-    let cols: Vec<Vec<f64>> = [
-        "mean",
-        "p25",
-        "p75",
-        "mean_smooth",
-        "p25_smooth",
-        "p75_smooth",
-    ]
-    .iter()
-    .map(|c| f64s(&stats, c))
-    .collect::<PolarsResult<_>>()?;
-    let mut out: Vec<Curve> = Vec::new();
+    let mut c = Curve {
+        source: if source == "original" {
+            Source::Original
+        } else {
+            Source::Ours
+        },
+        cell,
+        env,
+        arch,
+        step: Vec::new(),
+        n: Vec::new(),
+        mean: Vec::new(),
+        p25: Vec::new(),
+        p75: Vec::new(),
+        mean_smooth: Vec::new(),
+        p25_smooth: Vec::new(),
+        p75_smooth: Vec::new(),
+    };
+    // Rows are sorted by step: each step's seeds are one consecutive slice.
     let mut start = 0;
-    for i in 1..=stats.height() {
-        if i < stats.height() && source[i] == source[start] && cell[i] == cell[start] {
-            continue;
-        }
-        let env_id = Robot::from_id(&env[start])
-            .ok_or_else(|| polars_err!(ComputeError: "unknown env `{}` in frame", env[start]))?;
-        let arch_id = Arch::from_id(&arch[start])
-            .ok_or_else(|| polars_err!(ComputeError: "unknown arch `{}` in frame", arch[start]))?;
-        let r = start..i;
-        out.push(Curve {
-            source: if source[start] == "original" {
-                Source::Original
-            } else {
-                Source::Ours
-            },
-            cell: cell[start].clone(),
-            env: env_id,
-            arch: arch_id,
-            step: step[r.clone()].to_vec(),
-            n: n[r.clone()].to_vec(),
-            mean: cols[0][r.clone()].to_vec(),
-            p25: cols[1][r.clone()].to_vec(),
-            p75: cols[2][r.clone()].to_vec(),
-            mean_smooth: cols[3][r.clone()].to_vec(),
-            p25_smooth: cols[4][r.clone()].to_vec(),
-            p75_smooth: cols[5][r].to_vec(),
-        });
-        start = i;
+    for same in steps.chunk_by(|a, b| a == b) {
+        let at = &returns[start..start + same.len()];
+        start += same.len();
+        c.step.push(same[0] as f64);
+        c.n.push(at.len() as u32);
+        c.mean.push(stats::mean(at));
+        c.p25.push(stats::percentile(at, 25.0));
+        c.p75.push(stats::percentile(at, 75.0));
     }
-    Ok(out)
+    c.mean_smooth = stats::rolling_mean(&c.mean, SMOOTHING_WINDOW);
+    c.p25_smooth = stats::rolling_mean(&c.p25, SMOOTHING_WINDOW);
+    c.p75_smooth = stats::rolling_mean(&c.p75, SMOOTHING_WINDOW);
+    Ok(c)
 }

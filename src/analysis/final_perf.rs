@@ -3,7 +3,7 @@
 //! per architecture, the comparison with the baseline on the same robot and, with the original
 //! runs loaded, with the original's runs of the same cell.
 
-use polars::prelude::*;
+use polars::prelude::PolarsResult;
 use serde::Serialize;
 
 use super::load::{Dataset, Source};
@@ -170,77 +170,14 @@ pub struct Comparison {
 
 /// Per-seed numbers of every run in the dataset that has at least one epoch.
 pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
-    if data.frame.height() == 0 {
-        return Ok(Vec::new());
-    }
-    let roll = |window: usize, min_periods: usize| {
-        col("eval_return").rolling_mean(RollingOptionsFixedWindow {
-            window_size: window,
-            min_periods,
-            ..Default::default()
-        })
-    };
-    let per_run = data
-        .frame
-        .clone()
-        .lazy()
-        .select([col("source"), col("run"), col("epoch"), col("eval_return")])
-        .sort(
-            ["source", "run", "epoch"],
-            SortMultipleOptions::default().with_maintain_order(true),
-        )
-        .with_column(
-            roll(ROLL_WINDOW, ROLL_WINDOW)
-                .over([col("source"), col("run")])?
-                .alias("roll"),
-        )
-        .group_by_stable([col("source"), col("run")])
-        .agg([
-            col("epoch").len().alias("epochs"),
-            col("eval_return")
-                .tail(Some(FINAL_WINDOW))
-                .mean()
-                .alias("final"),
-            col("eval_return")
-                .head(Some(ROLL_WINDOW))
-                .mean()
-                .alias("first"),
-            col("eval_return").mean().alias("all"),
-            col("roll").max().alias("best"),
-            col("eval_return").alias("series"),
-        ])
-        .collect()?;
-    let source = per_run.column("source")?.str()?.clone();
-    let run = per_run.column("run")?.str()?.clone();
-    let epochs = per_run.column("epochs")?.cast(&DataType::UInt32)?;
-    let epochs = epochs.u32()?;
-    let f = |c: &str| -> PolarsResult<Vec<f64>> {
-        Ok(per_run
-            .column(c)?
-            .f64()?
-            .iter()
-            .map(|v| v.unwrap_or(f64::NAN))
-            .collect())
-    };
-    let (fin, first, all, best) = (f("final")?, f("first")?, f("all")?, f("best")?);
-    let series = per_run.column("series")?.list()?.clone();
     let mut out = Vec::new();
-    for i in 0..per_run.height() {
-        let src = if source.get(i) == Some("original") {
-            Source::Original
-        } else {
-            Source::Ours
-        };
-        let name = run.get(i).unwrap_or_default();
+    for ((src, name), series) in data.eval_series()? {
         let Some(info) = data.runs.iter().find(|r| r.source == src && r.run == name) else {
             continue;
         };
-        let n = epochs.get(i).unwrap_or(0);
-        let short = (n as usize) < ROLL_WINDOW;
-        let returns: Vec<f64> = match series.get_as_series(i) {
-            Some(x) => x.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect(),
-            None => Vec::new(),
-        };
+        let returns: Vec<f64> = series.iter().map(|(_, _, v)| *v).collect();
+        let n = returns.len();
+        let (final_window, roll_window) = (n.min(FINAL_WINDOW), n.min(ROLL_WINDOW));
         out.push(SeedFinal {
             source: src,
             cell: info.cell.clone(),
@@ -248,13 +185,17 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
             arch: info.arch,
             seed: info.seed,
             run: info.run.clone(),
-            epochs: n,
+            epochs: n as u32,
             complete: info.complete() && info.status == super::load::RunStatusKind::Done,
-            final_return: fin[i],
-            final_window: n.min(FINAL_WINDOW as u32),
-            best_roll: if short { all[i] } else { best[i] },
-            first_roll: first[i],
-            roll_window: n.min(ROLL_WINDOW as u32),
+            final_return: stats::mean(&returns[n - final_window..]),
+            final_window: final_window as u32,
+            best_roll: if n < ROLL_WINDOW {
+                stats::mean(&returns)
+            } else {
+                stats::max_rolling_mean(&returns, ROLL_WINDOW)
+            },
+            first_roll: stats::mean(&returns[..roll_window]),
+            roll_window: roll_window as u32,
             collapse: CollapseWindows::of(&returns),
         });
     }

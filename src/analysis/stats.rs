@@ -281,18 +281,22 @@ fn next_combination(idx: &mut [usize], n: usize) -> bool {
 }
 
 /// Trailing rolling mean over `window` values with at least one value (pandas'
-/// `rolling(window, min_periods=1).mean()`).
+/// `rolling(window, min_periods=1).mean()`). Each window is summed afresh, so a non-finite
+/// value spoils only the windows that hold it.
 pub fn rolling_mean(x: &[f64], window: usize) -> Vec<f64> {
-    let mut out = Vec::with_capacity(x.len());
-    let mut sum = 0.0;
-    for i in 0..x.len() {
-        sum += x[i];
-        if i >= window {
-            sum -= x[i - window];
-        }
-        out.push(sum / (i + 1).min(window) as f64);
+    (0..x.len())
+        .map(|i| mean(&x[(i + 1).saturating_sub(window)..=i]))
+        .collect()
+}
+
+/// The largest mean of `window` consecutive values (pandas'
+/// `rolling(window).mean().max()`): NaN when there are fewer values than `window`, and
+/// windows with a NaN are skipped.
+pub fn max_rolling_mean(x: &[f64], window: usize) -> f64 {
+    if window == 0 || x.len() < window {
+        return f64::NAN;
     }
-    out
+    x.windows(window).map(mean).fold(f64::NAN, f64::max)
 }
 
 #[cfg(test)]
@@ -346,6 +350,17 @@ mod tests {
             rolling_mean(&[2.0, 4.0, 6.0, 8.0], 2),
             vec![2.0, 3.0, 5.0, 7.0]
         );
+        // A NaN spoils the windows that hold it, not the ones after.
+        let r = rolling_mean(&[2.0, f64::NAN, 6.0, 8.0], 2);
+        assert!(r[1].is_nan() && r[2].is_nan());
+        assert_eq!((r[0], r[3]), (2.0, 7.0));
+    }
+
+    #[test]
+    fn max_rolling_mean_needs_a_full_window() {
+        assert_eq!(max_rolling_mean(&[1.0, 5.0, 3.0, 2.0], 2), 4.0);
+        assert!(max_rolling_mean(&[1.0, 5.0], 3).is_nan());
+        assert_eq!(max_rolling_mean(&[f64::NAN, 5.0, 3.0], 2), 4.0);
     }
 
     #[test]

@@ -94,30 +94,66 @@ pub fn phases_of(epochs: u32) -> Vec<(u32, u32)> {
     out
 }
 
-/// Each seed's mean of `quantity` over epochs `first..=last`, for one source, from the rows
-/// of one cell's complete runs.
-fn seed_means(
-    rows: &DataFrame,
+/// One complete run of a cell: its epochs and the traced quantities, read from the frame once.
+struct RunRows {
     source: Source,
-    quantity: &str,
-    (first, last): (u32, u32),
-) -> PolarsResult<Vec<f64>> {
-    let df = rows
-        .clone()
-        .lazy()
-        .filter(
-            col("source")
-                .eq(lit(source.as_str()))
-                .and(col("epoch").gt_eq(lit(first)))
-                .and(col("epoch").lt_eq(lit(last)))
-                .and(col(quantity).is_not_null())
-                .and(col(quantity).is_finite()),
-        )
-        .group_by([col("run")])
-        .agg([col(quantity).cast(DataType::Float64).mean().alias("m")])
-        .sort(["run"], SortMultipleOptions::default())
-        .collect()?;
-    Ok(df.column("m")?.f64()?.iter().flatten().collect())
+    /// One column per [`QUANTITIES`] item, by epoch.
+    values: Vec<Vec<Option<f64>>>,
+    epoch: Vec<u32>,
+}
+
+/// The complete runs of `cell` in `frame`, by source and then run name.
+fn complete_runs(frame: &DataFrame, cell: &str) -> PolarsResult<Vec<RunRows>> {
+    let cells = frame.column("cell")?.str()?;
+    let partial = frame.column("partial")?.bool()?;
+    let mask: BooleanChunked = cells
+        .iter()
+        .zip(partial.iter())
+        .map(|(c, p)| Some(c == Some(cell) && p == Some(false)))
+        .collect();
+    let rows = frame.filter(&mask)?.sort(
+        ["source", "run", "epoch"],
+        SortMultipleOptions::default().with_maintain_order(true),
+    )?;
+    let mut out = Vec::new();
+    for part in rows.partition_by_stable(["source", "run"], true)? {
+        let source = match part.column("source")?.str()?.get(0) {
+            Some("original") => Source::Original,
+            _ => Source::Ours,
+        };
+        let epoch = part.column("epoch")?.u32()?.into_no_null_iter().collect();
+        let values = QUANTITIES
+            .iter()
+            .map(|(q, _)| {
+                let c = part.column(q)?.cast(&DataType::Float64)?;
+                Ok(c.f64()?.iter().collect())
+            })
+            .collect::<PolarsResult<_>>()?;
+        out.push(RunRows {
+            source,
+            values,
+            epoch,
+        });
+    }
+    Ok(out)
+}
+
+/// Each seed's mean of quantity `q` (a [`QUANTITIES`] index) over its finite values in epochs
+/// `first..=last`, for one source, in run-name order; a seed with none there is left out.
+fn seed_means(runs: &[RunRows], source: Source, q: usize, (first, last): (u32, u32)) -> Vec<f64> {
+    runs.iter()
+        .filter(|r| r.source == source)
+        .filter_map(|r| {
+            let x: Vec<f64> = r
+                .epoch
+                .iter()
+                .zip(&r.values[q])
+                .filter(|(e, _)| (first..=last).contains(*e))
+                .filter_map(|(_, v)| v.filter(|v| v.is_finite()))
+                .collect();
+            (!x.is_empty()).then(|| mean(&x))
+        })
+        .collect()
 }
 
 /// The trace of every cell that has complete runs on both sides (empty without the original).
@@ -127,22 +163,13 @@ pub fn traces(data: &Dataset) -> PolarsResult<Vec<CellTrace>> {
         return Ok(out);
     }
     for c in &data.cells {
-        let rows = data
-            .frame
-            .clone()
-            .lazy()
-            .filter(
-                col("cell")
-                    .eq(lit(c.cell.as_str()))
-                    .and(col("partial").eq(lit(false))),
-            )
-            .collect()?;
+        let runs = complete_runs(&data.frame, &c.cell)?;
         let mut phases = Vec::new();
         for (first, last) in phases_of(c.epochs) {
             let mut stats = Vec::new();
-            for (q, _) in QUANTITIES {
-                let x = seed_means(&rows, Source::Ours, q, (first, last))?;
-                let y = seed_means(&rows, Source::Original, q, (first, last))?;
+            for (i, (q, _)) in QUANTITIES.iter().enumerate() {
+                let x = seed_means(&runs, Source::Ours, i, (first, last));
+                let y = seed_means(&runs, Source::Original, i, (first, last));
                 stats.push(PhaseStat {
                     quantity: q,
                     n_ours: x.len(),
