@@ -10,7 +10,8 @@
 #      results (records minus wall times, final parameter digests); submitting again submits
 #      nothing;
 #   3. a fresh store: submit, `scancel` one task while it trains: it checkpoints on SIGTERM
-#      and its run is left partial; the others complete;
+#      and its run is left partial; the others complete (tried again on a new store, at most
+#      three times, when Slurm delivers the signal only after the run's last epoch);
 #   4. a lock on that run as a task killed on another node leaves it (host `node-b`, the
 #      cancelled job's id), then submit again: the new task sees that the job has ended,
 #      breaks the lock, resumes from the checkpoint, and the store again holds exactly the
@@ -133,14 +134,18 @@ again=$("$bin" grid submit "$spec" --slurm --store "$work/a" 2>"$work/again.err"
     fail "a done grid was submitted again: '$again' $(cat "$work/again.err")"
 ok "a done grid submits nothing"
 
-step "submit, then scancel one task while it trains"
-jid=$("$bin" grid submit "$spec" --slurm --store "$work/b" --time 00:10:00)
+# Submits the grid into store $1, cancels one task while it trains and checks that it
+# checkpointed; returns 1 if the cancel came too late to test anything. (The body is not
+# indented: it holds here-documents.)
+cancel_one() {
+local b=$1
+jid=$("$bin" grid submit "$spec" --slurm --store "$b" --time 00:10:00)
 t0=$SECONDS
 victim=""
 while [ -z "$victim" ]; do
     [ $((SECONDS - t0)) -lt 60 ] || fail "no task started training within 60 s"
-    status_json "$work/b" >"$work/b-poll.json"
-    victim=$(python3 - "$work/b-poll.json" <<'EOF'
+    status_json "$b" >"$b-poll.json"
+    victim=$(python3 - "$b-poll.json" <<'EOF'
 import json, sys
 for r in json.load(open(sys.argv[1])):
     if r["state"].startswith("running") and r.get("slurm"):
@@ -157,10 +162,10 @@ t_cancel=$(date +%s.%N)
 scancel "$vjob"
 echo "scancel $vjob (cell ${vcell:0:12} seed $vseed)"
 wait_job "$jid" 180
-"$bin" grid status "$spec" --store "$work/b"
-status_json "$work/b" >"$work/b-after.json"
-read -r vstate vsl voutcome vended < <(python3 - "$work/b-after.json" "$vcell" "$vseed" \
-    "$work/b/slurm" "${vjob#*_}" <<'EOF'
+"$bin" grid status "$spec" --store "$b"
+status_json "$b" >"$b-after.json"
+read -r vstate vsl voutcome vended < <(python3 - "$b-after.json" "$vcell" "$vseed" \
+    "$b/slurm" "${vjob#*_}" <<'EOF'
 import glob, json, sys
 rows = json.load(open(sys.argv[1]))
 cell, seed = sys.argv[2], int(sys.argv[3])
@@ -176,7 +181,13 @@ EOF
 echo "cancelled run: state $vstate, Slurm $vsl, task says $voutcome"
 case $vstate in
 partial_at_epoch_[12]_of_3) ;;
-*) fail "the cancelled run is $vstate, not partial at epoch 1 or 2 (did the cancel land too late?)" ;;
+done_*)
+    # The signal reached the task after its last epoch (Slurm's delivery lags under load):
+    # nothing was tested, so the caller tries again on a fresh store.
+    echo "the cancel landed after the run's last epoch; trying again"
+    return 1
+    ;;
+*) fail "the cancelled run is $vstate, not partial at epoch 1 or 2" ;;
 esac
 [ "$vsl" = CANCELLED ] || fail "Slurm says $vsl for the cancelled task"
 case $voutcome in interrupted*) ;; *) fail "the task did not checkpoint on SIGTERM: $voutcome" ;; esac
@@ -187,11 +198,20 @@ ended = datetime.datetime.fromisoformat(sys.argv[2].replace("Z", "+00:00")).time
 print(f"SIGTERM to checkpointed exit: {ended - t_cancel:.1f} s (KillWait is 30 s)")
 EOF
 ok "scancel: SIGTERM checkpointed the run ($vstate), the 3 others COMPLETED"
+return 0
+}
+
+step "submit, then scancel one task while it trains"
+for attempt in 1 2 3; do
+    b=$work/b$attempt
+    cancel_one "$b" && break
+    [ "$attempt" -lt 3 ] || fail "three cancels in a row landed after the run's last epoch"
+done
 
 step "a lock left on another node by the cancelled job, then resubmit"
-vdir=$work/b/${vcell:0:12}/seed-$vseed
+vdir=$b/${vcell:0:12}/seed-$vseed
 raw_job=$(python3 -c 'import glob,json,sys; print(json.load(open(glob.glob(sys.argv[1])[0]))["slurm_job_id"])' \
-    "$work/b/slurm/*/task-${vjob#*_}.json")
+    "$b/slurm/*/task-${vjob#*_}.json")
 # What a task SIGKILLed on node-b leaves: its lock, and a manifest that says running.
 python3 - "$vdir/manifest.json" <<'EOF'
 import json, sys
@@ -203,22 +223,22 @@ cat >"$vdir/lock" <<EOF
 {"pid": 4242, "host": "node-b", "since": "2026-01-01T00:00:00.000Z", "proc_start": null,
  "token": "left-by-a-killed-task", "slurm_job": "$raw_job"}
 EOF
-"$bin" grid status "$spec" --store "$work/b" --no-slurm >"$work/b-forged.txt"
-grep "seed  *$vseed: running.*node-b" "$work/b-forged.txt" ||
-    fail "the lock does not show as running on node-b: $(cat "$work/b-forged.txt")"
-jid=$("$bin" grid submit "$spec" --slurm --store "$work/b" --time 00:10:00 2>"$work/resubmit.err")
+"$bin" grid status "$spec" --store "$b" --no-slurm >"$b-forged.txt"
+grep "seed  *$vseed: running.*node-b" "$b-forged.txt" ||
+    fail "the lock does not show as running on node-b: $(cat "$b-forged.txt")"
+jid=$("$bin" grid submit "$spec" --slurm --store "$b" --time 00:10:00 2>"$work/resubmit.err")
 cat "$work/resubmit.err"
 [ -n "$jid" ] || fail "the resubmission printed no job id"
 grep -q "slurm: 1 tasks" "$work/resubmit.err" || fail "the resubmission is not of the one partial run"
 wait_job "$jid" 120
-"$bin" grid status "$spec" --store "$work/b"
-log=$(ls "$work"/b/slurm/*/logs/"${jid}"_0.out)
+"$bin" grid status "$spec" --store "$b"
+log=$(ls "$b"/slurm/*/logs/"${jid}"_0.out)
 grep -q "removed the lock of Slurm job $raw_job" "$log" || fail "the stale lock was not broken: $(cat "$log")"
 grep -q "done (resumed from epoch" "$log" || fail "the run did not resume from its checkpoint: $(cat "$log")"
 sessions=$(python3 -c 'import json,sys; print(len(json.load(open(sys.argv[1]))["sessions"]))' "$vdir/manifest.json")
 [ "$sessions" = 2 ] || fail "the cancelled run has $sessions sessions, not 2"
 ok "the stale lock of the ended job was broken and the run resumed from its checkpoint"
-same_results "$work/local" "$work/b" || fail "results after cancel + resubmit differ from the local run"
+same_results "$work/local" "$b" || fail "results after cancel + resubmit differ from the local run"
 ok "after scancel + resubmit the store is identical to the local run"
 
 step "done"
