@@ -6,12 +6,12 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
-use crate::grid::slurm::{self, Submission, Task, TaskRecord, TaskState, TimeLimit};
+use crate::grid::slurm::{self, TaskRecord, TimeLimit};
 use crate::grid::{
-    self, GridProgress, Interrupt, Only, Plan, RunOptions, RunOutcome, estimate, format_hours,
+    self, GridProgress, Interrupt, Only, Plan, RunOptions, RunOutcome, format_hours,
 };
 use crate::spec::{self, Experiment};
-use crate::store::{RunState, Store};
+use crate::store::Store;
 
 /// `wsrl grid ...`
 #[derive(Debug, Subcommand)]
@@ -349,37 +349,17 @@ fn params_digest(store: &Store, hash: &spec::CellHash, seed: u32) -> Option<Stri
     Some(blake3::hash(text.as_bytes()).to_hex().to_string())
 }
 
-/// The store's submissions and their tasks' states, keyed by run (cell hex, seed).
-type SlurmView = (
-    Vec<(Submission, Vec<TaskRecord>)>,
-    BTreeMap<(String, u32), TaskState>,
-    BTreeMap<(String, u32), TaskState>,
-    Vec<String>,
-);
-
-fn slurm_view(store: &Store) -> SlurmView {
-    let mut notes = Vec::new();
-    let subs = match slurm::submissions(store) {
-        Ok(s) => s,
-        Err(e) => {
-            notes.push(format!("cannot read the Slurm submissions: {e}"));
-            Vec::new()
-        }
-    };
-    if subs.is_empty() {
-        return (subs, BTreeMap::new(), BTreeMap::new(), notes);
-    }
-    let states = slurm::task_states(&subs, &mut notes);
-    let by_run = slurm::run_tasks(&subs, &states);
-    (subs, states, by_run, notes)
-}
-
 fn status(args: &StatusArgs) -> Result<i32, super::CliError> {
     let (_, store, plan) = load(&args.target)?;
-    let (subs, states, by_run, notes) = if args.no_slurm {
+    let slurm::SlurmView {
+        submissions: subs,
+        tasks: states,
+        by_run,
+        notes,
+    } = if args.no_slurm {
         Default::default()
     } else {
-        slurm_view(&store)
+        slurm::view(&store)
     };
     let digests = |r: &grid::PlannedRun| {
         let c = &plan.cells[r.cell];
@@ -495,69 +475,18 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
     let todo = plan.todo().count();
     print_plan(&plan, &store, todo.max(1), false);
 
-    let (_, _, by_run, notes) = slurm_view(&store);
-    for n in &notes {
+    let view = slurm::view(&store);
+    for n in &view.notes {
         eprintln!("note: {n}");
     }
-    let mut chosen: Vec<&grid::PlannedRun> = Vec::new();
-    let mut tasks = Vec::new();
-    for r in plan.todo() {
-        let cell = &plan.cells[r.cell];
-        let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
-        if let Some(t) = by_run.get(&(cell.hash.to_hex(), r.seed_index))
-            && t.is_active()
-            && !args.force
-        {
-            eprintln!(
-                "skipped: {label}: task {} is {} (--force submits it again)",
-                t.job, t.state
-            );
-            continue;
-        }
-        if let RunState::Running { pid, host, .. } = &r.state {
-            let lock = store.read_lock(&cell.hash, r.seed_index).ok().flatten();
-            if lock.as_ref().and_then(slurm::lock_holder_ended) != Some(true) {
-                eprintln!("skipped: {label}: running (pid {pid} on {host})");
-                continue;
-            }
-        }
-        tasks.push(Task {
-            task: tasks.len() as u32,
-            cell: cell.hash.to_hex(),
-            seed: r.seed_index,
-            epochs: cell.epochs,
-            env: cell.spec.env.id().to_string(),
-            arch: cell.spec.arch.id().to_string(),
-        });
-        chosen.push(r);
+    let sel = slurm::select_runs(&plan, &store, &view.by_run, args.force);
+    for s in &sel.skipped {
+        eprintln!("skipped: {s}");
     }
-    if tasks.is_empty() {
+    if sel.tasks.is_empty() {
         eprintln!("nothing to submit: every run of the grid is done or on its way");
         return Ok(0);
     }
-    let time = match args.time {
-        Some(t) => t,
-        None => {
-            let tp = grid::store_throughput(&store);
-            let longest = chosen
-                .iter()
-                .map(|r| estimate(&tp, &[plan.remaining(r)], 1).wall_hours)
-                .fold(0.0, f64::max);
-            slurm::default_time_limit(longest)
-        }
-    };
-    let mem = match &args.mem {
-        Some(m) => slurm::check_mem(m).map_err(CliError::bad_input)?,
-        None => {
-            let runs = chosen.iter().map(|r| {
-                let cell = &plan.cells[r.cell];
-                let c = &cell.spec;
-                let steps = cell.total_steps().min(c.ddpg.memory_limit as u64);
-                (c.env.obs_dim(), c.env.act_dim(), steps)
-            });
-            format!("{}M", slurm::default_mem_mib(runs))
-        }
-    };
     let bin = match &args.bin {
         Some(b) => b.clone(),
         None => std::env::current_exe().map_err(CliError::other)?,
@@ -569,105 +498,48 @@ fn submit(args: &SubmitArgs) -> Result<i32, super::CliError> {
             bin.display()
         )));
     }
-    let name = slurm::job_name(exps.first().map_or("grid", |e| e.name.as_str()));
-    let dir = store.submission_dir(&name).map_err(CliError::other)?;
-    let env: Vec<(String, String)> = std::env::var_os("WSRL_ASSETS")
-        .filter(|v| !v.is_empty())
-        .and_then(|v| std::path::absolute(PathBuf::from(v)).ok())
-        .map(|v| ("WSRL_ASSETS".to_string(), v.to_string_lossy().into_owned()))
-        .into_iter()
-        .collect();
-    let script = slurm::render_script(&slurm::ScriptParams {
-        name: &name,
-        tasks: tasks.len(),
-        array_max: args.array_max,
-        time,
+    let opts = slurm::SubmitOptions {
+        force: args.force,
+        time: args.time,
+        mem: args.mem.clone(),
         cpus: args.cpus,
-        mem: &mem,
-        partition: args.partition.as_deref(),
-        bin: &bin,
-        store: &root,
-        dir: &dir,
+        array_max: args.array_max,
+        partition: args.partition.clone(),
+        bin,
         checkpoint_every: args.checkpoint_every,
-        env,
-    });
+        files: args.target.files.clone(),
+        profile: args.target.profile.clone(),
+        name_stem: exps.first().map_or("grid", |e| e.name.as_str()).to_string(),
+    };
+    let sp = slurm::plan_submission(&plan, &store, sel, &opts).map_err(|e| match e {
+        slurm::SubmitError::BadInput(m) => CliError::bad_input(m),
+        e => CliError::other(e),
+    })?;
     eprintln!(
-        "slurm: {} tasks, time limit {time} each, {} CPU(s) and {mem} per task{}",
-        tasks.len(),
+        "slurm: {} tasks, time limit {} each, {} CPU(s) and {} per task{}",
+        sp.tasks.len(),
+        sp.time,
         args.cpus,
+        sp.mem,
         args.partition
             .as_deref()
             .map(|p| format!(", partition {p}"))
             .unwrap_or_default()
     );
     if args.dry_run {
-        print!("{script}");
+        print!("{}", sp.script);
         eprintln!("dry run: nothing written, nothing submitted");
         return Ok(0);
     }
     store.check_writable().map_err(CliError::bad_input)?;
-    // Each task finds its cell by hash in the store: write the cells the store lacks.
-    for r in &chosen {
-        store
-            .write_cell(&plan.cells[r.cell].spec)
-            .map_err(CliError::other)?;
-    }
-    store
-        .write_submission_file(
-            &name,
-            slurm::TASKS_FILE,
-            slurm::render_tasks(&tasks).as_bytes(),
-        )
-        .map_err(CliError::other)?;
-    store
-        .create_submission_subdir(&name, slurm::LOGS_DIR)
-        .map_err(CliError::other)?;
-    let script_path = store
-        .write_submission_file(&name, slurm::SCRIPT_FILE, script.as_bytes())
-        .map_err(CliError::other)?;
-    let mut sub = Submission {
-        format: slurm::SUBMISSION_FORMAT,
-        name: name.clone(),
-        job_id: None,
-        error: None,
-        submitted: crate::store::manifest::now_rfc3339(),
-        files: args.target.files.clone(),
-        profile: args.target.profile.clone(),
-        time_limit: time.to_string(),
-        cpus: args.cpus,
-        mem: mem.clone(),
-        partition: args.partition.clone(),
-        bin,
-        tasks,
-    };
-    let record = |sub: &Submission| {
-        let mut bytes = serde_json::to_vec_pretty(sub).map_err(CliError::other)?;
-        bytes.push(b'\n');
-        store
-            .write_submission_file(&name, slurm::SUBMISSION_FILE, &bytes)
-            .map_err(CliError::other)
-    };
-    record(&sub)?;
-    match slurm::sbatch(&script_path) {
-        Ok(id) => {
-            sub.job_id = Some(id.clone());
-            record(&sub)?;
-            eprintln!(
-                "submitted job {id} ({name}): logs in {}; `wsrl grid status` shows the tasks",
-                dir.join(slurm::LOGS_DIR).display()
-            );
-            println!("{id}");
-            Ok(0)
-        }
-        Err(e) => {
-            sub.error = Some(e.clone());
-            record(&sub)?;
-            Err(CliError::other(format!(
-                "{e} (script kept: {})",
-                script_path.display()
-            )))
-        }
-    }
+    let (name, logs) = (sp.name.clone(), sp.dir.join(slurm::LOGS_DIR));
+    let id = slurm::submit(&store, sp).map_err(CliError::other)?;
+    eprintln!(
+        "submitted job {id} ({name}): logs in {}; `wsrl grid status` shows the tasks",
+        logs.display()
+    );
+    println!("{id}");
+    Ok(0)
 }
 
 fn run_one(args: &RunOneArgs) -> Result<i32, super::CliError> {

@@ -29,6 +29,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::store::{LockInfo, Store, StoreError};
 
+mod submit;
+
+pub use submit::{
+    Selection, SlurmView, SubmitError, SubmitOptions, SubmitPlan, plan_submission, select_runs,
+    submit, view,
+};
+
 /// Format of `submission.json`.
 pub const SUBMISSION_FORMAT: u32 = 2;
 /// The script's file name in the submission directory.
