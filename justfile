@@ -93,6 +93,10 @@ test-slurm BIN=bin: setup
 learn-check: setup
     cargo test --release --quiet --test learning -- --ignored --nocapture --test-threads 1
 
+# Redraw the module graph in docs/architecture.md from the source's `use` lines (tests/module_graph.rs checks it).
+module-graph:
+    WSRL_DRAW_MODULE_GRAPH=1 cargo test --release --quiet --test module_graph
+
 # Benchmarks: env overhead, DDPG update efficiency, training throughput.
 bench: build
     {{bin}} bench env

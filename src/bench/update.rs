@@ -100,7 +100,7 @@ impl UpdateState {
         rng: &mut impl Rng,
     ) -> Result<Self, ArchError> {
         let eps = cfg.layer_norm_eps as f32;
-        let actor = Actor::new(layout(arch, robot, cfg)?, cfg.layer_norm, eps);
+        let actor = Actor::new(layout(arch, robot, cfg.actor_width)?, cfg.layer_norm, eps);
         let critic = Critic::new(
             robot.obs_dim(),
             robot.act_dim(),
@@ -208,11 +208,11 @@ impl UpdateState {
             &self.d_act,
             &mut self.grads_a,
         );
-        // (4) Adam, actor then critic, each with (5) its soft target update (as the learner)
-        let (pa, ga, ta) = (&mut self.actor_p, &self.grads_a, &mut self.actor_t);
-        self.adam_a.step_and_track(pa, ga, ta, tau);
-        let (pc, gc, tc) = (&mut self.critic_p, &self.grads_c, &mut self.critic_t);
-        self.adam_c.step_and_track(pc, gc, tc, tau);
+        // (4) Adam, actor then critic; (5) the soft target updates (as the learner).
+        self.adam_a.step(&mut self.actor_p, &self.grads_a);
+        self.adam_c.step(&mut self.critic_p, &self.grads_c);
+        crate::nn::soft_update(&mut self.actor_t, &self.actor_p, tau);
+        crate::nn::soft_update(&mut self.critic_t, &self.critic_p, tau);
         (critic_loss, actor_loss)
     }
 }

@@ -1,10 +1,12 @@
-//! `wsrl arch show`: an architecture's actor and critic on a robot, variable by variable in
-//! the original's creation order, with parameter counts.
+//! `wsrl arch list`: the catalogue, every architecture with its names, shape and actor
+//! parameter count on each robot; `wsrl arch show`: one architecture's actor and critic on a
+//! robot, variable by variable in the original's creation order, with parameter counts.
 use clap::{Args, Subcommand};
 
 use super::EXIT_BAD_INPUT;
-use crate::arch::{Arch, ArchDescription, describe};
+use crate::arch::Arch;
 use crate::ddpg::DdpgConfig;
+use crate::ddpg::describe::{ArchDescription, describe};
 use crate::env::Robot;
 
 /// `wsrl arch ...`
@@ -18,8 +20,59 @@ pub struct ArchCmd {
 /// The `arch` subcommands.
 #[derive(Debug, Subcommand)]
 pub enum ArchWhat {
+    /// The catalogue: ids, paper and fork names, shapes, actor parameters on each robot.
+    List(ArchListArgs),
     /// Layers, variables (name, shape) and parameter counts of an actor and its critic.
     Show(ArchShowArgs),
+}
+
+/// Arguments of `wsrl arch list`.
+#[derive(Debug, Args)]
+pub struct ArchListArgs {
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One architecture of `wsrl arch list`.
+#[derive(Debug, serde::Serialize)]
+pub struct CatalogueRow {
+    /// Id.
+    pub id: &'static str,
+    /// Paper name.
+    pub paper_name: &'static str,
+    /// Fork name.
+    pub fork_name: &'static str,
+    /// Commander hidden layers, controller hidden layers, bottleneck, mirrored (`None`: the
+    /// baseline MLP).
+    pub shape: Option<(usize, usize, Option<usize>, bool)>,
+    /// Actor parameters per robot (`None` where it does not fit), at the default widths.
+    pub actor_params: Vec<(Robot, Option<usize>)>,
+}
+
+/// The catalogue as `wsrl arch list` shows it.
+pub fn catalogue() -> Vec<CatalogueRow> {
+    let cfg = DdpgConfig::default();
+    crate::arch::CATALOGUE
+        .iter()
+        .map(|d| CatalogueRow {
+            id: d.id,
+            paper_name: d.paper_name,
+            fork_name: d.fork_name,
+            shape: d.shape.map(|s| {
+                (
+                    s.commander_hidden,
+                    s.controller_hidden,
+                    s.bottleneck,
+                    s.mirrored,
+                )
+            }),
+            actor_params: Robot::ALL
+                .iter()
+                .map(|&r| (r, describe(d.arch, r, &cfg).ok().map(|x| x.actor.params)))
+                .collect(),
+        })
+        .collect()
 }
 
 /// Arguments of `wsrl arch show`.
@@ -41,7 +94,24 @@ pub struct ArchShowArgs {
 
 /// Runs an `arch` subcommand and returns the exit code.
 pub fn run(cmd: ArchCmd) -> i32 {
-    let ArchWhat::Show(args) = cmd.what;
+    let args = match cmd.what {
+        ArchWhat::Show(args) => args,
+        ArchWhat::List(l) => {
+            let rows = catalogue();
+            if l.json {
+                match serde_json::to_string_pretty(&rows) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return 1;
+                    }
+                }
+            } else {
+                print!("{}", render_catalogue(&rows));
+            }
+            return 0;
+        }
+    };
     let cfg = DdpgConfig {
         layer_norm: !args.no_layer_norm,
         ..DdpgConfig::default()
@@ -65,6 +135,24 @@ pub fn run(cmd: ArchCmd) -> i32 {
         print!("{}", render(&d));
     }
     0
+}
+
+/// The human-readable form of [`catalogue`].
+pub fn render_catalogue(rows: &[CatalogueRow]) -> String {
+    use std::fmt::Write;
+    let mut s = format!("{:<36} {:<32}", "id", "fork name");
+    for r in Robot::ALL {
+        let _ = write!(s, " {:>12}", r.short_name());
+    }
+    s.push_str("  (actor parameters)\n");
+    for row in rows {
+        let _ = write!(s, "{:<36} {:<32}", row.id, row.fork_name);
+        for (_, p) in &row.actor_params {
+            let _ = write!(s, " {:>12}", p.map_or("-".to_string(), |p| p.to_string()));
+        }
+        s.push('\n');
+    }
+    s
 }
 
 /// The human-readable form of [`describe`]'s result.
@@ -141,6 +229,28 @@ mod tests {
         assert!(text.contains("critic variables (12161 parameters)"));
         assert!(text.contains("leg/hidden_0") && text.contains("4 (shared)"));
         assert!(text.contains("[111, 128]"));
+    }
+
+    #[test]
+    fn the_list_holds_every_architecture_and_its_counts() {
+        let rows = catalogue();
+        assert_eq!(rows.len(), Arch::ALL.len());
+        let text = render_catalogue(&rows);
+        let ant_c2c2 = text
+            .lines()
+            .find(|l| l.starts_with("commander2-controller2 "))
+            .unwrap();
+        assert!(ant_c2c2.contains("32546"), "{text}");
+        let mirrored = rows.iter().find(|r| r.id == "mirrored-deep").unwrap();
+        assert_eq!(
+            mirrored.actor_params,
+            [
+                (Robot::Walker2d, None),
+                (Robot::HalfCheetah, None),
+                (Robot::Ant, None),
+                (Robot::Humanoid, Some(53450))
+            ]
+        );
     }
 
     #[test]

@@ -5,7 +5,9 @@ use serde::{Deserialize, Serialize};
 
 use super::DdpgConfig;
 use super::memory::Batch;
-use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace};
+use crate::nn::{
+    Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, add_l2_grad, l2_loss, soft_update,
+};
 
 /// Parameters and optimiser state: everything of the learner a checkpoint must hold.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -101,15 +103,37 @@ impl Learner {
         }
     }
 
-    /// One DDPG gradient step on a batch whose observations are already normalised:
-    /// target y from the target nets; actor and critic gradients both from the pre-update
-    /// parameters; Adam on the actor, then the critic; soft update of both targets.
-    #[allow(clippy::needless_range_loop)] // several arrays indexed alike
+    /// One DDPG gradient step on a batch whose observations are already normalised, in the
+    /// order of the paper's Algorithm 1 as the original code runs it (`ddpg-spec.md` §5-§7):
+    /// both gradients are taken at the pre-update parameters, Adam moves the actor and then
+    /// the critic, and both targets then track their networks.
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
-        let n = batch.rewards.len();
+        let n = batch.rewards.len() as f64;
+        // (1) y = r + (1 − d)·γ·Q'(s', μ'(s')) from the target networks.
+        self.target_values(batch);
+        // (2) The critic's gradient of mean (Q(s, a) − y)² + its L2 term.
+        let (td_sum, q_sum, l2_loss) = self.critic_gradient(batch);
+        // (3) The actor's gradient of −mean Q(s, μ(s)), through the same critic.
+        let q_mu_sum = self.actor_gradient(batch);
+        // (4) Adam: the actor, then the critic.
         let s = &mut self.state;
+        s.actor_adam.step(&mut s.actor, &self.actor_grads);
+        s.critic_adam.step(&mut s.critic, &self.critic_grads);
+        // (5) Soft target updates: θ' ← (1 − τ)·θ' + τ·θ.
+        soft_update(&mut s.actor_target, &s.actor, self.tau);
+        soft_update(&mut s.critic_target, &s.critic, self.tau);
+        UpdateStats {
+            actor_loss: -q_mu_sum / n,
+            critic_loss: td_sum / n + l2_loss,
+            q_mean: q_sum / n,
+        }
+    }
 
-        // (2) y = r + (1 - d) * gamma * Q'(s', mu'(s')), a constant for the gradients.
+    /// Step (1): the critic's regression targets into `target_y`, a constant for the
+    /// gradients.
+    fn target_values(&mut self, batch: &Batch) {
+        let n = batch.rewards.len();
+        let s = &self.state;
         let a1 = self
             .actor
             .forward(&s.actor_target, &batch.obs1, n, &mut self.target_actor_ws);
@@ -120,11 +144,16 @@ impl Learner {
             n,
             &mut self.target_critic_ws,
         );
-        for i in 0..n {
-            self.target_y[i] = batch.rewards[i] + (1.0 - batch.terminals[i]) * self.gamma * q1[i];
+        for (i, y) in self.target_y[..n].iter_mut().enumerate() {
+            *y = batch.rewards[i] + (1.0 - batch.terminals[i]) * self.gamma * q1[i];
         }
+    }
 
-        // (3a) Critic gradient at (s, a): d/dQ of mean (Q - y)^2 is 2 (Q - y) / n.
+    /// Step (2): the critic's gradient at (s, a) into `critic_grads` (d/dQ of mean (Q − y)² is
+    /// 2 (Q − y) / n), plus the L2 term's. Returns Σ (Q − y)², Σ Q and the L2 loss.
+    fn critic_gradient(&mut self, batch: &Batch) -> (f64, f64, f64) {
+        let n = batch.rewards.len();
+        let s = &self.state;
         let q = self.critic.forward(
             &s.critic,
             &batch.obs0,
@@ -132,13 +161,12 @@ impl Learner {
             n,
             &mut self.critic_ws,
         );
-        let mut td = 0.0f64;
-        let mut q_sum = 0.0f64;
-        for i in 0..n {
-            let e = q[i] - self.target_y[i];
+        let (mut td, mut q_sum) = (0.0f64, 0.0f64);
+        for ((&q, &y), d) in q.iter().zip(&self.target_y).zip(&mut self.d_q) {
+            let e = q - y;
             td += f64::from(e * e);
-            q_sum += f64::from(q[i]);
-            self.d_q[i] = 2.0 * e / n as f32;
+            q_sum += f64::from(q);
+            *d = 2.0 * e / n as f32;
         }
         self.critic.backward(
             &s.critic,
@@ -148,60 +176,48 @@ impl Learner {
             &mut self.critic_grads,
             None,
         );
-        // L2 = l2 * sum 0.5 ||W||^2 over the regularised kernels (output kernel included in
+        // L2 = l2 · Σ 0.5 ||W||² over the regularised kernels (the output kernel included in
         // the original, by a name-filter bug: `critic_l2_output`).
         let infos = self.critic.params_info();
-        let l2_loss = crate::nn::l2_loss(infos, &s.critic, self.l2, self.l2_output);
-        crate::nn::add_l2_grad(
+        let l2_loss = l2_loss(infos, &s.critic, self.l2, self.l2_output);
+        add_l2_grad(
             infos,
             &s.critic,
             &mut self.critic_grads,
             self.l2 as f32,
             self.l2_output,
         );
+        (td, q_sum, l2_loss)
+    }
 
-        // (3b) Actor gradient: loss -mean Q(s, mu(s)) through the pre-update critic.
+    /// Step (3): the actor's gradient of −mean Q(s, μ(s)) through the pre-update critic into
+    /// `actor_grads`. Returns Σ Q(s, μ(s)).
+    fn actor_gradient(&mut self, batch: &Batch) -> f64 {
+        let n = batch.rewards.len();
+        let s = &self.state;
         let mu = self
             .actor
             .forward(&s.actor, &batch.obs0, n, &mut self.actor_ws);
         let q_mu = self
             .critic
             .forward_new_actions(&s.critic, mu, &mut self.critic_ws);
-        let actor_loss = -q_mu.iter().map(|&x| f64::from(x)).sum::<f64>() / n as f64;
+        let q_mu_sum = q_mu.iter().map(|&x| f64::from(x)).sum::<f64>();
+        let act = n * self.actor.act_dim();
         self.d_q[..n].fill(-1.0 / n as f32);
         self.critic.backward_actions(
             &s.critic,
             &mut self.critic_ws,
             &self.d_q[..n],
-            &mut self.d_actions[..n * self.actor.act_dim()],
+            &mut self.d_actions[..act],
         );
         self.actor.backward(
             &s.actor,
             &batch.obs0,
             &mut self.actor_ws,
-            &self.d_actions[..n * self.actor.act_dim()],
+            &self.d_actions[..act],
             &mut self.actor_grads,
         );
-
-        // (4) Adam steps, (5) soft target updates.
-        s.actor_adam.step_and_track(
-            &mut s.actor,
-            &self.actor_grads,
-            &mut s.actor_target,
-            self.tau,
-        );
-        s.critic_adam.step_and_track(
-            &mut s.critic,
-            &self.critic_grads,
-            &mut s.critic_target,
-            self.tau,
-        );
-
-        UpdateStats {
-            actor_loss,
-            critic_loss: td / n as f64 + l2_loss,
-            q_mean: q_sum / n as f64,
-        }
+        q_mu_sum
     }
 
     /// The online actor's tanh outputs for `n` normalised observations.

@@ -3,6 +3,7 @@
 //! Roles as in Acme: the behaviour policy (perturbed actor, [`noise`]), the [`learner`]
 //! (updates), and the loop ([`trainer`]: rollouts, training, evaluation).
 mod config;
+pub mod describe;
 pub mod eval;
 pub mod learner;
 pub mod memory;

@@ -155,7 +155,7 @@ struct Buffers {
 
 fn networks(setup: &RunSetup) -> Result<(Actor, Critic), TrainError> {
     let cfg = &setup.cfg;
-    let layout = crate::arch::layout(setup.arch, setup.robot, cfg)
+    let layout = crate::arch::layout(setup.arch, setup.robot, cfg.actor_width)
         .map_err(|e| TrainError::Layout(e.to_string()))?;
     let eps = cfg.layer_norm_eps as f32;
     let actor = Actor::new(layout, cfg.layer_norm, eps);

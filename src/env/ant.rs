@@ -14,7 +14,7 @@
 //! [`Sim::do_simulation`]); MuJoCo 3's contact model (soft, convex, different solver defaults)
 //! is not MuJoCo 1.5's, so trajectories and contact costs cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
-use super::robot_env::{Task, make_terms, normal, sum_sq, uniform};
+use super::task::{Task, make_terms, normal, sum_sq, uniform};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.

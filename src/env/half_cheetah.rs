@@ -6,7 +6,7 @@
 //!
 //! gymnasium's `HalfCheetah-v4` defines the same observation and reward.
 use super::mujoco::Sim;
-use super::robot_env::{Task, make_terms, normal, sum_sq, uniform};
+use super::task::{Task, make_terms, normal, sum_sq, uniform};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.

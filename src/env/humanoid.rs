@@ -16,7 +16,7 @@
 //! carried across checkpoints. MuJoCo 3's contact model differs from 1.5's, so the impact
 //! cost (and everything downstream of contacts) cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
-use super::robot_env::{Task, make_terms, sum_sq, uniform};
+use super::task::{Task, make_terms, sum_sq, uniform};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.

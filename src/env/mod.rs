@@ -9,6 +9,7 @@ mod mujoco;
 mod physics;
 mod robot;
 mod robot_env;
+mod task;
 pub mod walker2d;
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 //! The model is gymnasium's local-coordinate conversion of the 2018 file (MuJoCo 3 dropped
 //! global coordinates); gymnasium's `Walker2d-v4` defines the same observation and reward.
 use super::mujoco::Sim;
-use super::robot_env::{Task, make_terms, sum_sq, uniform};
+use super::task::{Task, make_terms, sum_sq, uniform};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.

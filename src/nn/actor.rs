@@ -11,9 +11,10 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::dense::{HiddenBufs, hidden_backward, hidden_forward, linear_backward, linear_forward};
-use super::gemm::{MatMut, MatRef, Real};
+use super::gemm::{MatMut, MatRef};
 use super::init;
 use super::params::{Layer, ParamInfo, ParamTableBuilder};
+use super::real::Real;
 
 /// A declarative actor: trunk widths, then either one output layer or a list of
 /// weight-sharing controllers. Built from an architecture by [`crate::arch::layout`].
@@ -634,7 +635,7 @@ mod tests {
         let l = layout(
             Arch::MirroredShallow,
             Robot::Humanoid,
-            &DdpgConfig::default(),
+            DdpgConfig::default().actor_width,
         )
         .unwrap();
         let actor = ActorOf::<f64>::new(l, true, 1e-12);

@@ -48,19 +48,10 @@ impl Adam {
         }
     }
 
-    /// One step, `params -= α_t · m / (sqrt(v) + ε)`, then the soft update `target ← (1 −
-    /// τ)·target + τ·params` of the target network toward the new parameters, in the same pass
-    /// (the same results as a step followed by [`super::soft_update`], one sweep fewer).
-    pub fn step_and_track(
-        &mut self,
-        params: &mut [f32],
-        grads: &[f32],
-        target: &mut [f32],
-        tau: f32,
-    ) {
-        assert_eq!(target.len(), params.len(), "adam: target length");
+    /// One step, `params -= α_t · m / (sqrt(v) + ε)`.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
         let k = self.advance(params.len(), grads.len());
-        step_track_simd(params, grads, &mut self.m, &mut self.v, target, tau, k);
+        step_simd(params, grads, &mut self.m, &mut self.v, k);
     }
 
     /// Checks lengths, counts the step and returns its constants.
@@ -124,57 +115,31 @@ fn update(p: &mut f32, g: f32, m: &mut f32, v: &mut f32, k: StepConsts) {
     *p += (-k.a) * *m / (v.sqrt() + k.eps);
 }
 
-/// The soft update of one target parameter toward `p`.
+/// Adam on one chunk of at most [`LANES`] parameters. A full chunk with a parameter or
+/// gradient near the subnormal range takes the exact path ([`super::subnormal`]); the bits
+/// are the same either way.
 #[inline(always)]
-fn track(t: &mut f32, p: f32, keep: f32, tau: f32) {
-    *t = keep * *t + tau * p;
-}
-
-/// Adam on one chunk of at most [`LANES`] parameters, then the soft update of their targets
-/// `t`. A full chunk with a parameter or gradient near the subnormal range takes the exact
-/// path ([`super::subnormal`]); the bits are the same either way.
-#[inline(always)]
-fn step_chunk(
-    p: &mut [f32],
-    g: &[f32],
-    m: &mut [f32],
-    v: &mut [f32],
-    t: &mut [f32],
-    tau: f32,
-    k: StepConsts,
-) {
+fn step_chunk(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
     // g² lands in the subnormals for |g| < 2^-63; the other products need |x| < ~2^-113.
     #[cfg(target_arch = "x86_64")]
     if p.len() == LANES && (any_below::<100>(p) | any_below::<56>(g)) && super::simd::has_avx512() {
         // SAFETY: the CPU has AVX-512 (checked just above).
-        unsafe { exact::step(p, g, m, v, t, tau, k) };
+        unsafe { exact::step(p, g, m, v, k) };
         return;
     }
     for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
         update(p, g, m, v, k);
     }
-    let keep = 1.0 - tau;
-    for (t, &p) in t.iter_mut().zip(p.iter()) {
-        track(t, p, keep, tau);
-    }
 }
 
-/// [`update`] and [`track`] on sixteen lanes, every operation in f64 rounded to f32.
+/// [`update`] on sixteen lanes, every operation in f64 rounded to f32.
 #[cfg(target_arch = "x86_64")]
 mod exact {
     use super::StepConsts;
     use crate::nn::subnormal::exact::F32x16;
 
     #[target_feature(enable = "avx512f")]
-    pub(super) fn step(
-        p: &mut [f32],
-        g: &[f32],
-        m: &mut [f32],
-        v: &mut [f32],
-        t: &mut [f32],
-        tau: f32,
-        k: StepConsts,
-    ) {
+    pub(super) fn step(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
         let c = F32x16::splat;
         let g = F32x16::load(g);
         let m1 = c(k.b1).mul(F32x16::load(m)).add(c(k.c1).mul(g));
@@ -184,60 +149,39 @@ mod exact {
         m1.store(m);
         v1.store(v);
         p1.store(p);
-        let t1 = c(1.0 - tau).mul(F32x16::load(t)).add(c(tau).mul(p1));
-        t1.store(t);
     }
 }
 
 #[inline(always)]
-fn step_track_impl(
-    params: &mut [f32],
-    grads: &[f32],
-    m: &mut [f32],
-    v: &mut [f32],
-    target: &mut [f32],
-    tau: f32,
-    k: StepConsts,
-) {
+fn step_impl(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
     let n = params.len() / LANES * LANES;
     let (p, pt) = params.split_at_mut(n);
     let (g, gt) = grads.split_at(n);
     let (m, mt) = m.split_at_mut(n);
     let (v, vt) = v.split_at_mut(n);
-    let (t, tt) = target.split_at_mut(n);
-    for ((((p, g), m), v), t) in p
+    for (((p, g), m), v) in p
         .chunks_exact_mut(LANES)
         .zip(g.chunks_exact(LANES))
         .zip(m.chunks_exact_mut(LANES))
         .zip(v.chunks_exact_mut(LANES))
-        .zip(t.chunks_exact_mut(LANES))
     {
-        step_chunk(p, g, m, v, t, tau, k);
+        step_chunk(p, g, m, v, k);
     }
-    step_chunk(pt, gt, mt, vt, tt, tau, k);
+    step_chunk(pt, gt, mt, vt, k);
 }
 
 simd_dispatch!(
-    /// [`step_track_impl`] in the widest vectors the CPU has.
-    fn step_track_simd(
-        params: &mut [f32],
-        grads: &[f32],
-        m: &mut [f32],
-        v: &mut [f32],
-        target: &mut [f32],
-        tau: f32,
-        k: StepConsts,
-    ) => step_track_impl
+    /// [`step_impl`] in the widest vectors the CPU has.
+    fn step_simd(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts)
+        => step_impl
 );
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A step whose target is thrown away.
     fn step(adam: &mut Adam, p: &mut [f32], g: &[f32]) {
-        let mut target = p.to_vec();
-        adam.step_and_track(p, g, &mut target, 0.0);
+        adam.step(p, g);
     }
 
     #[test]
@@ -263,26 +207,7 @@ mod tests {
         assert!((p[0] as f64 - (before[0] as f64 - step)).abs() < 1e-7);
     }
 
-    #[test]
-    fn fused_target_update_equals_step_then_soft_update() {
-        let n = 37;
-        let p0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
-        let t0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
-        let (mut a, mut b) = (Adam::new(n, 1e-3), Adam::new(n, 1e-3));
-        let (mut pa, mut pb, mut ta, mut tb) = (p0.clone(), p0, t0.clone(), t0);
-        for s in 0..3 {
-            let g: Vec<f32> = (0..n).map(|i| ((i * 7 + s) as f32 * 0.3).cos()).collect();
-            step(&mut a, &mut pa, &g);
-            super::super::soft_update(&mut ta, &pa, 0.01);
-            b.step_and_track(&mut pb, &g, &mut tb, 0.01);
-        }
-        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!((bits(&pa), bits(&ta)), (bits(&pb), bits(&tb)));
-        assert_eq!(a, b);
-    }
-
-    /// The chunked step (either path) against [`update`] and [`track`] one parameter at a
-    /// time, on values across the whole f32 range, subnormals included.
+    /// The chunked step (either path) against [`update`] one parameter at a time, on values across the whole f32 range, subnormals included.
     #[test]
     fn chunks_give_the_bits_of_the_one_parameter_rule() {
         use crate::nn::subnormal::tests::any_f32;
@@ -303,7 +228,6 @@ mod tests {
             let g: Vec<f32> = (0..n).map(&mut draw).collect();
             let m: Vec<f32> = (0..n).map(&mut draw).collect();
             let v: Vec<f32> = (0..n).map(|i| draw(i).abs()).collect();
-            let t: Vec<f32> = (0..n).map(&mut draw).collect();
             let k = StepConsts {
                 a: rng.random_range(1e-5..1e-2),
                 b1: 0.9,
@@ -312,13 +236,11 @@ mod tests {
                 c2: 1.0 - 0.999f32,
                 eps: 1e-8,
             };
-            let tau = if round % 2 == 0 { 0.01 } else { 0.3 };
-            let (mut p1, mut m1, mut v1, mut t1) = (p.clone(), m.clone(), v.clone(), t.clone());
-            step_track_simd(&mut p1, &g, &mut m1, &mut v1, &mut t1, tau, k);
-            let (mut p2, mut m2, mut v2, mut t2) = (p, m, v, t);
+            let (mut p1, mut m1, mut v1) = (p.clone(), m.clone(), v.clone());
+            step_simd(&mut p1, &g, &mut m1, &mut v1, k);
+            let (mut p2, mut m2, mut v2) = (p, m, v);
             for i in 0..n {
                 update(&mut p2[i], g[i], &mut m2[i], &mut v2[i], k);
-                track(&mut t2[i], p2[i], 1.0 - tau, tau);
             }
             let bits = |x: &[f32]| {
                 x.iter()
@@ -328,7 +250,6 @@ mod tests {
             assert_eq!(bits(&p1), bits(&p2), "params, round {round}");
             assert_eq!(bits(&m1), bits(&m2), "m, round {round}");
             assert_eq!(bits(&v1), bits(&v2), "v, round {round}");
-            assert_eq!(bits(&t1), bits(&t2), "targets, round {round}");
         }
     }
 

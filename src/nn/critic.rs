@@ -7,10 +7,11 @@
 use rand::Rng;
 
 use super::dense::{HiddenBufs, hidden_backward, hidden_forward, linear_backward, linear_forward};
-use super::gemm::{MatMut, MatRef, Real, gemm};
+use super::gemm::{MatMut, MatRef, gemm};
 use super::init;
 use super::layer_norm;
 use super::params::{Layer, ParamInfo, ParamTableBuilder};
+use super::real::Real;
 
 /// A critic network in precision `T` (use the [`Critic`] alias, `f32`, for training).
 #[derive(Clone, Debug)]

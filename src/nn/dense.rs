@@ -7,9 +7,10 @@
 //! rows (a shared controller) therefore sums its kernel gradient over the groups inside the
 //! one product.
 
-use super::gemm::{MatMut, MatRef, Real, gemm};
+use super::gemm::{MatMut, MatRef, gemm};
 use super::layer_norm;
 use super::params::Layer;
+use super::real::Real;
 
 /// The per-layer buffers of a hidden layer over `rows` rows (see [`hidden_forward`]).
 #[derive(Clone, Debug, Default)]

@@ -1,5 +1,5 @@
-//! The scalar trait the networks are generic over, strided matrix views and the one matrix
-//! product everything else is written on.
+//! Strided matrix views and the one matrix product everything else is written on, with each
+//! scalar type's kernel behind [`Gemm`].
 //!
 //! # Why `matrixmultiply` and not nalgebra
 //!
@@ -27,73 +27,12 @@
 //! benchmark reads it to know exactly how much matrix work one DDPG update does.
 
 use std::cell::Cell;
-use std::fmt::Debug;
-use std::iter::Sum;
-use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A floating-point scalar the networks can run in: `f32` for training (the original ran TF
-/// float32), `f64` for gradient checks.
-pub trait Real:
-    Copy
-    + Send
-    + Sync
-    + Debug
-    + Default
-    + PartialOrd
-    + 'static
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
-    + AddAssign
-    + SubAssign
-    + MulAssign
-    + DivAssign
-    + Sum
-{
-    /// 0.
-    const ZERO: Self;
-    /// 1.
-    const ONE: Self;
-    /// Rounds an `f64` to this type.
-    fn from_f64(x: f64) -> Self;
-    /// Widens to `f64`.
-    fn to_f64(self) -> f64;
-    /// Square root.
-    fn sqrt(self) -> Self;
-    /// Hyperbolic tangent.
-    fn tanh(self) -> Self;
-    /// `out[i] = tanh(x[i])`; `f32` overrides it with a vectorised kernel of the same bits.
-    #[inline(always)]
-    fn tanh_slice(x: &[Self], out: &mut [Self]) {
-        for (o, &v) in out.iter_mut().zip(x) {
-            *o = v.tanh();
-        }
-    }
-    /// `max(self, 0)`.
-    #[inline(always)]
-    fn relu(self) -> Self {
-        if self > Self::ZERO { self } else { Self::ZERO }
-    }
-    /// Layer norm's first sweep over `sums.len()` rows of width `n` stored contiguously in
-    /// `x`: adds `bias` to each row in place and writes the row sums, in the fixed
-    /// eight-lane order of [`super::reduce`]. `f32` overrides these three with AVX kernels
-    /// that compute the same bits faster.
-    #[inline(always)]
-    fn bias_sum_rows(x: &mut [Self], n: usize, bias: &[Self], sums: &mut [Self]) {
-        super::reduce::bias_sum_rows_generic(x, n, bias, sums)
-    }
-    /// `out[r] = Σ (x[r] − m[r])²` over the rows, in the same order.
-    #[inline(always)]
-    fn sq_dev_rows(x: &[Self], n: usize, m: &[Self], out: &mut [Self]) {
-        super::reduce::sq_dev_rows_generic(x, n, m, out)
-    }
-    /// `sums[r] = Σ x[r]`, `dots[r] = Σ x[r]·y[r]` over the rows in one sweep, same order.
-    #[inline(always)]
-    fn sum_dot_rows(x: &[Self], y: &[Self], n: usize, sums: &mut [Self], dots: &mut [Self]) {
-        super::reduce::sum_dot_rows_generic(x, y, n, sums, dots)
-    }
+use super::float::Float;
+
+/// The matrix product of one scalar type: `matrixmultiply`'s (and, for `f32` on AVX-512,
+/// [`super::sgemm`]'s, which computes the same bits without packing).
+pub trait Gemm: Float {
     /// `C ← α·A·B + β·C` on raw strided storage (`matrixmultiply::{s,d}gemm`).
     ///
     /// # Safety
@@ -118,41 +57,7 @@ pub trait Real:
     );
 }
 
-impl Real for f32 {
-    const ZERO: f32 = 0.0;
-    const ONE: f32 = 1.0;
-    #[inline(always)]
-    fn from_f64(x: f64) -> f32 {
-        x as f32
-    }
-    #[inline(always)]
-    fn to_f64(self) -> f64 {
-        self as f64
-    }
-    #[inline(always)]
-    fn sqrt(self) -> f32 {
-        f32::sqrt(self)
-    }
-    #[inline(always)]
-    fn tanh(self) -> f32 {
-        super::tanh::tanhf(self)
-    }
-    #[inline(always)]
-    fn tanh_slice(x: &[f32], out: &mut [f32]) {
-        super::tanh::tanh_slice(x, out)
-    }
-    #[inline(always)]
-    fn bias_sum_rows(x: &mut [f32], n: usize, bias: &[f32], sums: &mut [f32]) {
-        super::reduce::bias_sum_rows_f32(x, n, bias, sums)
-    }
-    #[inline(always)]
-    fn sq_dev_rows(x: &[f32], n: usize, m: &[f32], out: &mut [f32]) {
-        super::reduce::sq_dev_rows_f32(x, n, m, out)
-    }
-    #[inline(always)]
-    fn sum_dot_rows(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
-        super::reduce::sum_dot_rows_f32(x, y, n, sums, dots)
-    }
+impl Gemm for f32 {
     #[inline(always)]
     unsafe fn gemm_raw(
         m: usize,
@@ -183,25 +88,7 @@ impl Real for f32 {
     }
 }
 
-impl Real for f64 {
-    const ZERO: f64 = 0.0;
-    const ONE: f64 = 1.0;
-    #[inline(always)]
-    fn from_f64(x: f64) -> f64 {
-        x
-    }
-    #[inline(always)]
-    fn to_f64(self) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn sqrt(self) -> f64 {
-        f64::sqrt(self)
-    }
-    #[inline(always)]
-    fn tanh(self) -> f64 {
-        f64::tanh(self)
-    }
+impl Gemm for f64 {
     #[inline(always)]
     unsafe fn gemm_raw(
         m: usize,
@@ -386,7 +273,7 @@ pub fn reset_macs() {
 /// `C ← A·B + β·C` (β = 0: C is only written, never read).
 ///
 /// Panics if the shapes do not match. Views are bounds-checked when built, so this is safe.
-pub fn gemm<T: Real>(beta: T, a: MatRef<'_, T>, b: MatRef<'_, T>, c: MatMut<'_, T>) {
+pub fn gemm<T: Gemm>(beta: T, a: MatRef<'_, T>, b: MatRef<'_, T>, c: MatMut<'_, T>) {
     assert_eq!(
         a.cols, b.rows,
         "gemm: inner dimensions {}x{} * {}x{}",

@@ -2,8 +2,8 @@
 
 use rand::Rng;
 
-use super::gemm::Real;
 use super::params::{ParamInfo, ParamKind};
+use super::real::Real;
 
 /// Draws a fresh parameter vector for `infos` (§4.1): hidden kernels Glorot-uniform
 /// U(±sqrt(6/(fan_in+fan_out))), final-layer kernels U(±3e-3), biases 0, γ 1, β 0.

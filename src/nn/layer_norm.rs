@@ -9,7 +9,8 @@
 //! over blocks of [`BLOCK`] rows so that the `f32` kernel can interleave rows; the bias add
 //! shares the sweep of the first sum, and the backward pass's two sums share one sweep.
 
-use super::gemm::{MatMut, MatRef, Real};
+use super::gemm::{MatMut, MatRef};
+use super::real::Real;
 use super::simd::simd_dispatch;
 
 /// Rows reduced together (the per-row statistics of a block live on the stack).
@@ -21,7 +22,7 @@ simd_dispatch!(
 /// `pre` (rows × n, contiguous) holds `x·W` on entry; on exit it holds x̂ (with LN) or
 /// `z = x·W + b` (without), which the backward pass needs. `rstd[r]` receives
 /// `1/sqrt(var + ε)` (LN only). `ln` is `(γ, β)`. `h` receives the ReLU output.
-pub(crate) fn forward<T>(
+pub(crate) fn forward<T: Real>(
     pre: &mut [T],
     n: usize,
     bias: &[T],
@@ -36,7 +37,7 @@ simd_dispatch!(
 /// (z = x·W + b, so it is also dL/d(x·W)). `pre`, `rstd`, `h` are what [`forward`] left.
 /// Overwrites `dbias` and, with LN, `dln = (dγ, dβ)` with sums over the rows.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn backward<T>(
+    pub(crate) fn backward<T: Real>(
         d: &mut [T],
         n: usize,
         pre: &[T],

@@ -11,10 +11,12 @@ mod adam;
 pub mod alloc;
 mod critic;
 mod dense;
+mod float;
 pub mod gemm;
 mod init;
 mod layer_norm;
 mod params;
+mod real;
 mod reduce;
 #[cfg(target_arch = "x86_64")]
 mod sgemm;
@@ -30,6 +32,6 @@ pub use actor::{
 };
 pub use adam::Adam;
 pub use critic::{Critic, CriticOf, CriticWorkspace, CriticWorkspaceOf};
-pub use gemm::Real;
 pub use init::init_params;
 pub use params::{ParamInfo, ParamKind, add_l2_grad, l2_loss, perturb, soft_update};
+pub use real::Real;

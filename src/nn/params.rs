@@ -191,11 +191,49 @@ impl ParamTableBuilder {
 /// whole vector (LN γ/β included).
 pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
     assert_eq!(target.len(), online.len(), "soft_update: length mismatch");
+    soft_update_simd(target, online, tau);
+}
+
+/// The soft update of one chunk of at most [`LANES`] targets; a full chunk with a value near
+/// the subnormal range (the critic's L2-decayed weights and their targets) takes the exact
+/// path of [`super::subnormal`], same bits.
+#[inline(always)]
+fn soft_update_chunk(t: &mut [f32], p: &[f32], tau: f32) {
+    #[cfg(target_arch = "x86_64")]
+    if t.len() == LANES && (any_below::<100>(t) | any_below::<100>(p)) && super::simd::has_avx512()
+    {
+        #[target_feature(enable = "avx512f")]
+        fn exact(t: &mut [f32], p: &[f32], tau: f32) {
+            let c = F32x16::splat;
+            let t1 = c(1.0 - tau)
+                .mul(F32x16::load(t))
+                .add(c(tau).mul(F32x16::load(p)));
+            t1.store(t);
+        }
+        // SAFETY: the CPU has AVX-512 (checked just above).
+        unsafe { exact(t, p, tau) };
+        return;
+    }
     let keep = 1.0 - tau;
-    for (t, &o) in target.iter_mut().zip(online) {
-        *t = keep * *t + tau * o;
+    for (t, &p) in t.iter_mut().zip(p) {
+        *t = keep * *t + tau * p;
     }
 }
+
+#[inline(always)]
+fn soft_update_impl(target: &mut [f32], online: &[f32], tau: f32) {
+    let n = target.len() / LANES * LANES;
+    let ((t, tt), (p, pt)) = (target.split_at_mut(n), online.split_at(n));
+    for (t, p) in t.chunks_exact_mut(LANES).zip(p.chunks_exact(LANES)) {
+        soft_update_chunk(t, p, tau);
+    }
+    soft_update_chunk(tt, pt, tau);
+}
+
+simd_dispatch!(
+    /// [`soft_update_impl`] in the widest vectors the CPU has.
+    fn soft_update_simd(target: &mut [f32], online: &[f32], tau: f32) => soft_update_impl
+);
 
 /// Parameter noise (§8): `dst ← src + N(0, σ²)` for every Kernel and Bias element, `dst ←
 /// src` for LN γ/β. Each variable appears once in the table, so a shared controller is
@@ -439,5 +477,40 @@ mod tests {
         let mut t = vec![1.0f32; 3];
         soft_update(&mut t, &[2.0, 3.0, 1.0], 0.01);
         assert!((t[0] - 1.01).abs() < 1e-6 && (t[1] - 1.02).abs() < 1e-6 && t[2] == 1.0);
+    }
+
+    /// The chunked soft update (either path) against the one-value rule, on values across the
+    /// whole f32 range, subnormals included.
+    #[test]
+    fn soft_update_chunks_give_the_bits_of_the_one_value_rule() {
+        use crate::nn::subnormal::tests::any_f32;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let n = 16 * 300 + 5;
+        for tau in [0.001f32, 0.01, 0.3] {
+            let mut draw = |i: usize| {
+                let x = any_f32(&mut rng);
+                if (i / 16).is_multiple_of(3) {
+                    x * 1e-30
+                } else {
+                    x
+                }
+            };
+            let t: Vec<f32> = (0..n).map(&mut draw).collect();
+            let p: Vec<f32> = (0..n).map(&mut draw).collect();
+            let mut fast = t.clone();
+            soft_update(&mut fast, &p, tau);
+            let keep = 1.0 - tau;
+            let slow: Vec<f32> = t
+                .iter()
+                .zip(&p)
+                .map(|(&t, &p)| keep * t + tau * p)
+                .collect();
+            let bits = |x: &[f32]| {
+                x.iter()
+                    .map(|v| if v.is_nan() { u32::MAX } else { v.to_bits() })
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&fast), bits(&slow), "tau {tau}");
+        }
     }
 }

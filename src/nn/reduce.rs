@@ -17,17 +17,17 @@
 //! operations, so results stay bit-identical to the generic code (a test pins this) and
 //! do not depend on how many rows a batch has.
 
-use super::gemm::Real;
+use super::float::Float;
 
 /// Combines eight lanes in the fixed order.
 #[inline(always)]
-fn combine<T: Real>(a: &[T; 8]) -> T {
+fn combine<T: Float>(a: &[T; 8]) -> T {
     ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]))
 }
 
 /// Σ x, eight lanes.
 #[inline(always)]
-pub(crate) fn sum<T: Real>(x: &[T]) -> T {
+pub(crate) fn sum<T: Float>(x: &[T]) -> T {
     let mut acc = [T::ZERO; 8];
     let chunks = x.chunks_exact(8);
     let rem = chunks.remainder();
@@ -45,7 +45,7 @@ pub(crate) fn sum<T: Real>(x: &[T]) -> T {
 
 /// Σ (x − m)², eight lanes.
 #[inline(always)]
-pub(crate) fn sum_sq_dev<T: Real>(x: &[T], m: T) -> T {
+pub(crate) fn sum_sq_dev<T: Float>(x: &[T], m: T) -> T {
     let mut acc = [T::ZERO; 8];
     let chunks = x.chunks_exact(8);
     let rem = chunks.remainder();
@@ -64,7 +64,7 @@ pub(crate) fn sum_sq_dev<T: Real>(x: &[T], m: T) -> T {
 
 /// Σ a·b, eight lanes.
 #[inline(always)]
-pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+pub(crate) fn dot<T: Float>(a: &[T], b: &[T]) -> T {
     debug_assert_eq!(a.len(), b.len());
     let mut acc = [T::ZERO; 8];
     let ca = a.chunks_exact(8);
@@ -82,11 +82,50 @@ pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     s
 }
 
-// The per-row reductions of a layer-norm block: `rows` rows of width `n`, stored
-// contiguously ([`Real::bias_sum_rows`] and its siblings dispatch here).
+/// The per-row reductions of a layer-norm block (`rows` rows of width `n`, stored
+/// contiguously), in the fixed eight-lane order of [`sum`] and [`dot`]. `f32` overrides all
+/// three with AVX kernels that compute the same bits faster.
+pub trait RowReduce: Float {
+    /// Layer norm's first sweep over `sums.len()` rows of width `n` stored contiguously in
+    /// `x`: adds `bias` to each row in place and writes the row sums.
+    #[inline(always)]
+    fn bias_sum_rows(x: &mut [Self], n: usize, bias: &[Self], sums: &mut [Self]) {
+        bias_sum_rows_generic(x, n, bias, sums)
+    }
+    /// `out[r] = Σ (x[r] − m[r])²` over the rows.
+    #[inline(always)]
+    fn sq_dev_rows(x: &[Self], n: usize, m: &[Self], out: &mut [Self]) {
+        sq_dev_rows_generic(x, n, m, out)
+    }
+    /// `sums[r] = Σ x[r]`, `dots[r] = Σ x[r]·y[r]` over the rows in one sweep.
+    #[inline(always)]
+    fn sum_dot_rows(x: &[Self], y: &[Self], n: usize, sums: &mut [Self], dots: &mut [Self]) {
+        sum_dot_rows_generic(x, y, n, sums, dots)
+    }
+}
 
-/// Generic [`Real::bias_sum_rows`].
-pub(crate) fn bias_sum_rows_generic<T: Real>(x: &mut [T], n: usize, bias: &[T], sums: &mut [T]) {
+impl RowReduce for f64 {}
+
+impl RowReduce for f32 {
+    #[inline(always)]
+    fn bias_sum_rows(x: &mut [f32], n: usize, bias: &[f32], sums: &mut [f32]) {
+        bias_sum_rows_f32(x, n, bias, sums)
+    }
+    #[inline(always)]
+    fn sq_dev_rows(x: &[f32], n: usize, m: &[f32], out: &mut [f32]) {
+        sq_dev_rows_f32(x, n, m, out)
+    }
+    #[inline(always)]
+    fn sum_dot_rows(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
+        sum_dot_rows_f32(x, y, n, sums, dots)
+    }
+}
+
+// The per-row reductions of a layer-norm block: `rows` rows of width `n`, stored
+// contiguously ([`RowReduce::bias_sum_rows`] and its siblings dispatch here).
+
+/// Generic [`RowReduce::bias_sum_rows`].
+pub(crate) fn bias_sum_rows_generic<T: Float>(x: &mut [T], n: usize, bias: &[T], sums: &mut [T]) {
     for (xr, s) in x.chunks_exact_mut(n).zip(sums.iter_mut()) {
         for (v, &b) in xr.iter_mut().zip(bias) {
             *v += b;
@@ -95,15 +134,15 @@ pub(crate) fn bias_sum_rows_generic<T: Real>(x: &mut [T], n: usize, bias: &[T], 
     }
 }
 
-/// Generic [`Real::sq_dev_rows`].
-pub(crate) fn sq_dev_rows_generic<T: Real>(x: &[T], n: usize, m: &[T], out: &mut [T]) {
+/// Generic [`RowReduce::sq_dev_rows`].
+pub(crate) fn sq_dev_rows_generic<T: Float>(x: &[T], n: usize, m: &[T], out: &mut [T]) {
     for ((xr, &m), o) in x.chunks_exact(n).zip(m).zip(out.iter_mut()) {
         *o = sum_sq_dev(xr, m);
     }
 }
 
-/// Generic [`Real::sum_dot_rows`].
-pub(crate) fn sum_dot_rows_generic<T: Real>(
+/// Generic [`RowReduce::sum_dot_rows`].
+pub(crate) fn sum_dot_rows_generic<T: Float>(
     x: &[T],
     y: &[T],
     n: usize,
@@ -117,7 +156,7 @@ pub(crate) fn sum_dot_rows_generic<T: Real>(
     }
 }
 
-/// `f32` [`Real::bias_sum_rows`]: AVX when the CPU has it (eight rows interleaved).
+/// `f32` [`RowReduce::bias_sum_rows`]: AVX when the CPU has it (eight rows interleaved).
 pub(crate) fn bias_sum_rows_f32(x: &mut [f32], n: usize, bias: &[f32], sums: &mut [f32]) {
     assert!(
         x.len() >= sums.len() * n && bias.len() >= n,
@@ -137,7 +176,7 @@ pub(crate) fn bias_sum_rows_f32(x: &mut [f32], n: usize, bias: &[f32], sums: &mu
     bias_sum_rows_generic(x, n, bias, sums)
 }
 
-/// `f32` [`Real::sq_dev_rows`].
+/// `f32` [`RowReduce::sq_dev_rows`].
 pub(crate) fn sq_dev_rows_f32(x: &[f32], n: usize, m: &[f32], out: &mut [f32]) {
     assert!(
         x.len() >= out.len() * n && m.len() >= out.len(),
@@ -151,7 +190,7 @@ pub(crate) fn sq_dev_rows_f32(x: &[f32], n: usize, m: &[f32], out: &mut [f32]) {
     sq_dev_rows_generic(x, n, m, out)
 }
 
-/// `f32` [`Real::sum_dot_rows`].
+/// `f32` [`RowReduce::sum_dot_rows`].
 pub(crate) fn sum_dot_rows_f32(x: &[f32], y: &[f32], n: usize, sums: &mut [f32], dots: &mut [f32]) {
     let rows = sums.len();
     assert!(

@@ -6,24 +6,24 @@
 //! floating-point contraction is enabled, and reductions use a fixed lane layout, so every
 //! version computes bit-identical results.
 
-/// `simd_dispatch!(pub(crate) fn name<T>(a: A, ...) => body_fn);` defines `name`, which calls
+/// `simd_dispatch!(pub(crate) fn name<T: Bound>(a: A, ...) => body_fn);` defines `name`, which calls
 /// `body_fn` compiled with AVX-512 or AVX2 when available and as is otherwise. The body must
 /// be `#[inline(always)]` so that it is compiled into each version. (`fn name(..)` without a
 /// type parameter works the same.)
 macro_rules! simd_dispatch {
-    ($(#[$m:meta])* $vis:vis fn $name:ident $(<$T:ident>)? ($($arg:ident : $ty:ty),* $(,)?) => $imp:ident) => {
+    ($(#[$m:meta])* $vis:vis fn $name:ident $(<$T:ident : $B:path>)? ($($arg:ident : $ty:ty),* $(,)?) => $imp:ident) => {
         $(#[$m])*
-        $vis fn $name$(<$T: $crate::nn::gemm::Real>)?($($arg: $ty),*) {
+        $vis fn $name$(<$T: $B>)?($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
                 #[allow(clippy::too_many_arguments)]
-                unsafe fn avx512$(<$T: $crate::nn::gemm::Real>)?($($arg: $ty),*) {
+                unsafe fn avx512$(<$T: $B>)?($($arg: $ty),*) {
                     $imp($($arg),*)
                 }
                 #[target_feature(enable = "avx2")]
                 #[allow(clippy::too_many_arguments)]
-                unsafe fn avx2$(<$T: $crate::nn::gemm::Real>)?($($arg: $ty),*) {
+                unsafe fn avx2$(<$T: $B>)?($($arg: $ty),*) {
                     $imp($($arg),*)
                 }
                 if $crate::nn::simd::has_avx512() {

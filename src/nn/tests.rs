@@ -178,7 +178,7 @@ struct ActorCase {
 
 impl ActorCase {
     fn new(arch: Arch, robot: Robot, layer_norm: bool, eps: f64, batch: usize, seed: u64) -> Self {
-        let l = layout(arch, robot, &DdpgConfig::default()).unwrap();
+        let l = layout(arch, robot, DdpgConfig::default().actor_width).unwrap();
         let actor = ActorOf::<f64>::new(l, layer_norm, eps);
         let mut r = rng(seed);
         let theta = busy_params(actor.params_info(), &mut r);
@@ -229,7 +229,7 @@ fn all_pairs() -> Vec<(Robot, Arch)> {
     Robot::ALL
         .into_iter()
         .flat_map(|r| Arch::ALL.into_iter().map(move |a| (r, a)))
-        .filter(|&(r, a)| layout(a, r, &cfg).is_ok())
+        .filter(|&(r, a)| layout(a, r, cfg.actor_width).is_ok())
         .collect()
 }
 
@@ -681,7 +681,7 @@ fn init_params_of_real_networks() {
     let l = layout(
         Arch::Commander2Controller2,
         Robot::Ant,
-        &DdpgConfig::default(),
+        DdpgConfig::default().actor_width,
     )
     .unwrap();
     let actor = Actor::new(l, true, 1e-12);

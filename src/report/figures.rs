@@ -79,15 +79,6 @@ pub struct Figure {
     pub two_columns: bool,
 }
 
-fn is_bottleneck(a: Arch) -> bool {
-    matches!(
-        a,
-        Arch::Commander2Bottleneck8Controller2
-            | Arch::Commander2Bottleneck4Controller2
-            | Arch::Commander2Bottleneck2Controller2
-    )
-}
-
 fn sources(a: &Analysis) -> Vec<Source> {
     if a.data.compare_original {
         vec![Source::Ours, Source::Original]
@@ -167,27 +158,12 @@ fn seeds_note(a: &Analysis, cells: &[&ReportCell], source: Source) -> Option<Str
             let last = cv.step.last().copied().unwrap_or(0.0);
             Some(format!(
                 "{} {n} seeds to {}",
-                short_arch(c.arch),
+                Arch::short_name(c.arch),
                 super::figure::format_steps(last)
             ))
         })
         .collect();
     (!parts.is_empty()).then(|| format!("{}: {}", source.label(), parts.join("; ")))
-}
-
-/// Short architecture labels for dense notes: "C2-C1", "C2-B2-C2".
-pub fn short_arch(a: Arch) -> &'static str {
-    match a {
-        Arch::Baseline => "Baseline",
-        Arch::Commander2Controller1 => "C2-C1",
-        Arch::Commander1Controller2 => "C1-C2",
-        Arch::Commander2Controller2 => "C2-C2",
-        Arch::Commander2Bottleneck8Controller2 => "C2-B8-C2",
-        Arch::Commander2Bottleneck4Controller2 => "C2-B4-C2",
-        Arch::Commander2Bottleneck2Controller2 => "C2-B2-C2",
-        Arch::MirroredShallow => "Mirrored-S",
-        Arch::MirroredDeep => "Mirrored-D",
-    }
 }
 
 /// Figure 3: per robot, every non-bottleneck architecture's smoothed across-seed mean with
@@ -201,7 +177,7 @@ pub fn figure3(a: &Analysis) -> Figure {
             .data
             .cells
             .iter()
-            .filter(|c| c.env == env && !is_bottleneck(c.arch))
+            .filter(|c| c.env == env && !Arch::has_bottleneck(c.arch))
             .collect();
         let mut p = Panel {
             title: env.id().to_string(),
@@ -289,7 +265,7 @@ pub fn figure4(a: &Analysis) -> Figure {
         .data
         .cells
         .iter()
-        .filter(|c| c.env == env && !is_bottleneck(c.arch))
+        .filter(|c| c.env == env && !Arch::has_bottleneck(c.arch))
         .collect();
     let mut p = Panel {
         title: format!("{} (unsmoothed)", env.id()),

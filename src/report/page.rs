@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use super::figures::{Figure, short_arch};
+use super::figures::Figure;
 use super::json::{ExperimentInfo, Protocol, Provenance};
 use super::tables::{self, esc};
 use crate::analysis::Analysis;
@@ -342,7 +342,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         "<p class=\"muted\">Short names in notes: {}.</p>",
         crate::arch::Arch::ALL
             .iter()
-            .map(|&x| format!("{} = {}", short_arch(x), x.paper_name()))
+            .map(|&x| format!("{} = {}", x.short_name(), x.paper_name()))
             .collect::<Vec<_>>()
             .join(", ")
     );

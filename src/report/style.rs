@@ -4,19 +4,9 @@
 use crate::analysis::Source;
 use crate::arch::Arch;
 
-/// The colour of an architecture (matplotlib's tab10, in [`Arch::ALL`] order).
+/// The colour of an architecture (its catalogue row's).
 pub fn arch_color(arch: Arch) -> (u8, u8, u8) {
-    match arch {
-        Arch::Baseline => (31, 119, 180),
-        Arch::Commander2Controller1 => (255, 127, 14),
-        Arch::Commander1Controller2 => (44, 160, 44),
-        Arch::Commander2Controller2 => (214, 39, 40),
-        Arch::Commander2Bottleneck8Controller2 => (148, 103, 189),
-        Arch::Commander2Bottleneck4Controller2 => (140, 86, 75),
-        Arch::Commander2Bottleneck2Controller2 => (227, 119, 194),
-        Arch::MirroredShallow => (188, 189, 34),
-        Arch::MirroredDeep => (23, 190, 207),
-    }
+    arch.def().color
 }
 
 /// `#rrggbb`.

@@ -1,0 +1,49 @@
+//! What every robot's task shares: the [`Task`] trait a robot file implements and the numpy
+//! draws and sums gym's v2 code is written in. Robot files use this; [`super::RobotEnv`] runs
+//! a task, so neither needs the other.
+
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+use super::mujoco::Sim;
+use super::{EnvRng, RewardTerms};
+
+/// The rules of one v2 task (gym 0.10.5's `step`, `_get_obs`, `reset_model`), given the
+/// shared simulation. Implemented once per robot file.
+pub(crate) trait Task: Send + std::fmt::Debug {
+    /// Draws the reset state: `qpos0` / zero velocity plus the task's noise, into the buffers.
+    fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]);
+    /// The x coordinate the forward reward differentiates, read from the current data.
+    fn x_position(&self, sim: &Sim) -> f64;
+    /// Reward terms and termination after `do_simulation(action)`; `x_before` is
+    /// [`Task::x_position`] before the step, `x_after` after it.
+    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64)
+    -> (RewardTerms, bool);
+    /// Writes the observation (length `robot.obs_dim()`).
+    fn observe(&self, sim: &Sim, obs: &mut [f64]);
+}
+
+/// numpy's `uniform(low, high)`: `low + (high - low) * U[0, 1)`.
+pub(crate) fn uniform(rng: &mut EnvRng, low: f64, high: f64) -> f64 {
+    low + (high - low) * rng.random::<f64>()
+}
+
+/// A standard normal draw (numpy's `randn`).
+pub(crate) fn normal(rng: &mut EnvRng) -> f64 {
+    rng.sample(StandardNormal)
+}
+
+/// `sum(x^2)`, summed in index order.
+pub(crate) fn sum_sq(x: impl IntoIterator<Item = f64>) -> f64 {
+    x.into_iter().fold(0.0, |s, v| s + v * v)
+}
+
+/// Terms with their sum folded left to right, the order gym's reward expression adds them.
+pub(crate) fn make_terms(names: &'static [&'static str], values: &[f64]) -> RewardTerms {
+    let mut t = RewardTerms {
+        names,
+        values: [0.0; 4],
+    };
+    t.values[..values.len()].copy_from_slice(values);
+    t
+}
