@@ -9,6 +9,7 @@ pub mod learner;
 pub mod memory;
 pub mod noise;
 pub mod normalizer;
+pub mod policy;
 mod record;
 pub mod rng;
 pub mod trainer;

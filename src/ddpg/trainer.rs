@@ -15,6 +15,7 @@ use super::learner::{Learner, LearnerState, UpdateStats};
 use super::memory::{Batch, ReplayMemory};
 use super::noise::{AdaptiveParamNoise, action_distance};
 use super::normalizer::ObsNormalizer;
+use super::policy::Policy;
 use super::rng::{self, Purpose, StreamPos};
 use super::{DdpgConfig, EpochRecord, NoiseRefresh};
 use crate::arch::Arch;
@@ -138,12 +139,8 @@ pub struct Trainer {
 
 /// Preallocated per-step and per-update buffers.
 struct Buffers {
-    act_ws: ActorWorkspace,
+    policy: Policy,
     adapt_ws: ActorWorkspace,
-    obs32: Vec<f32>,
-    norm1: Vec<f32>,
-    action: Vec<f32>,
-    env_action: Vec<f64>,
     next_obs: Vec<f64>,
     next32: Vec<f32>,
     batch: Batch,
@@ -238,12 +235,8 @@ impl Trainer {
         let seed = setup.seed;
         let n_actor = learner.actor.num_params();
         let buf = Buffers {
-            act_ws: learner.actor.workspace(1),
+            policy: Policy::new(&learner.actor, setup.robot.action_high()),
             adapt_ws: learner.actor.workspace(cfg.batch_size),
-            obs32: vec![0.0; d],
-            norm1: vec![0.0; d],
-            action: vec![0.0; a],
-            env_action: vec![0.0; a],
             next_obs: vec![0.0; d],
             next32: vec![0.0; d],
             batch: Batch::default(),
@@ -349,20 +342,13 @@ impl Trainer {
     /// One rollout step of the perturbed actor; stores the transition.
     fn rollout_step(&mut self) -> Result<(), TrainError> {
         let b = &mut self.buf;
-        let high = self.setup.robot.action_high();
-        for (o, &x) in b.obs32.iter_mut().zip(&self.obs) {
-            *o = x as f32;
-        }
-        self.normalizer.normalize(&b.obs32, &mut b.norm1);
-        let mu = self
-            .learner
-            .actor
-            .forward(&self.perturbed, &b.norm1, 1, &mut b.act_ws);
-        for ((a, e), &m) in b.action.iter_mut().zip(&mut b.env_action).zip(mu) {
-            *a = m.clamp(-1.0, 1.0);
-            *e = f64::from(*a) * high;
-        }
-        let step = self.env.step(&b.env_action, &mut b.next_obs);
+        b.policy.act(
+            &self.learner.actor,
+            &self.perturbed,
+            &self.normalizer,
+            &self.obs,
+        );
+        let step = self.env.step(b.policy.env_action(), &mut b.next_obs);
         if !step.reward.is_finite() || b.next_obs.iter().any(|x| !x.is_finite()) {
             return Err(self.diverged("observation or reward not finite"));
         }
@@ -372,9 +358,14 @@ impl Trainer {
         let done = step.terminated || step.truncated;
         let terminal = step.terminated || (step.truncated && self.setup.cfg.timeout_terminal);
         let reward = (step.reward * self.setup.cfg.reward_scale) as f32;
-        self.memory
-            .push(&b.obs32, &b.action, reward, &b.next32, terminal);
-        self.normalizer.update(&b.obs32);
+        self.memory.push(
+            b.policy.obs32(),
+            b.policy.action(),
+            reward,
+            &b.next32,
+            terminal,
+        );
+        self.normalizer.update(b.policy.obs32());
         std::mem::swap(&mut self.obs, &mut b.next_obs);
         self.episode.0 += step.reward;
         self.episode.1 += 1;
@@ -489,9 +480,8 @@ impl Trainer {
             &self.learner.actor,
             &self.learner.state.actor,
             &self.normalizer,
-            self.setup.robot.action_high(),
             cfg.eval_episodes,
-            &mut self.buf.act_ws,
+            &mut self.buf.policy,
         );
         self.epoch += 1;
         let k = updates.max(1) as f64;
