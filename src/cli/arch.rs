@@ -94,47 +94,43 @@ pub struct ArchShowArgs {
 
 /// Runs an `arch` subcommand and returns the exit code.
 pub fn run(cmd: ArchCmd) -> i32 {
-    let args = match cmd.what {
-        ArchWhat::Show(args) => args,
+    match cmd.what {
         ArchWhat::List(l) => {
             let rows = catalogue();
-            if l.json {
-                match serde_json::to_string_pretty(&rows) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return 1;
-                    }
-                }
-            } else {
-                print!("{}", render_catalogue(&rows));
-            }
-            return 0;
+            print_as(l.json, &rows, || render_catalogue(&rows))
         }
-    };
-    let cfg = DdpgConfig {
-        layer_norm: !args.no_layer_norm,
-        ..DdpgConfig::default()
-    };
-    let d = match describe(args.arch, args.env, &cfg) {
-        Ok(d) => d,
+        ArchWhat::Show(args) => {
+            let cfg = DdpgConfig {
+                layer_norm: !args.no_layer_norm,
+                ..DdpgConfig::default()
+            };
+            match describe(args.arch, args.env, &cfg) {
+                Ok(d) => print_as(args.json, &d, || render(&d)),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    EXIT_BAD_INPUT
+                }
+            }
+        }
+    }
+}
+
+/// Prints `value` as JSON or as `text()`; the exit code.
+fn print_as<T: serde::Serialize>(json: bool, value: &T, text: impl FnOnce() -> String) -> i32 {
+    if !json {
+        print!("{}", text());
+        return 0;
+    }
+    match serde_json::to_string_pretty(value) {
+        Ok(s) => {
+            println!("{s}");
+            0
+        }
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            1
         }
-    };
-    if args.json {
-        match serde_json::to_string_pretty(&d) {
-            Ok(s) => println!("{s}"),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 1;
-            }
-        }
-    } else {
-        print!("{}", render(&d));
     }
-    0
 }
 
 /// The human-readable form of [`catalogue`].

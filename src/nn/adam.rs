@@ -207,27 +207,19 @@ mod tests {
         assert!((p[0] as f64 - (before[0] as f64 - step)).abs() < 1e-7);
     }
 
-    /// The chunked step (either path) against [`update`] one parameter at a time, on values across the whole f32 range, subnormals included.
+    /// The chunked step (either path) against [`update`] one parameter at a time, on values
+    /// across the whole f32 range, subnormals included.
     #[test]
     fn chunks_give_the_bits_of_the_one_parameter_rule() {
-        use crate::nn::subnormal::tests::any_f32;
+        use crate::nn::subnormal::tests::{bits, mixed_f32s};
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let n = 16 * 400 + 7;
         for round in 0..20 {
-            // Some chunks entirely tiny (as the critic's decayed weights are), others mixed.
-            let mut draw = |i: usize| {
-                let x = any_f32(&mut rng);
-                if (i / 16).is_multiple_of(3) {
-                    x * 1e-30
-                } else {
-                    x
-                }
-            };
-            let p: Vec<f32> = (0..n).map(&mut draw).collect();
-            let g: Vec<f32> = (0..n).map(&mut draw).collect();
-            let m: Vec<f32> = (0..n).map(&mut draw).collect();
-            let v: Vec<f32> = (0..n).map(|i| draw(i).abs()).collect();
+            let p = mixed_f32s(&mut rng, n);
+            let g = mixed_f32s(&mut rng, n);
+            let m = mixed_f32s(&mut rng, n);
+            let v: Vec<f32> = mixed_f32s(&mut rng, n).iter().map(|x| x.abs()).collect();
             let k = StepConsts {
                 a: rng.random_range(1e-5..1e-2),
                 b1: 0.9,
@@ -242,11 +234,6 @@ mod tests {
             for i in 0..n {
                 update(&mut p2[i], g[i], &mut m2[i], &mut v2[i], k);
             }
-            let bits = |x: &[f32]| {
-                x.iter()
-                    .map(|v| if v.is_nan() { u32::MAX } else { v.to_bits() })
-                    .collect::<Vec<_>>()
-            };
             assert_eq!(bits(&p1), bits(&p2), "params, round {round}");
             assert_eq!(bits(&m1), bits(&m2), "m, round {round}");
             assert_eq!(bits(&v1), bits(&v2), "v, round {round}");

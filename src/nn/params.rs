@@ -432,22 +432,12 @@ mod tests {
 
     #[test]
     fn add_scaled_gives_the_bits_of_the_plain_loop_across_the_f32_range() {
-        use crate::nn::subnormal::tests::any_f32;
+        use crate::nn::subnormal::tests::{any_f32, mixed_f32s};
         use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let n = 16 * 300 + 5;
         for c in [1e-2f32, 0.37, -3.0] {
-            // Every third chunk tiny, as decayed weights are.
-            let x: Vec<f32> = (0..n)
-                .map(|i| {
-                    any_f32(&mut rng)
-                        * if (i / 16usize).is_multiple_of(3) {
-                            1e-30
-                        } else {
-                            1.0
-                        }
-                })
-                .collect();
+            let x = mixed_f32s(&mut rng, n);
             let y0: Vec<f32> = (0..n).map(|_| any_f32(&mut rng)).collect();
             let mut y = y0.clone();
             add_scaled(&mut y, &x, c);
@@ -483,20 +473,12 @@ mod tests {
     /// whole f32 range, subnormals included.
     #[test]
     fn soft_update_chunks_give_the_bits_of_the_one_value_rule() {
-        use crate::nn::subnormal::tests::any_f32;
+        use crate::nn::subnormal::tests::{bits, mixed_f32s};
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let n = 16 * 300 + 5;
         for tau in [0.001f32, 0.01, 0.3] {
-            let mut draw = |i: usize| {
-                let x = any_f32(&mut rng);
-                if (i / 16).is_multiple_of(3) {
-                    x * 1e-30
-                } else {
-                    x
-                }
-            };
-            let t: Vec<f32> = (0..n).map(&mut draw).collect();
-            let p: Vec<f32> = (0..n).map(&mut draw).collect();
+            let t = mixed_f32s(&mut rng, n);
+            let p = mixed_f32s(&mut rng, n);
             let mut fast = t.clone();
             soft_update(&mut fast, &p, tau);
             let keep = 1.0 - tau;
@@ -505,11 +487,6 @@ mod tests {
                 .zip(&p)
                 .map(|(&t, &p)| keep * t + tau * p)
                 .collect();
-            let bits = |x: &[f32]| {
-                x.iter()
-                    .map(|v| if v.is_nan() { u32::MAX } else { v.to_bits() })
-                    .collect::<Vec<_>>()
-            };
             assert_eq!(bits(&fast), bits(&slow), "tau {tau}");
         }
     }

@@ -159,6 +159,28 @@ pub(crate) mod tests {
         f32::from_bits(sign | bits)
     }
 
+    /// `n` values of [`any_f32`], every third 16-value chunk scaled into the tiny range (as
+    /// the critic's decayed weights are), so that kernels meet both kinds of chunk.
+    pub(crate) fn mixed_f32s(rng: &mut impl Rng, n: usize) -> Vec<f32> {
+        (0..n)
+            .map(|i| {
+                let x = any_f32(rng);
+                if (i / 16).is_multiple_of(3) {
+                    x * 1e-30
+                } else {
+                    x
+                }
+            })
+            .collect()
+    }
+
+    /// The bits of each value, every NaN as one: what two kernels must agree on.
+    pub(crate) fn bits(x: &[f32]) -> Vec<u32> {
+        x.iter()
+            .map(|v| if v.is_nan() { u32::MAX } else { v.to_bits() })
+            .collect()
+    }
+
     /// Lane-wise, `F32x16` operations against the f32 ones (NaNs only as NaNs).
     #[test]
     fn every_exact_operation_gives_the_f32_bits() {
