@@ -14,7 +14,9 @@
 //! [`Sim::do_simulation`]); MuJoCo 3's contact model (soft, convex, different solver defaults)
 //! is not MuJoCo 1.5's, so trajectories and contact costs cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
-use super::task::{Task, make_terms, normal, sum_sq, uniform};
+use super::task::{
+    Task, forward_velocity, make_terms, normal_velocities, qpos0_plus_uniform, sum_sq,
+};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
@@ -36,12 +38,8 @@ impl Ant {
 
 impl Task for Ant {
     fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]) {
-        for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
-            *q = q0 + uniform(rng, -0.1, 0.1);
-        }
-        for v in qvel.iter_mut() {
-            *v = normal(rng) * 0.1;
-        }
+        qpos0_plus_uniform(sim, rng, 0.1, qpos);
+        normal_velocities(rng, 0.1, qvel);
     }
 
     fn x_position(&self, sim: &Sim) -> f64 {
@@ -56,7 +54,7 @@ impl Task for Ant {
         x_after: f64,
     ) -> (RewardTerms, bool) {
         let d = sim.data();
-        let forward = (x_after - x_before) / sim.dt();
+        let forward = forward_velocity(sim, x_before, x_after);
         let ctrl = -(0.5 * sum_sq(action.iter().copied()));
         let clipped = d.cfrc_ext().iter().flatten().map(|f| f.clamp(-1.0, 1.0));
         let contact = -(0.5 * 1e-3 * sum_sq(clipped));

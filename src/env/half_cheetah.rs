@@ -6,7 +6,9 @@
 //!
 //! gymnasium's `HalfCheetah-v4` defines the same observation and reward.
 use super::mujoco::Sim;
-use super::task::{Task, make_terms, normal, sum_sq, uniform};
+use super::task::{
+    Task, forward_velocity, make_terms, normal_velocities, qpos0_plus_uniform, sum_sq,
+};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
@@ -18,12 +20,8 @@ pub(crate) struct HalfCheetah;
 
 impl Task for HalfCheetah {
     fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]) {
-        for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
-            *q = q0 + uniform(rng, -0.1, 0.1);
-        }
-        for v in qvel.iter_mut() {
-            *v = normal(rng) * 0.1;
-        }
+        qpos0_plus_uniform(sim, rng, 0.1, qpos);
+        normal_velocities(rng, 0.1, qvel);
     }
 
     fn x_position(&self, sim: &Sim) -> f64 {
@@ -37,7 +35,7 @@ impl Task for HalfCheetah {
         x_before: f64,
         x_after: f64,
     ) -> (RewardTerms, bool) {
-        let forward = (x_after - x_before) / sim.dt();
+        let forward = forward_velocity(sim, x_before, x_after);
         let ctrl = -0.1 * sum_sq(action.iter().copied());
         (make_terms(TERMS, &[forward, ctrl]), false)
     }

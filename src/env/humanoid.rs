@@ -16,7 +16,7 @@
 //! carried across checkpoints. MuJoCo 3's contact model differs from 1.5's, so the impact
 //! cost (and everything downstream of contacts) cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
-use super::task::{Task, make_terms, sum_sq, uniform};
+use super::task::{Task, make_terms, qpos0_plus_uniform, sum_sq, uniform_velocities};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
@@ -39,12 +39,8 @@ impl Humanoid {
 
 impl Task for Humanoid {
     fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]) {
-        for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
-            *q = q0 + uniform(rng, -0.01, 0.01);
-        }
-        for v in qvel.iter_mut() {
-            *v = uniform(rng, -0.01, 0.01);
-        }
+        qpos0_plus_uniform(sim, rng, 0.01, qpos);
+        uniform_velocities(rng, 0.01, qvel);
     }
 
     fn x_position(&self, sim: &Sim) -> f64 {

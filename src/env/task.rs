@@ -47,3 +47,29 @@ pub(crate) fn make_terms(names: &'static [&'static str], values: &[f64]) -> Rewa
     t.values[..values.len()].copy_from_slice(values);
     t
 }
+
+/// gym's reset noise on the positions: `qpos0 + U(-scale, scale)`, drawn in index order.
+pub(crate) fn qpos0_plus_uniform(sim: &Sim, rng: &mut EnvRng, scale: f64, qpos: &mut [f64]) {
+    for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
+        *q = q0 + uniform(rng, -scale, scale);
+    }
+}
+
+/// Velocities `U(-scale, scale)`, drawn in index order (Walker2d, Humanoid).
+pub(crate) fn uniform_velocities(rng: &mut EnvRng, scale: f64, qvel: &mut [f64]) {
+    for v in qvel.iter_mut() {
+        *v = uniform(rng, -scale, scale);
+    }
+}
+
+/// Velocities `N(0, 1) * scale`, drawn in index order (HalfCheetah, Ant).
+pub(crate) fn normal_velocities(rng: &mut EnvRng, scale: f64, qvel: &mut [f64]) {
+    for v in qvel.iter_mut() {
+        *v = normal(rng) * scale;
+    }
+}
+
+/// The forward reward: the x coordinate's change over one env step, `(after - before) / dt`.
+pub(crate) fn forward_velocity(sim: &Sim, x_before: f64, x_after: f64) -> f64 {
+    (x_after - x_before) / sim.dt()
+}

@@ -9,7 +9,9 @@
 //! The model is gymnasium's local-coordinate conversion of the 2018 file (MuJoCo 3 dropped
 //! global coordinates); gymnasium's `Walker2d-v4` defines the same observation and reward.
 use super::mujoco::Sim;
-use super::task::{Task, make_terms, sum_sq, uniform};
+use super::task::{
+    Task, forward_velocity, make_terms, qpos0_plus_uniform, sum_sq, uniform_velocities,
+};
 use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
@@ -21,12 +23,8 @@ pub(crate) struct Walker2d;
 
 impl Task for Walker2d {
     fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]) {
-        for (q, q0) in qpos.iter_mut().zip(sim.model().qpos0()) {
-            *q = q0 + uniform(rng, -0.005, 0.005);
-        }
-        for v in qvel.iter_mut() {
-            *v = uniform(rng, -0.005, 0.005);
-        }
+        qpos0_plus_uniform(sim, rng, 0.005, qpos);
+        uniform_velocities(rng, 0.005, qvel);
     }
 
     fn x_position(&self, sim: &Sim) -> f64 {
@@ -40,7 +38,7 @@ impl Task for Walker2d {
         x_before: f64,
         x_after: f64,
     ) -> (RewardTerms, bool) {
-        let forward = (x_after - x_before) / sim.dt();
+        let forward = forward_velocity(sim, x_before, x_after);
         let ctrl = -(1e-3 * sum_sq(action.iter().copied()));
         let q = sim.data().qpos();
         let (height, ang) = (q[1], q[2]);
