@@ -17,7 +17,7 @@ mod tests;
 
 pub use mujoco::{MUJOCO_VERSION, Sim, TIME_LIMIT, assets_dir, mujoco_version};
 pub use physics::{CapsuleInertia, ContactMargins, Physics};
-pub use robot::{BodyPart, Robot};
+pub use robot::{BodyPart, ROBOTS, Robot, RobotDef};
 pub use robot_env::{RobotEnv, make_env, make_env_with};
 
 use rand_chacha::ChaCha8Rng;

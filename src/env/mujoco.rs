@@ -251,16 +251,8 @@ fn skip_island_discovery(model: &mut MjModel) {
 
 /// Observation length the v2 rules give for this model's sizes.
 fn obs_dim_of(robot: Robot, model: &MjModel) -> usize {
-    let (nq, nv, nbody) = (
-        model.ffi().nq as usize,
-        model.ffi().nv as usize,
-        model.ffi().nbody as usize,
-    );
-    match robot {
-        Robot::Walker2d | Robot::HalfCheetah => nq - 1 + nv,
-        Robot::Ant => nq - 2 + nv + 6 * nbody,
-        Robot::Humanoid => nq - 2 + nv + 10 * nbody + 6 * nbody + nv + 6 * nbody,
-    }
+    let f = model.ffi();
+    (robot.def().obs_dim_of)(f.nq as usize, f.nv as usize, f.nbody as usize)
 }
 
 /// Checks actuators (joint transmissions on the robot's joints, in order) and dimensions.

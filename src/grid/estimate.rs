@@ -59,12 +59,7 @@ impl Throughput {
             return (*r, RateSource::Calibrated);
         }
         // Reference rates at 25 train steps per cycle, baseline actor, evaluation included.
-        let base = match robot {
-            Robot::Walker2d => 1500.0,
-            Robot::HalfCheetah => 1500.0,
-            Robot::Ant => 900.0,
-            Robot::Humanoid => 450.0,
-        };
+        let base = robot.def().reference_rate;
         // Training dominates: scale by the gradient steps per env step.
         (
             base * 25.0 / train_steps.max(1) as f64,
