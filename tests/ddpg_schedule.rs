@@ -72,7 +72,7 @@ fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
     for robot in Robot::ALL {
         let setup = RunSetup {
             robot,
-            arch: Arch::Baseline,
+            arch: Arch::BASELINE,
             cfg: DdpgConfig::default(),
             seed: original_seed(0),
             physics: Default::default(),

@@ -97,19 +97,19 @@ fn check(robot: Robot, arch: Arch) {
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn halfcheetah_baseline_learns() {
-    check(Robot::HalfCheetah, Arch::Baseline);
+    check(Robot::HalfCheetah, Arch::BASELINE);
 }
 
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn walker2d_baseline_learns() {
-    check(Robot::Walker2d, Arch::Baseline);
+    check(Robot::Walker2d, Arch::BASELINE);
 }
 
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn humanoid_baseline_learns() {
-    check(Robot::Humanoid, Arch::Baseline);
+    check(Robot::Humanoid, Arch::BASELINE);
 }
 
 /// Not a pass/fail threshold: the original's claim is that sharing helps on Ant at 100k
@@ -119,7 +119,7 @@ fn humanoid_baseline_learns() {
 #[ignore = "long: real training; run with `just learn-check`"]
 fn ant_baseline_and_commander2_controller2_side_by_side() {
     let runs = original_runs();
-    for arch in [Arch::Baseline, Arch::Commander2Controller2] {
+    for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER2] {
         let ours = ours(Robot::Ant, arch);
         assert!(ours.iter().all(|x| x.is_finite()));
         if let Some(runs) = &runs {

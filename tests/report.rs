@@ -118,28 +118,28 @@ fn curve(epochs: u32, target: f64, seed: u32, collapse_at: Option<u32>) -> Vec<E
 fn write_fake_store(store: &Store, exp: &Experiment) {
     for cell in &exp.cells {
         let target = match cell.spec.arch {
-            Arch::Baseline => 1000.0,
+            Arch::BASELINE => 1000.0,
             _ => 1400.0,
         };
         for &seed in &cell.seeds {
             let (env, arch) = (cell.spec.env, cell.spec.arch);
-            if (env, arch, seed) == (Robot::Ant, Arch::Baseline, 3) {
+            if (env, arch, seed) == (Robot::Ant, Arch::BASELINE, 3) {
                 continue;
             }
             let collapse = ((env, arch, seed)
-                == (Robot::Ant, Arch::Commander2Bottleneck2Controller2, 1))
+                == (Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 1))
                 .then_some(150);
             let records = curve(cell.epochs, target + 50.0 * f64::from(seed), seed, collapse);
             let mut h = store
                 .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
                 .expect("begin");
             match (env, arch, seed) {
-                (Robot::Walker2d, Arch::Baseline, 3) => {
+                (Robot::Walker2d, Arch::BASELINE, 3) => {
                     h.save_checkpoint(200, &0u32, ReplayChunk::EMPTY, &records[..200])
                         .expect("checkpoint");
                     h.suspend().expect("suspend");
                 }
-                (Robot::Walker2d, Arch::Commander2Controller2, 3) => {
+                (Robot::Walker2d, Arch::COMMANDER2_CONTROLLER2, 3) => {
                     h.save_checkpoint(120, &0u32, ReplayChunk::EMPTY, &records[..120])
                         .expect("checkpoint");
                     h.fail("actor or critic loss not finite", 121)
@@ -227,27 +227,27 @@ fn page_structure_on_a_store_written_through_the_store_api() {
             .unwrap()
     };
     assert_eq!(
-        verdict(Robot::Walker2d, Arch::Baseline, 3),
+        verdict(Robot::Walker2d, Arch::BASELINE, 3),
         Verdict::Incomplete
     );
     assert_eq!(
-        verdict(Robot::Walker2d, Arch::Commander2Controller2, 3),
+        verdict(Robot::Walker2d, Arch::COMMANDER2_CONTROLLER2, 3),
         Verdict::Diverged
     );
-    assert_eq!(verdict(Robot::Ant, Arch::Baseline, 3), Verdict::Incomplete);
+    assert_eq!(verdict(Robot::Ant, Arch::BASELINE, 3), Verdict::Incomplete);
     assert_eq!(
-        verdict(Robot::Ant, Arch::Commander2Bottleneck2Controller2, 1),
+        verdict(Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 1),
         Verdict::Collapsed
     );
     assert_eq!(
-        verdict(Robot::Ant, Arch::Commander2Controller2, 0),
+        verdict(Robot::Ant, Arch::COMMANDER2_CONTROLLER2, 0),
         Verdict::Ok
     );
     // Only complete seeds enter the statistics.
     let walker_base = a
         .summaries
         .iter()
-        .find(|s| s.env == Robot::Walker2d && s.arch == Arch::Baseline)
+        .find(|s| s.env == Robot::Walker2d && s.arch == Arch::BASELINE)
         .unwrap();
     assert_eq!((walker_base.n, walker_base.n_left_out), (3, 1));
 
@@ -282,7 +282,7 @@ fn curves_are_the_notebooks_mean_and_percentiles_then_smoothed() {
         .data
         .cells
         .iter()
-        .find(|c| c.env == Robot::Ant && c.arch == Arch::Commander2Controller2)
+        .find(|c| c.env == Robot::Ant && c.arch == Arch::COMMANDER2_CONTROLLER2)
         .unwrap();
     let cv = a.curve(Source::Ours, &cell.cell).unwrap();
     // Recompute from the records directly.
@@ -642,9 +642,9 @@ fn the_importer_reads_a_tree_of_progress_csv_files() {
     let base0 = &imported.runs[0];
     assert_eq!(
         (base0.env, base0.arch, base0.seed_index),
-        (Robot::Ant, Arch::Baseline, 0)
+        (Robot::Ant, Arch::BASELINE, 0)
     );
-    assert_eq!(imported.runs[2].arch, Arch::Commander2Controller2);
+    assert_eq!(imported.runs[2].arch, Arch::COMMANDER2_CONTROLLER2);
     assert_eq!(base0.epochs[2].eval_return, 10.0);
     assert_eq!(base0.epochs[2].step, 3000);
     assert_eq!(base0.epochs[1].wall_s, 33.0);
@@ -674,7 +674,7 @@ fn the_importer_reads_a_tree_of_progress_csv_files() {
     let base = a
         .summaries
         .iter()
-        .find(|s| s.source == Source::Original && s.arch == Arch::Baseline)
+        .find(|s| s.source == Source::Original && s.arch == Arch::BASELINE)
         .unwrap();
     assert_eq!(base.n, 2);
     assert_eq!(base.values, vec![-75.0, -60.0]);
@@ -723,7 +723,7 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
             .unwrap_or_else(|| panic!("{env:?} {arch:?}"))
     };
     // original-table.md: the Ant baseline's last-100 mean over 10 seeds is -495.
-    let ant = orig(Robot::Ant, Arch::Baseline);
+    let ant = orig(Robot::Ant, Arch::BASELINE);
     eprintln!(
         "imported Ant baseline last-100 mean over {} seeds: {:.2}",
         ant.n, ant.mean
@@ -732,18 +732,18 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
     assert!((ant.mean - -495.0).abs() < 0.5, "{}", ant.mean);
     assert!((ant.median - -214.0).abs() < 0.5);
     assert!((ant.best_roll_mean - 210.0).abs() < 0.5);
-    let b2 = orig(Robot::Ant, Arch::Commander2Bottleneck2Controller2);
+    let b2 = orig(Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2);
     assert!((b2.mean - -625.0).abs() < 0.5 && (b2.median - 917.0).abs() < 0.5);
     assert_eq!(
-        orig(Robot::Ant, Arch::Commander2Bottleneck4Controller2).n,
+        orig(Robot::Ant, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2).n,
         9
     );
-    let walker = orig(Robot::Walker2d, Arch::Baseline);
+    let walker = orig(Robot::Walker2d, Arch::BASELINE);
     assert!((walker.mean - 1628.0).abs() < 0.5 && (walker.p25 - 1327.0).abs() < 0.5);
-    assert!((orig(Robot::HalfCheetah, Arch::Commander1Controller2).mean - 1971.0).abs() < 0.5);
+    assert!((orig(Robot::HalfCheetah, Arch::COMMANDER1_CONTROLLER2).mean - 1971.0).abs() < 0.5);
     // Humanoid at 3M: the 3M runs and the 8M runs cut at 3M that got there.
-    assert_eq!(orig(Robot::Humanoid, Arch::Baseline).n, 10);
-    assert_eq!(orig(Robot::Humanoid, Arch::Commander2Controller1).n, 9);
+    assert_eq!(orig(Robot::Humanoid, Arch::BASELINE).n, 10);
+    assert_eq!(orig(Robot::Humanoid, Arch::COMMANDER2_CONTROLLER1).n, 9);
     // Permutation tests of original-table.md.
     let vs = |env: Robot, arch: Arch| {
         a.vs_baseline
@@ -751,9 +751,9 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
             .find(|c| c.x_source == Source::Original && c.env == env && c.x_arch == arch)
             .unwrap()
     };
-    let w = vs(Robot::Walker2d, Arch::Commander2Controller1);
+    let w = vs(Robot::Walker2d, Arch::COMMANDER2_CONTROLLER1);
     assert!((w.welch.diff - -346.0).abs() < 0.5 && (w.permutation.p - 0.028).abs() < 0.0015);
-    assert!((vs(Robot::Ant, Arch::Commander1Controller2).permutation.p - 0.001).abs() < 0.0015);
+    assert!((vs(Robot::Ant, Arch::COMMANDER1_CONTROLLER2).permutation.p - 0.001).abs() < 0.0015);
     // The audit: the bottleneck's four failing seeds collapse, and seven other Ant seeds and one
     // Humanoid seed; no Walker2d or HalfCheetah seed does (the claim of the collapse rule's text).
     let collapsed: Vec<(Robot, Arch, u32)> = a
@@ -764,7 +764,7 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
         .collect();
     let b2_failing: Vec<u32> = collapsed
         .iter()
-        .filter(|c| c.1 == Arch::Commander2Bottleneck2Controller2)
+        .filter(|c| c.1 == Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2)
         .map(|c| c.2)
         .collect();
     assert_eq!(b2_failing, vec![1, 4, 5, 6]);
@@ -775,7 +775,7 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
             .iter()
             .filter(|c| c.0 != Robot::Ant)
             .collect::<Vec<_>>(),
-        [&(Robot::Humanoid, Arch::MirroredShallow, 3)]
+        [&(Robot::Humanoid, Arch::MIRRORED_SHALLOW, 3)]
     );
     // The page draws Figure 3 from their data and says ours are absent.
     let r = report::render(&a, &infos(&exps), store.root(), "now").unwrap();

@@ -203,7 +203,7 @@ mod tests {
             source: Source::Ours,
             cell: "c".into(),
             env: Robot::Ant,
-            arch: Arch::Commander2Bottleneck2Controller2,
+            arch: Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
             seed: 1,
             run: "r".into(),
             epochs: returns.len() as u32,

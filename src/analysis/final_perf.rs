@@ -292,11 +292,11 @@ pub fn compare(x: &CellSummary, y: &CellSummary) -> Option<Comparison> {
 /// equal but the architecture.
 pub fn baseline_of<'a>(data: &'a Dataset, cell: &str) -> Option<&'a super::load::ReportCell> {
     let c = data.cell(cell)?;
-    if c.arch == Arch::Baseline {
+    if c.arch == Arch::BASELINE {
         return None;
     }
     let mut want = c.spec.clone();
-    want.arch = Arch::Baseline;
+    want.arch = Arch::BASELINE;
     data.cells.iter().find(|b| b.spec == want)
 }
 

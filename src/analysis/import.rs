@@ -763,7 +763,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.env, Robot::Ant);
-        assert_eq!(s.arch, Arch::Commander2Controller2);
+        assert_eq!(s.arch, Arch::COMMANDER2_CONTROLLER2);
         assert_eq!((s.budget_steps, s.train_steps), (1_000_000, 25));
         assert_eq!(s.noise, "adaptive-param_0.2");
         assert_eq!(s.seed_index, Some(3));
@@ -796,7 +796,7 @@ mod tests {
         let (a, b) = (import_path(&csv).unwrap(), import_path(&out).unwrap());
         assert_eq!(a.runs, b.runs);
         assert_eq!(a.runs.len(), 2);
-        assert_eq!(a.runs[0].arch, Arch::Commander2Controller2);
+        assert_eq!(a.runs[0].arch, Arch::COMMANDER2_CONTROLLER2);
         assert_eq!(
             a.runs[1].run,
             "Humanoid-v2__timesteps_3000000__simsteps_50__trainsteps_25__noise_adaptive-param_0.2__sharing_fullmirrored__seed_9"

@@ -86,7 +86,7 @@ mod tests {
         ExternalRun {
             run: format!("Humanoid-v2__timesteps_{budget}__seed_{seed}"),
             env: Robot::Humanoid,
-            arch: Arch::Baseline,
+            arch: Arch::BASELINE,
             budget_steps: budget,
             train_steps: 25,
             noise: "adaptive-param_0.2".into(),

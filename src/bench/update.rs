@@ -443,8 +443,13 @@ mod tests {
             ..DdpgConfig::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut st =
-            UpdateState::new(Arch::Commander2Controller2, Robot::Walker2d, &cfg, &mut rng).unwrap();
+        let mut st = UpdateState::new(
+            Arch::COMMANDER2_CONTROLLER2,
+            Robot::Walker2d,
+            &cfg,
+            &mut rng,
+        )
+        .unwrap();
         let mb = Minibatch::random(16, 17, 6, &mut rng);
         let (first, _) = st.update(&mb);
         let mut last = first;

@@ -1,10 +1,12 @@
-//! `wsrl arch list`: the catalogue, every architecture with its names, shape and actor
+//! `wsrl arch list`: the catalogue, every architecture with its names, form and actor
 //! parameter count on each robot; `wsrl arch show`: one architecture's actor and critic on a
 //! robot, variable by variable in the original's creation order, with parameter counts.
 use clap::{Args, Subcommand};
 
 use super::EXIT_BAD_INPUT;
-use crate::arch::Arch;
+use std::path::PathBuf;
+
+use crate::arch::{Arch, ArchForm};
 use crate::ddpg::DdpgConfig;
 use crate::ddpg::describe::{ArchDescription, describe};
 use crate::env::Robot;
@@ -32,6 +34,9 @@ pub struct ArchListArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also list the architectures these spec files declare (`[architecture.<id>]`).
+    #[arg(long, value_name = "SPEC")]
+    pub spec: Vec<PathBuf>,
 }
 
 /// One architecture of `wsrl arch list`.
@@ -41,36 +46,32 @@ pub struct CatalogueRow {
     pub id: &'static str,
     /// Paper name.
     pub paper_name: &'static str,
-    /// Fork name.
+    /// Fork name (empty for declared ones).
     pub fork_name: &'static str,
-    /// Commander hidden layers, controller hidden layers, bottleneck, mirrored (`None`: the
-    /// baseline MLP).
-    pub shape: Option<(usize, usize, Option<usize>, bool)>,
+    /// Its layers: commander, controllers, controller hidden layers, bottleneck.
+    pub form: Option<ArchForm>,
     /// Actor parameters per robot (`None` where it does not fit), at the default widths.
     pub actor_params: Vec<(Robot, Option<usize>)>,
 }
 
-/// The catalogue as `wsrl arch list` shows it.
+/// Every architecture known here (the catalogue's, then any declared) as `wsrl arch list`
+/// shows it.
 pub fn catalogue() -> Vec<CatalogueRow> {
     let cfg = DdpgConfig::default();
-    crate::arch::CATALOGUE
-        .iter()
-        .map(|d| CatalogueRow {
-            id: d.id,
-            paper_name: d.paper_name,
-            fork_name: d.fork_name,
-            shape: d.shape.map(|s| {
-                (
-                    s.commander_hidden,
-                    s.controller_hidden,
-                    s.bottleneck,
-                    s.mirrored,
-                )
-            }),
-            actor_params: Robot::ALL
-                .iter()
-                .map(|&r| (r, describe(d.arch, r, &cfg).ok().map(|x| x.actor.params)))
-                .collect(),
+    Arch::known()
+        .into_iter()
+        .map(|a| {
+            let d = a.def();
+            CatalogueRow {
+                id: d.id,
+                paper_name: d.paper_name,
+                fork_name: d.fork_name,
+                form: d.form.clone(),
+                actor_params: Robot::ALL
+                    .iter()
+                    .map(|&r| (r, describe(a, r, &cfg).ok().map(|x| x.actor.params)))
+                    .collect(),
+            }
         })
         .collect()
 }
@@ -81,9 +82,12 @@ pub struct ArchShowArgs {
     /// The robot (`Ant-v2` or `Ant`).
     #[arg(long)]
     pub env: Robot,
-    /// The architecture (id, fork name or paper name).
+    /// The architecture (id, fork name or paper name, or an id the `--spec` files declare).
     #[arg(long)]
-    pub arch: Arch,
+    pub arch: String,
+    /// Spec files whose declared architectures `--arch` may name.
+    #[arg(long, value_name = "SPEC")]
+    pub spec: Vec<PathBuf>,
     /// Build without layer norm.
     #[arg(long)]
     pub no_layer_norm: bool,
@@ -92,19 +96,44 @@ pub struct ArchShowArgs {
     pub json: bool,
 }
 
+/// Reads `specs`, declaring their architectures; the first error, printed.
+fn declare_from(specs: &[PathBuf]) -> Result<(), i32> {
+    for f in specs {
+        // Resolving at the default profile declares the file's architectures.
+        if let Err(e) = crate::spec::resolve_file(f, None) {
+            eprintln!("error: {e}");
+            return Err(EXIT_BAD_INPUT);
+        }
+    }
+    Ok(())
+}
+
 /// Runs an `arch` subcommand and returns the exit code.
 pub fn run(cmd: ArchCmd) -> i32 {
     match cmd.what {
         ArchWhat::List(l) => {
+            if let Err(code) = declare_from(&l.spec) {
+                return code;
+            }
             let rows = catalogue();
             print_as(l.json, &rows, || render_catalogue(&rows))
         }
         ArchWhat::Show(args) => {
+            if let Err(code) = declare_from(&args.spec) {
+                return code;
+            }
+            let arch: Arch = match args.arch.parse() {
+                Ok(a) => a,
+                Err(e) => {
+                    eprintln!("error: --arch: {e}");
+                    return EXIT_BAD_INPUT;
+                }
+            };
             let cfg = DdpgConfig {
                 layer_norm: !args.no_layer_norm,
                 ..DdpgConfig::default()
             };
-            match describe(args.arch, args.env, &cfg) {
+            match describe(arch, args.env, &cfg) {
                 Ok(d) => print_as(args.json, &d, || render(&d)),
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -212,11 +241,12 @@ mod tests {
         else {
             panic!()
         };
+        let arch: Arch = a.arch.parse().unwrap();
         assert_eq!(
-            (a.env, a.arch, a.json),
-            (Robot::Ant, Arch::Commander2Controller2, false)
+            (a.env, arch, a.json),
+            (Robot::Ant, Arch::COMMANDER2_CONTROLLER2, false)
         );
-        let d = describe(a.arch, a.env, &DdpgConfig::default()).unwrap();
+        let d = describe(arch, a.env, &DdpgConfig::default()).unwrap();
         let text = render(&d);
         assert!(
             text.contains("actor variables (32546 parameters)"),
@@ -230,7 +260,11 @@ mod tests {
     #[test]
     fn the_list_holds_every_architecture_and_its_counts() {
         let rows = catalogue();
-        assert_eq!(rows.len(), Arch::ALL.len());
+        // Other tests of this process may have declared architectures; they come after.
+        assert!(rows.len() >= Arch::ALL.len());
+        for (row, arch) in rows.iter().zip(Arch::ALL) {
+            assert_eq!(row.id, arch.id());
+        }
         let text = render_catalogue(&rows);
         let ant_c2c2 = text
             .lines()

@@ -159,27 +159,27 @@ mod tests {
 
     /// Every (robot, arch) pair of `ddpg-spec.md` §4.5 with the logged actor parameter count.
     const ACTOR_COUNTS: &[(Robot, Arch, usize)] = &[
-        (Robot::Walker2d, Arch::Baseline, 20102),
-        (Robot::Walker2d, Arch::Commander2Controller1, 19523),
-        (Robot::Walker2d, Arch::Commander1Controller2, 7043),
-        (Robot::Walker2d, Arch::Commander2Controller2, 23811),
-        (Robot::HalfCheetah, Arch::Baseline, 20102),
-        (Robot::HalfCheetah, Arch::Commander2Controller1, 19523),
-        (Robot::HalfCheetah, Arch::Commander1Controller2, 7043),
-        (Robot::HalfCheetah, Arch::Commander2Controller2, 23811),
-        (Robot::Ant, Arch::Baseline, 32392),
-        (Robot::Ant, Arch::Commander2Controller1, 31426),
-        (Robot::Ant, Arch::Commander1Controller2, 15778),
-        (Robot::Ant, Arch::Commander2Controller2, 32546),
-        (Robot::Ant, Arch::Commander2Bottleneck8Controller2, 19202),
-        (Robot::Ant, Arch::Commander2Bottleneck4Controller2, 16978),
-        (Robot::Ant, Arch::Commander2Bottleneck2Controller2, 15866),
-        (Robot::Humanoid, Arch::Baseline, 67473),
-        (Robot::Humanoid, Arch::Commander2Controller1, 65538),
-        (Robot::Humanoid, Arch::Commander1Controller2, 50842),
-        (Robot::Humanoid, Arch::Commander2Controller2, 67610),
-        (Robot::Humanoid, Arch::MirroredShallow, 65930),
-        (Robot::Humanoid, Arch::MirroredDeep, 53450),
+        (Robot::Walker2d, Arch::BASELINE, 20102),
+        (Robot::Walker2d, Arch::COMMANDER2_CONTROLLER1, 19523),
+        (Robot::Walker2d, Arch::COMMANDER1_CONTROLLER2, 7043),
+        (Robot::Walker2d, Arch::COMMANDER2_CONTROLLER2, 23811),
+        (Robot::HalfCheetah, Arch::BASELINE, 20102),
+        (Robot::HalfCheetah, Arch::COMMANDER2_CONTROLLER1, 19523),
+        (Robot::HalfCheetah, Arch::COMMANDER1_CONTROLLER2, 7043),
+        (Robot::HalfCheetah, Arch::COMMANDER2_CONTROLLER2, 23811),
+        (Robot::Ant, Arch::BASELINE, 32392),
+        (Robot::Ant, Arch::COMMANDER2_CONTROLLER1, 31426),
+        (Robot::Ant, Arch::COMMANDER1_CONTROLLER2, 15778),
+        (Robot::Ant, Arch::COMMANDER2_CONTROLLER2, 32546),
+        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK8_CONTROLLER2, 19202),
+        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2, 16978),
+        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 15866),
+        (Robot::Humanoid, Arch::BASELINE, 67473),
+        (Robot::Humanoid, Arch::COMMANDER2_CONTROLLER1, 65538),
+        (Robot::Humanoid, Arch::COMMANDER1_CONTROLLER2, 50842),
+        (Robot::Humanoid, Arch::COMMANDER2_CONTROLLER2, 67610),
+        (Robot::Humanoid, Arch::MIRRORED_SHALLOW, 65930),
+        (Robot::Humanoid, Arch::MIRRORED_DEEP, 53450),
     ];
 
     #[test]
@@ -202,7 +202,7 @@ mod tests {
     #[test]
     fn ant_balanced_shapes_match_the_logged_order() {
         let d = describe(
-            Arch::Commander2Controller2,
+            Arch::COMMANDER2_CONTROLLER2,
             Robot::Ant,
             &DdpgConfig::default(),
         )
@@ -256,7 +256,7 @@ mod tests {
 
     #[test]
     fn critic_and_baseline_variables() {
-        let d = describe(Arch::Baseline, Robot::Walker2d, &DdpgConfig::default()).unwrap();
+        let d = describe(Arch::BASELINE, Robot::Walker2d, &DdpgConfig::default()).unwrap();
         let critic: Vec<(&str, Vec<usize>)> = d
             .critic
             .vars
@@ -287,7 +287,7 @@ mod tests {
     #[test]
     fn humanoid_controllers_in_creation_order() {
         let d = describe(
-            Arch::Commander2Controller2,
+            Arch::COMMANDER2_CONTROLLER2,
             Robot::Humanoid,
             &DdpgConfig::default(),
         )
@@ -324,7 +324,7 @@ mod tests {
             layer_norm: false,
             ..DdpgConfig::default()
         };
-        let d = describe(Arch::Commander2Controller2, Robot::Ant, &cfg).unwrap();
+        let d = describe(Arch::COMMANDER2_CONTROLLER2, Robot::Ant, &cfg).unwrap();
         // 32546 minus 2·(128 + 4·32 + 32)
         assert_eq!(d.actor.params, 32546 - 2 * (128 + 4 * 32 + 32));
         assert_eq!(d.critic.params, 12161 - 2 * 128);

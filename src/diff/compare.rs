@@ -763,7 +763,7 @@ mod tests {
             cells: vec![SideCell {
                 hash: "ab".repeat(32),
                 env: Robot::Ant,
-                arch: Arch::Baseline,
+                arch: Arch::BASELINE,
                 epochs: 3,
                 steps_per_epoch: 1000,
                 runs,

@@ -633,7 +633,7 @@ mod tests {
     #[test]
     fn mirrored_scatter_averages_the_abdomen() {
         let l = layout(
-            Arch::MirroredShallow,
+            Arch::MIRRORED_SHALLOW,
             Robot::Humanoid,
             DdpgConfig::default().actor_width,
         )

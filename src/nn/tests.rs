@@ -274,9 +274,9 @@ fn actor_gradients_match_finite_differences_without_layer_norm() {
 fn actor_gradients_with_a_large_ln_eps() {
     // ε = 0.5 makes the ε terms of the LN backward pass matter.
     for arch in [
-        Arch::Commander2Controller2,
-        Arch::Commander2Bottleneck2Controller2,
-        Arch::Baseline,
+        Arch::COMMANDER2_CONTROLLER2,
+        Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
+        Arch::BASELINE,
     ] {
         let case = ActorCase::new(arch, Robot::Ant, true, 0.5, 4, 11);
         let check = case.check_with(&case.grad(), 12);
@@ -290,7 +290,7 @@ fn bottleneck2_branch_is_binary_and_its_gradient_still_checks() {
     // which is visible only for samples whose two pre-activations nearly coincide), but γ/β
     // and everything downstream get full gradients; the check covers both.
     let case = ActorCase::new(
-        Arch::Commander2Bottleneck2Controller2,
+        Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
         Robot::Ant,
         true,
         1e-12,
@@ -320,7 +320,7 @@ fn bottleneck2_branch_is_binary_and_its_gradient_still_checks() {
 
 #[test]
 fn the_tolerance_catches_a_wrong_gradient() {
-    let case = ActorCase::new(Arch::Commander2Controller2, Robot::Ant, true, 1e-12, 3, 31);
+    let case = ActorCase::new(Arch::COMMANDER2_CONTROLLER2, Robot::Ant, true, 1e-12, 3, 31);
     let g = case.grad();
     assert!(case.check_with(&g, 32).passed());
     // (a) one entry off by 1e-4 of the gradient scale: pick the largest |g| entry of a
@@ -525,10 +525,10 @@ fn unshared_names(shared: &str, groups: usize) -> Vec<String> {
 #[test]
 fn shared_controller_gradient_is_the_sum_of_per_limb_gradients() {
     for (robot, arch) in [
-        (Robot::Ant, Arch::Commander2Controller2),
-        (Robot::Walker2d, Arch::Commander1Controller2),
-        (Robot::Humanoid, Arch::Commander2Controller1),
-        (Robot::Humanoid, Arch::MirroredDeep),
+        (Robot::Ant, Arch::COMMANDER2_CONTROLLER2),
+        (Robot::Walker2d, Arch::COMMANDER1_CONTROLLER2),
+        (Robot::Humanoid, Arch::COMMANDER2_CONTROLLER1),
+        (Robot::Humanoid, Arch::MIRRORED_DEEP),
     ] {
         let case = ActorCase::new(arch, robot, true, 1e-12, 4, 55);
         let ref_actor = ActorOf::<f64>::new(unshared(case.actor.layout()), true, 1e-12);
@@ -594,9 +594,9 @@ fn shared_controller_gradient_is_the_sum_of_per_limb_gradients() {
 #[test]
 fn f32_networks_agree_with_f64() {
     for (robot, arch) in [
-        (Robot::Ant, Arch::Baseline),
-        (Robot::Humanoid, Arch::MirroredShallow),
-        (Robot::Ant, Arch::Commander2Bottleneck4Controller2),
+        (Robot::Ant, Arch::BASELINE),
+        (Robot::Humanoid, Arch::MIRRORED_SHALLOW),
+        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2),
     ] {
         let case = ActorCase::new(arch, robot, true, 1e-12, 6, 66);
         let g64 = case.grad();
@@ -626,7 +626,7 @@ fn f32_networks_agree_with_f64() {
 #[test]
 fn workspaces_grow_and_shrink_without_changing_results() {
     let case = ActorCase::new(
-        Arch::Commander2Controller2,
+        Arch::COMMANDER2_CONTROLLER2,
         Robot::Humanoid,
         true,
         1e-12,
@@ -679,7 +679,7 @@ fn workspaces_grow_and_shrink_without_changing_results() {
 #[test]
 fn init_params_of_real_networks() {
     let l = layout(
-        Arch::Commander2Controller2,
+        Arch::COMMANDER2_CONTROLLER2,
         Robot::Ant,
         DdpgConfig::default().actor_width,
     )
@@ -719,7 +719,7 @@ fn init_params_of_real_networks() {
 #[test]
 #[should_panic(expected = "observations of the forward pass")]
 fn actor_backward_refuses_other_observations() {
-    let case = ActorCase::new(Arch::Baseline, Robot::HalfCheetah, true, 1e-12, 3, 1);
+    let case = ActorCase::new(Arch::BASELINE, Robot::HalfCheetah, true, 1e-12, 3, 1);
     let mut ws = case.actor.workspace(case.batch);
     case.actor
         .forward(&case.theta, &case.obs, case.batch, &mut ws);

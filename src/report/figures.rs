@@ -330,8 +330,8 @@ pub fn figure4(a: &Analysis) -> Figure {
 }
 
 const FIG5_ARCHS: [Arch; 2] = [
-    Arch::Commander2Bottleneck2Controller2,
-    Arch::Commander2Controller2,
+    Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
+    Arch::COMMANDER2_CONTROLLER2,
 ];
 
 fn failing(a: &Analysis, source: Source, run: &str) -> bool {

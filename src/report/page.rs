@@ -340,7 +340,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
     let _ = write!(
         h,
         "<p class=\"muted\">Short names in notes: {}.</p>",
-        crate::arch::Arch::ALL
+        crate::arch::Arch::known()
             .iter()
             .map(|&x| format!("{} = {}", x.short_name(), x.paper_name()))
             .collect::<Vec<_>>()

@@ -22,8 +22,12 @@ pub(crate) struct RawSpec<H> {
     pub description: Option<String>,
     /// Robots, by gym id (`Ant-v2`) or short name (`Ant`).
     pub envs: Vec<String>,
-    /// Architectures, by id (`commander2-controller2`), fork name or paper name.
+    /// Architectures, by id (`commander2-controller2`), fork name or paper name, or the id of
+    /// one this file declares.
     pub archs: Vec<String>,
+    /// Architectures this file declares, by id (`[architecture.<id>]`).
+    #[serde(default = "BTreeMap::new")]
+    pub architecture: BTreeMap<String, RawArchDecl>,
     /// The profile used when the command line names none (default `paper`).
     pub default_profile: Option<String>,
     /// Epochs of every cell at full (paper) scale; default 1000 (1M env steps).
@@ -40,6 +44,46 @@ pub(crate) struct RawSpec<H> {
     /// Profiles defined or overridden by this file.
     #[serde(default = "BTreeMap::new")]
     pub profile: BTreeMap<String, RawProfile<H>>,
+}
+
+/// `[architecture.<id>]`: an architecture the paper never had, in the catalogue's own form
+/// ([`crate::arch::form`]), with how reports show it.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawArchDecl {
+    /// Legend name (default: the id).
+    pub name: Option<String>,
+    /// Label of dense notes and tables (default: the id).
+    pub short_name: Option<String>,
+    /// Colour in figures, `[r, g, b]` (default: picked by id).
+    pub color: Option<[u8; 3]>,
+    /// The commander's hidden layers: a count of `actor_width` layers, or their widths.
+    pub commander: crate::arch::Commander,
+    /// `"none"`, `"parts"`, `"mirrored"`, or a list of controllers by actuator name.
+    pub controllers: crate::arch::Controllers,
+    /// Hidden layers inside each controller.
+    #[serde(default)]
+    pub controller_hidden: usize,
+    /// Width of every branch (the command bottleneck).
+    pub bottleneck: Option<usize>,
+}
+
+impl RawArchDecl {
+    /// The declaration of architecture `id`.
+    pub fn decl(&self, id: &str) -> crate::arch::ArchDecl {
+        crate::arch::ArchDecl {
+            id: id.to_string(),
+            name: self.name.clone(),
+            short_name: self.short_name.clone(),
+            color: self.color.map(|[r, g, b]| (r, g, b)),
+            form: crate::arch::ArchForm {
+                commander: self.commander.clone(),
+                controllers: self.controllers.clone(),
+                controller_hidden: self.controller_hidden,
+                bottleneck: self.bottleneck,
+            },
+        }
+    }
 }
 
 /// `[env."<robot>"]`: what differs for one robot.

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::error::{Location, SpecError};
 use super::hash::{CellHash, canonical_json};
 use super::raw::{RawEnvOverride, RawProfile, RawProfileEnv, RawSeeds, RawSpec};
-use crate::arch::Arch;
+use crate::arch::{Arch, ArchDecl, ArchForm};
 use crate::ddpg::DdpgConfig;
 use crate::env::{Physics, Robot};
 
@@ -91,7 +91,7 @@ impl SeedRule {
 /// noise adaptation depends on it), so a 100-epoch run is the first tenth of the 1000-epoch
 /// run of the same cell and seed, and extending it gives the same bits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "CellSpecFields")]
 pub struct CellSpec {
     /// [`CELL_SCHEMA_VERSION`] when resolved.
     pub schema: u32,
@@ -99,6 +99,11 @@ pub struct CellSpec {
     pub env: Robot,
     /// The actor architecture.
     pub arch: Arch,
+    /// A declared architecture's layers, so that its hash names what it is and a store read
+    /// without its spec still knows them; `None` for the catalogue's, whose ids say it (so
+    /// their cells keep the hashes they had before architectures could be declared).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arch_form: Option<ArchForm>,
     /// Seed index -> run seed.
     pub seed_rule: SeedRule,
     /// Every hyperparameter.
@@ -107,6 +112,47 @@ pub struct CellSpec {
     /// so cells that name none keep the hashes they had before the option existed.
     #[serde(default, skip_serializing_if = "Physics::is_default")]
     pub physics: Physics,
+}
+
+/// [`CellSpec`] as read, before its architecture's layers are joined to its handle.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CellSpecFields {
+    schema: u32,
+    env: Robot,
+    arch: Arch,
+    #[serde(default)]
+    arch_form: Option<ArchForm>,
+    seed_rule: SeedRule,
+    ddpg: DdpgConfig,
+    #[serde(default)]
+    physics: Physics,
+}
+
+impl TryFrom<CellSpecFields> for CellSpec {
+    type Error = crate::arch::DeclareError;
+
+    /// A stored cell of a declared architecture declares it (its layers were hashed with it).
+    fn try_from(f: CellSpecFields) -> Result<Self, Self::Error> {
+        if let Some(form) = &f.arch_form {
+            Arch::declare(ArchDecl {
+                id: f.arch.id().to_string(),
+                name: None,
+                short_name: None,
+                color: None,
+                form: form.clone(),
+            })?;
+        }
+        Ok(CellSpec {
+            schema: f.schema,
+            env: f.env,
+            arch: f.arch,
+            arch_form: f.arch_form,
+            seed_rule: f.seed_rule,
+            ddpg: f.ddpg,
+            physics: f.physics,
+        })
+    }
 }
 
 impl CellSpec {
@@ -482,12 +528,27 @@ fn known_envs() -> String {
         .join(", ")
 }
 
-fn known_archs() -> String {
+fn known_archs(declared: &BTreeMap<String, Arch>) -> String {
     Arch::ALL
         .iter()
         .map(|a| a.id())
+        .chain(declared.keys().map(String::as_str))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// Declares the file's `[architecture.<id>]` tables: id -> handle.
+fn declare_archs(
+    ctx: &Ctx<'_>,
+    raw: &BTreeMap<String, super::raw::RawArchDecl>,
+) -> Result<BTreeMap<String, Arch>, SpecError> {
+    let mut out = BTreeMap::new();
+    for (id, d) in raw {
+        let p = KeyPath::root().key("architecture").key(id);
+        let a = Arch::declare(d.decl(id)).map_err(|e| ctx.invalid(&p, e.to_string()))?;
+        out.insert(id.clone(), a);
+    }
+    Ok(out)
 }
 
 fn parse_robot(ctx: &Ctx<'_>, path: &KeyPath, s: &str) -> Result<Robot, SpecError> {
@@ -499,6 +560,7 @@ fn parse_archs(
     ctx: &Ctx<'_>,
     path: &KeyPath,
     names: &[String],
+    declared: &BTreeMap<String, Arch>,
 ) -> Result<Vec<(Arch, KeyPath)>, SpecError> {
     if names.is_empty() {
         return Err(ctx.invalid(path, "must not be empty"));
@@ -506,9 +568,19 @@ fn parse_archs(
     let mut out: Vec<(Arch, KeyPath)> = Vec::new();
     for (i, s) in names.iter().enumerate() {
         let p = path.index(i);
-        let a = Arch::from_id(s).ok_or_else(|| {
-            ctx.invalid(&p, format!("unknown arch `{s}` (known: {})", known_archs()))
-        })?;
+        // The catalogue's names, or an id this file declares (not one another file did).
+        let a = Arch::from_catalogue(s)
+            .or_else(|| declared.get(s.trim()).copied())
+            .ok_or_else(|| {
+                ctx.invalid(
+                    &p,
+                    format!(
+                        "unknown arch `{s}` (known: {}; declare a new one with [architecture.{}])",
+                        known_archs(declared),
+                        s.trim()
+                    ),
+                )
+            })?;
         if out.iter().any(|(b, _)| *b == a) {
             return Err(ctx.invalid(&p, format!("duplicate arch `{}`", a.id())));
         }
@@ -571,7 +643,8 @@ fn check_typed(
         }
         envs.push(r);
     }
-    let archs = parse_archs(ctx, &root.key("archs"), &raw.archs)?;
+    let declared = declare_archs(ctx, &raw.architecture)?;
+    let archs = parse_archs(ctx, &root.key("archs"), &raw.archs, &declared)?;
     check_epochs(ctx, &root, raw.epochs)?;
     check_seeds(ctx, &root, &raw.seeds)?;
     check_hyper(ctx, &root, &raw.hyperparameters)?;
@@ -586,7 +659,7 @@ fn check_typed(
             physics: _,
         } = o;
         if let Some(a) = archs {
-            env_archs.insert(r, parse_archs(ctx, &p.key("archs"), a)?);
+            env_archs.insert(r, parse_archs(ctx, &p.key("archs"), a, &declared)?);
         }
         check_epochs(ctx, &p, *epochs)?;
         check_seeds(ctx, &p, seeds)?;
@@ -837,8 +910,7 @@ pub fn resolve_str(
 
         let archs = checked.env_archs.get(&robot).unwrap_or(&checked.archs);
         for (arch, arch_path) in archs {
-            let mirrored = arch.shape().is_some_and(|s| s.mirrored);
-            if mirrored && robot.mirrored_parts().is_none() {
+            if arch.is_mirrored() && robot.mirrored_parts().is_none() {
                 let fit: Vec<&str> = Robot::ALL
                     .iter()
                     .filter(|r| r.mirrored_parts().is_some())
@@ -854,10 +926,20 @@ pub fn resolve_str(
                     ),
                 ));
             }
+            if let Err(e) = arch.layout(robot, ddpg.actor_width) {
+                // A declared architecture's error is in its declaration.
+                let at = if arch.is_catalogued() {
+                    arch_path.clone()
+                } else {
+                    KeyPath::root().key("architecture").key(arch.id())
+                };
+                return Err(ctx.invalid(&at, format!("{e} (listed at `{}`)", arch_path.render())));
+            }
             let spec = CellSpec {
                 schema: CELL_SCHEMA_VERSION,
                 env: robot,
                 arch: *arch,
+                arch_form: arch.declared_form(),
                 seed_rule: SeedRule::ORIGINAL,
                 ddpg: ddpg.clone(),
                 physics,

@@ -276,9 +276,9 @@ archs = ["baseline", "mirrored-deep"]
     assert_eq!(
         cells,
         [
-            (Robot::Ant, Arch::Baseline),
-            (Robot::Humanoid, Arch::Baseline),
-            (Robot::Humanoid, Arch::MirroredDeep)
+            (Robot::Ant, Arch::BASELINE),
+            (Robot::Humanoid, Arch::BASELINE),
+            (Robot::Humanoid, Arch::MIRRORED_DEEP)
         ]
     );
 }
@@ -415,7 +415,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
     let c2c2 = |e: &Experiment| {
         e.cells
             .iter()
-            .find(|c| c.spec.env == Robot::Ant && c.spec.arch == Arch::Commander2Controller2)
+            .find(|c| c.spec.env == Robot::Ant && c.spec.arch == Arch::COMMANDER2_CONTROLLER2)
             .map(|c| c.hash)
     };
     assert_eq!(c2c2(&f3), c2c2(&f5));
@@ -478,4 +478,31 @@ fn physics_options_name_their_own_cells_and_default_ones_keep_the_hash() {
     let bad = err(&format!("{BASE}[physics]\ncontact_margins = \"min\"\n"));
     assert!(bad.to_string().contains("contact_margins"), "{bad}");
     assert!(bad.to_string().contains("summed"), "{bad}");
+}
+
+#[test]
+fn a_stored_cell_of_a_declared_architecture_brings_its_layers() {
+    // As a manifest holds it, read by a process that never resolved the declaring spec.
+    let e = resolve(
+        "envs = [\"Ant-v2\"]\narchs = [\"cell-roundtrip\"]\n\
+         [architecture.cell-roundtrip]\ncommander = [32]\ncontrollers = \"parts\"\n",
+    );
+    let json = e.cells[0].spec.canonical_json();
+    assert!(
+        json.contains(r#""arch":"cell-roundtrip","arch_form":{"commander":[32],"controller_hidden":0,"controllers":"parts"}"#),
+        "{json}"
+    );
+    let unseen = json.replace("cell-roundtrip", "cell-roundtrip-unseen");
+    let back: CellSpec = serde_json::from_str(&unseen).unwrap();
+    assert_eq!(back.arch.id(), "cell-roundtrip-unseen");
+    let layout = back.arch.layout(crate::env::Robot::Ant, 128).unwrap();
+    assert_eq!(layout.trunk, vec![32]);
+    assert_eq!(back.canonical_json(), unseen);
+    // A catalogue id with layers is not a stored cell of this release.
+    let forged = resolve(BASE).cells[0].spec.canonical_json().replace(
+        r#""arch":"baseline""#,
+        r#""arch":"baseline","arch_form":{"commander":2,"controllers":"none"}"#,
+    );
+    let e = serde_json::from_str::<CellSpec>(&forged).unwrap_err();
+    assert!(e.to_string().contains("paper's architectures"), "{e}");
 }

@@ -393,7 +393,7 @@ mod tests {
             .map(|s| ExternalRun {
                 run: format!("Ant-v2__sharing_none__seed_{s}"),
                 env: Robot::Ant,
-                arch: Arch::Baseline,
+                arch: Arch::BASELINE,
                 budget_steps: 1_000_000,
                 train_steps: 25,
                 noise: "adaptive-param_0.2".into(),
