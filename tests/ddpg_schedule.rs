@@ -96,7 +96,7 @@ fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
         );
         assert_eq!(sink.records[1].step, 2000);
         assert_eq!(sink.records[1].eval_returns.len(), 5);
-        if robot == Robot::Humanoid {
+        if robot == Robot::HUMANOID {
             assert!((s1 - 0.16720346).abs() < 1e-8, "Humanoid epoch 1: {s1}");
             assert!((s2 - 0.13703067).abs() < 1e-8, "Humanoid epoch 2: {s2}");
         }

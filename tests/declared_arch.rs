@@ -55,7 +55,7 @@ fn declared_controllers_build_the_actor_their_layers_say() {
     );
     let cfg = DdpgConfig::default();
     let [paper, named, apart] =
-        [c2c2, by_name, unshared].map(|a| describe(a, Robot::Walker2d, &cfg).unwrap());
+        [c2c2, by_name, unshared].map(|a| describe(a, Robot::WALKER2D, &cfg).unwrap());
     // The paper's legs, written out by actuator name, are the paper's actor, variable for
     // variable.
     assert_eq!(named.actor.params, paper.actor.params);

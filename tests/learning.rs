@@ -97,19 +97,19 @@ fn check(robot: Robot, arch: Arch) {
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn halfcheetah_baseline_learns() {
-    check(Robot::HalfCheetah, Arch::BASELINE);
+    check(Robot::HALF_CHEETAH, Arch::BASELINE);
 }
 
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn walker2d_baseline_learns() {
-    check(Robot::Walker2d, Arch::BASELINE);
+    check(Robot::WALKER2D, Arch::BASELINE);
 }
 
 #[test]
 #[ignore = "long: real training; run with `just learn-check`"]
 fn humanoid_baseline_learns() {
-    check(Robot::Humanoid, Arch::BASELINE);
+    check(Robot::HUMANOID, Arch::BASELINE);
 }
 
 /// Not a pass/fail threshold: the original's claim is that sharing helps on Ant at 100k
@@ -120,10 +120,10 @@ fn humanoid_baseline_learns() {
 fn ant_baseline_and_commander2_controller2_side_by_side() {
     let runs = original_runs();
     for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER2] {
-        let ours = ours(Robot::Ant, arch);
+        let ours = ours(Robot::ANT, arch);
         assert!(ours.iter().all(|x| x.is_finite()));
         if let Some(runs) = &runs {
-            let orig = original_window_means(runs, Robot::Ant, arch);
+            let orig = original_window_means(runs, Robot::ANT, arch);
             let m = orig.values().sum::<f64>() / orig.len() as f64;
             eprintln!(
                 "Ant {arch}: ours {ours:.0?} vs original mean {m:.0}, per seed {:.0?}",

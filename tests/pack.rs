@@ -89,7 +89,7 @@ fn write_run(store: &Store, exp: &Experiment, env: Robot, arch: Arch, seed: u32,
         .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
         .expect("begin");
     match (env, arch, seed) {
-        (Robot::Walker2d, Arch::BASELINE, 2) => {
+        (Robot::WALKER2D, Arch::BASELINE, 2) => {
             let (o, a) = (env.obs_dim(), env.act_dim());
             let n = 7;
             let obs: Vec<f32> = (0..n * o).map(|i| i as f32).collect();
@@ -107,7 +107,7 @@ fn write_run(store: &Store, exp: &Experiment, env: Robot, arch: Arch, seed: u32,
                 .expect("checkpoint");
             h.suspend().expect("suspend");
         }
-        (Robot::HalfCheetah, Arch::COMMANDER2_CONTROLLER2, 2) => {
+        (Robot::HALF_CHEETAH, Arch::COMMANDER2_CONTROLLER2, 2) => {
             h.save_checkpoint(30, &0u32, wsrl::store::ReplayChunk::EMPTY, &records[..30])
                 .expect("checkpoint");
             h.fail("actor or critic loss not finite", 31).expect("fail");
@@ -120,7 +120,7 @@ fn write_external(store: &Store) {
     let runs: Vec<ExternalRun> = (0..2)
         .map(|seed| ExternalRun {
             run: format!("walker-baseline__seed_{seed}"),
-            env: Robot::Walker2d,
+            env: Robot::WALKER2D,
             arch: Arch::BASELINE,
             budget_steps: 100_000,
             train_steps: 50,
@@ -348,7 +348,7 @@ fn packing_again_adds_new_runs_and_leaves_the_others_byte_for_byte() {
     let cell = exp
         .cells
         .iter()
-        .find(|c| c.spec.env == Robot::Walker2d && c.spec.arch == Arch::BASELINE)
+        .find(|c| c.spec.env == Robot::WALKER2D && c.spec.arch == Arch::BASELINE)
         .unwrap();
     let h = store
         .begin_run(&cell.spec, 2, cell.epochs, "3.17.0")
@@ -375,7 +375,7 @@ fn packing_again_adds_new_runs_and_leaves_the_others_byte_for_byte() {
     let cheetah = exp
         .cells
         .iter()
-        .find(|c| c.spec.env == Robot::HalfCheetah && c.spec.arch == Arch::BASELINE)
+        .find(|c| c.spec.env == Robot::HALF_CHEETAH && c.spec.arch == Arch::BASELINE)
         .unwrap();
     let h = other
         .begin_run(&cheetah.spec, 7, cheetah.epochs, "3.17.0")

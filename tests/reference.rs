@@ -150,7 +150,7 @@ fn compare_original_on_an_empty_store_reads_the_shipped_file() {
     );
     assert!(orig.iter().all(|r| r.epochs_done == 100
         && r.status == RunStatusKind::Done
-        && (r.env, r.arch) == (Robot::Ant, Arch::BASELINE)));
+        && (r.env, r.arch) == (Robot::ANT, Arch::BASELINE)));
     let rows = data
         .frame
         .column("source")

@@ -123,23 +123,23 @@ fn write_fake_store(store: &Store, exp: &Experiment) {
         };
         for &seed in &cell.seeds {
             let (env, arch) = (cell.spec.env, cell.spec.arch);
-            if (env, arch, seed) == (Robot::Ant, Arch::BASELINE, 3) {
+            if (env, arch, seed) == (Robot::ANT, Arch::BASELINE, 3) {
                 continue;
             }
             let collapse = ((env, arch, seed)
-                == (Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 1))
+                == (Robot::ANT, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 1))
                 .then_some(150);
             let records = curve(cell.epochs, target + 50.0 * f64::from(seed), seed, collapse);
             let mut h = store
                 .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
                 .expect("begin");
             match (env, arch, seed) {
-                (Robot::Walker2d, Arch::BASELINE, 3) => {
+                (Robot::WALKER2D, Arch::BASELINE, 3) => {
                     h.save_checkpoint(200, &0u32, ReplayChunk::EMPTY, &records[..200])
                         .expect("checkpoint");
                     h.suspend().expect("suspend");
                 }
-                (Robot::Walker2d, Arch::COMMANDER2_CONTROLLER2, 3) => {
+                (Robot::WALKER2D, Arch::COMMANDER2_CONTROLLER2, 3) => {
                     h.save_checkpoint(120, &0u32, ReplayChunk::EMPTY, &records[..120])
                         .expect("checkpoint");
                     h.fail("actor or critic loss not finite", 121)
@@ -227,27 +227,27 @@ fn page_structure_on_a_store_written_through_the_store_api() {
             .unwrap()
     };
     assert_eq!(
-        verdict(Robot::Walker2d, Arch::BASELINE, 3),
+        verdict(Robot::WALKER2D, Arch::BASELINE, 3),
         Verdict::Incomplete
     );
     assert_eq!(
-        verdict(Robot::Walker2d, Arch::COMMANDER2_CONTROLLER2, 3),
+        verdict(Robot::WALKER2D, Arch::COMMANDER2_CONTROLLER2, 3),
         Verdict::Diverged
     );
-    assert_eq!(verdict(Robot::Ant, Arch::BASELINE, 3), Verdict::Incomplete);
+    assert_eq!(verdict(Robot::ANT, Arch::BASELINE, 3), Verdict::Incomplete);
     assert_eq!(
-        verdict(Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 1),
+        verdict(Robot::ANT, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 1),
         Verdict::Collapsed
     );
     assert_eq!(
-        verdict(Robot::Ant, Arch::COMMANDER2_CONTROLLER2, 0),
+        verdict(Robot::ANT, Arch::COMMANDER2_CONTROLLER2, 0),
         Verdict::Ok
     );
     // Only complete seeds enter the statistics.
     let walker_base = a
         .summaries
         .iter()
-        .find(|s| s.env == Robot::Walker2d && s.arch == Arch::BASELINE)
+        .find(|s| s.env == Robot::WALKER2D && s.arch == Arch::BASELINE)
         .unwrap();
     assert_eq!((walker_base.n, walker_base.n_left_out), (3, 1));
 
@@ -282,7 +282,7 @@ fn curves_are_the_notebooks_mean_and_percentiles_then_smoothed() {
         .data
         .cells
         .iter()
-        .find(|c| c.env == Robot::Ant && c.arch == Arch::COMMANDER2_CONTROLLER2)
+        .find(|c| c.env == Robot::ANT && c.arch == Arch::COMMANDER2_CONTROLLER2)
         .unwrap();
     let cv = a.curve(Source::Ours, &cell.cell).unwrap();
     // Recompute from the records directly.
@@ -642,7 +642,7 @@ fn the_importer_reads_a_tree_of_progress_csv_files() {
     let base0 = &imported.runs[0];
     assert_eq!(
         (base0.env, base0.arch, base0.seed_index),
-        (Robot::Ant, Arch::BASELINE, 0)
+        (Robot::ANT, Arch::BASELINE, 0)
     );
     assert_eq!(imported.runs[2].arch, Arch::COMMANDER2_CONTROLLER2);
     assert_eq!(base0.epochs[2].eval_return, 10.0);
@@ -723,7 +723,7 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
             .unwrap_or_else(|| panic!("{env:?} {arch:?}"))
     };
     // original-table.md: the Ant baseline's last-100 mean over 10 seeds is -495.
-    let ant = orig(Robot::Ant, Arch::BASELINE);
+    let ant = orig(Robot::ANT, Arch::BASELINE);
     eprintln!(
         "imported Ant baseline last-100 mean over {} seeds: {:.2}",
         ant.n, ant.mean
@@ -732,18 +732,18 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
     assert!((ant.mean - -495.0).abs() < 0.5, "{}", ant.mean);
     assert!((ant.median - -214.0).abs() < 0.5);
     assert!((ant.best_roll_mean - 210.0).abs() < 0.5);
-    let b2 = orig(Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2);
+    let b2 = orig(Robot::ANT, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2);
     assert!((b2.mean - -625.0).abs() < 0.5 && (b2.median - 917.0).abs() < 0.5);
     assert_eq!(
-        orig(Robot::Ant, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2).n,
+        orig(Robot::ANT, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2).n,
         9
     );
-    let walker = orig(Robot::Walker2d, Arch::BASELINE);
+    let walker = orig(Robot::WALKER2D, Arch::BASELINE);
     assert!((walker.mean - 1628.0).abs() < 0.5 && (walker.p25 - 1327.0).abs() < 0.5);
-    assert!((orig(Robot::HalfCheetah, Arch::COMMANDER1_CONTROLLER2).mean - 1971.0).abs() < 0.5);
+    assert!((orig(Robot::HALF_CHEETAH, Arch::COMMANDER1_CONTROLLER2).mean - 1971.0).abs() < 0.5);
     // Humanoid at 3M: the 3M runs and the 8M runs cut at 3M that got there.
-    assert_eq!(orig(Robot::Humanoid, Arch::BASELINE).n, 10);
-    assert_eq!(orig(Robot::Humanoid, Arch::COMMANDER2_CONTROLLER1).n, 9);
+    assert_eq!(orig(Robot::HUMANOID, Arch::BASELINE).n, 10);
+    assert_eq!(orig(Robot::HUMANOID, Arch::COMMANDER2_CONTROLLER1).n, 9);
     // Permutation tests of original-table.md.
     let vs = |env: Robot, arch: Arch| {
         a.vs_baseline
@@ -751,9 +751,9 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
             .find(|c| c.x_source == Source::Original && c.env == env && c.x_arch == arch)
             .unwrap()
     };
-    let w = vs(Robot::Walker2d, Arch::COMMANDER2_CONTROLLER1);
+    let w = vs(Robot::WALKER2D, Arch::COMMANDER2_CONTROLLER1);
     assert!((w.welch.diff - -346.0).abs() < 0.5 && (w.permutation.p - 0.028).abs() < 0.0015);
-    assert!((vs(Robot::Ant, Arch::COMMANDER1_CONTROLLER2).permutation.p - 0.001).abs() < 0.0015);
+    assert!((vs(Robot::ANT, Arch::COMMANDER1_CONTROLLER2).permutation.p - 0.001).abs() < 0.0015);
     // The audit: the bottleneck's four failing seeds collapse, and seven other Ant seeds and one
     // Humanoid seed; no Walker2d or HalfCheetah seed does (the claim of the collapse rule's text).
     let collapsed: Vec<(Robot, Arch, u32)> = a
@@ -768,14 +768,14 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
         .map(|c| c.2)
         .collect();
     assert_eq!(b2_failing, vec![1, 4, 5, 6]);
-    let ant = collapsed.iter().filter(|c| c.0 == Robot::Ant).count();
+    let ant = collapsed.iter().filter(|c| c.0 == Robot::ANT).count();
     assert_eq!(ant, 11, "{collapsed:?}");
     assert_eq!(
         collapsed
             .iter()
-            .filter(|c| c.0 != Robot::Ant)
+            .filter(|c| c.0 != Robot::ANT)
             .collect::<Vec<_>>(),
-        [&(Robot::Humanoid, Arch::MIRRORED_SHALLOW, 3)]
+        [&(Robot::HUMANOID, Arch::MIRRORED_SHALLOW, 3)]
     );
     // The page draws Figure 3 from their data and says ours are absent.
     let r = report::render(&a, &infos(&exps), store.root(), "now").unwrap();

@@ -202,7 +202,7 @@ mod tests {
         SeedFinal {
             source: Source::Ours,
             cell: "c".into(),
-            env: Robot::Ant,
+            env: Robot::ANT,
             arch: Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
             seed: 1,
             run: "r".into(),

@@ -64,7 +64,7 @@ pub const CLAIMS: &[ClaimDef] = &[
     ClaimDef {
         id: "ant-sharing-beats-baseline",
         statement: "Ant: every shared architecture beats the baseline",
-        env: Robot::Ant,
+        env: Robot::ANT,
         archs: &[
             Arch::COMMANDER2_CONTROLLER1,
             Arch::COMMANDER1_CONTROLLER2,
@@ -77,7 +77,7 @@ pub const CLAIMS: &[ClaimDef] = &[
     ClaimDef {
         id: "humanoid-c1c2-beats-baseline",
         statement: "Humanoid: commander1-controller2 beats the baseline",
-        env: Robot::Humanoid,
+        env: Robot::HUMANOID,
         archs: &[Arch::COMMANDER1_CONTROLLER2],
         reference: Arch::BASELINE,
         test: Test::AllBeat,
@@ -86,7 +86,7 @@ pub const CLAIMS: &[ClaimDef] = &[
     ClaimDef {
         id: "walker2d-no-gain",
         statement: "Walker2d: no improvement from sharing",
-        env: Robot::Walker2d,
+        env: Robot::WALKER2D,
         archs: &[
             Arch::COMMANDER2_CONTROLLER1,
             Arch::COMMANDER1_CONTROLLER2,
@@ -99,7 +99,7 @@ pub const CLAIMS: &[ClaimDef] = &[
     ClaimDef {
         id: "halfcheetah-no-gain",
         statement: "HalfCheetah: no improvement from sharing",
-        env: Robot::HalfCheetah,
+        env: Robot::HALF_CHEETAH,
         archs: &[
             Arch::COMMANDER2_CONTROLLER1,
             Arch::COMMANDER1_CONTROLLER2,
@@ -112,7 +112,7 @@ pub const CLAIMS: &[ClaimDef] = &[
     ClaimDef {
         id: "ant-bottleneck-8-4-no-difference",
         statement: "Ant: command bottlenecks of 8 and 4 make no significant difference",
-        env: Robot::Ant,
+        env: Robot::ANT,
         archs: &[
             Arch::COMMANDER2_BOTTLENECK8_CONTROLLER2,
             Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2,
@@ -125,7 +125,7 @@ pub const CLAIMS: &[ClaimDef] = &[
         id: "ant-bottleneck-2-splits",
         statement: "Ant: with a bottleneck of 2 the seeds split into failing (near -3000) and \
                     succeeding ones, the succeeding better than no bottleneck",
-        env: Robot::Ant,
+        env: Robot::ANT,
         archs: &[Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2],
         reference: Arch::COMMANDER2_CONTROLLER2,
         test: Test::SplitThenBeat,
@@ -134,7 +134,7 @@ pub const CLAIMS: &[ClaimDef] = &[
     ClaimDef {
         id: "ant-baseline-never-above-zero",
         statement: "Ant: the baseline never gets above 0",
-        env: Robot::Ant,
+        env: Robot::ANT,
         archs: &[],
         reference: Arch::BASELINE,
         test: Test::NeverAboveZero,

@@ -762,7 +762,7 @@ mod tests {
             "Ant-v2__timesteps_1000000__simsteps_50__trainsteps_25__noise_adaptive-param_0.2__sharing_balanced__seed_3",
         )
         .unwrap();
-        assert_eq!(s.env, Robot::Ant);
+        assert_eq!(s.env, Robot::ANT);
         assert_eq!(s.arch, Arch::COMMANDER2_CONTROLLER2);
         assert_eq!((s.budget_steps, s.train_steps), (1_000_000, 25));
         assert_eq!(s.noise, "adaptive-param_0.2");

@@ -85,7 +85,7 @@ mod tests {
     fn run(budget: u64, seed: u32, epochs: u32) -> ExternalRun {
         ExternalRun {
             run: format!("Humanoid-v2__timesteps_{budget}__seed_{seed}"),
-            env: Robot::Humanoid,
+            env: Robot::HUMANOID,
             arch: Arch::BASELINE,
             budget_steps: budget,
             train_steps: 25,

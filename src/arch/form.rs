@@ -290,7 +290,7 @@ mod tests {
             "#,
         )
         .unwrap();
-        let l = f.layout(Robot::Ant, 128).unwrap();
+        let l = f.layout(Robot::ANT, 128).unwrap();
         assert_eq!(l.trunk, vec![64]);
         let ActorHead::Controllers(cs) = &l.head else {
             panic!("controllers")
@@ -309,9 +309,9 @@ mod tests {
 controllers = [{ name = "leg", width = 8, limbs = [["hip_1"]] }]"#,
         )
         .unwrap();
-        let e = f.layout(Robot::Walker2d, 128).unwrap_err();
+        let e = f.layout(Robot::WALKER2D, 128).unwrap_err();
         assert!(e.contains("Walker2d-v2 has no actuator `hip_1`"), "{e}");
-        let e = f.layout(Robot::Ant, 128).unwrap_err();
+        let e = f.layout(Robot::ANT, 128).unwrap_err();
         assert!(e.contains("written by no group"), "{e}");
         let e = form("commander = 1\ncontrollers = \"limbs\"").unwrap_err();
         assert!(e.contains("unknown controllers `limbs`"), "{e}");
@@ -319,7 +319,7 @@ controllers = [{ name = "leg", width = 8, limbs = [["hip_1"]] }]"#,
         assert!(e.contains("a count is 0 or more"), "{e}");
         let f = form("commander = 2\ncontrollers = \"none\"\nbottleneck = 4").unwrap();
         assert!(
-            f.layout(Robot::Ant, 128)
+            f.layout(Robot::ANT, 128)
                 .unwrap_err()
                 .contains("need controllers")
         );

@@ -31,7 +31,7 @@ fn the_catalogue_lists_every_handle_once_in_order() {
 #[test]
 fn mirrored_needs_mirrored_halves() {
     let width = 128;
-    for robot in [Robot::Walker2d, Robot::HalfCheetah, Robot::Ant] {
+    for robot in [Robot::WALKER2D, Robot::HALF_CHEETAH, Robot::ANT] {
         for arch in [Arch::MIRRORED_SHALLOW, Arch::MIRRORED_DEEP] {
             let e = layout(arch, robot, width).unwrap_err();
             assert_eq!((e.arch, e.robot), (arch, robot));
@@ -42,12 +42,12 @@ fn mirrored_needs_mirrored_halves() {
         for arch in Arch::ALL {
             assert_eq!(
                 layout(arch, robot, width).is_ok(),
-                !arch.is_mirrored() || robot == Robot::Humanoid,
+                !arch.is_mirrored() || robot == Robot::HUMANOID,
                 "{robot} {arch}"
             );
         }
     }
-    let l = layout(Arch::MIRRORED_DEEP, Robot::Humanoid, width).unwrap();
+    let l = layout(Arch::MIRRORED_DEEP, Robot::HUMANOID, width).unwrap();
     assert_eq!(l.coverage()[..4], [2, 2, 2, 1]);
 }
 
@@ -99,7 +99,7 @@ fn declaring_again_keeps_the_handle_and_other_layers_are_refused() {
 fn an_id_read_from_a_file_is_a_handle_whose_layers_come_with_its_declaration() {
     let a: Arch = serde_json::from_str("\"test-named-first\"").unwrap();
     assert_eq!(a.form(), None);
-    let e = layout(a, Robot::Ant, 128).unwrap_err();
+    let e = layout(a, Robot::ANT, 128).unwrap_err();
     assert!(e.reason.contains("declaration was not read"), "{e}");
     let b = Arch::declare(decl(
         "test-named-first",
@@ -107,7 +107,7 @@ fn an_id_read_from_a_file_is_a_handle_whose_layers_come_with_its_declaration() {
     ))
     .unwrap();
     assert_eq!(a, b);
-    assert!(layout(a, Robot::Ant, 128).is_ok());
+    assert!(layout(a, Robot::ANT, 128).is_ok());
     assert_eq!(serde_json::to_string(&a).unwrap(), "\"test-named-first\"");
     assert_eq!(
         serde_json::to_string(&Arch::BASELINE).unwrap(),

@@ -209,7 +209,7 @@ mod tests {
     #[test]
     fn bare_side_replays_the_env_trajectory() {
         // Ant: RK4, contacts and (with random actions) falls, so resets get replayed too.
-        let mut env = make_env(Robot::Ant, None).unwrap();
+        let mut env = make_env(Robot::ANT, None).unwrap();
         let model = MjModel::from_xml(env.sim().path()).unwrap();
         let nu = env.act_dim();
         let mut rng = EnvRng::seed_from_u64(1);

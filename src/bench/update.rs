@@ -445,7 +445,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut st = UpdateState::new(
             Arch::COMMANDER2_CONTROLLER2,
-            Robot::Walker2d,
+            Robot::WALKER2D,
             &cfg,
             &mut rng,
         )

@@ -244,7 +244,7 @@ mod tests {
         let arch: Arch = a.arch.parse().unwrap();
         assert_eq!(
             (a.env, arch, a.json),
-            (Robot::Ant, Arch::COMMANDER2_CONTROLLER2, false)
+            (Robot::ANT, Arch::COMMANDER2_CONTROLLER2, false)
         );
         let d = describe(arch, a.env, &DdpgConfig::default()).unwrap();
         let text = render(&d);
@@ -275,10 +275,10 @@ mod tests {
         assert_eq!(
             mirrored.actor_params,
             [
-                (Robot::Walker2d, None),
-                (Robot::HalfCheetah, None),
-                (Robot::Ant, None),
-                (Robot::Humanoid, Some(53450))
+                (Robot::WALKER2D, None),
+                (Robot::HALF_CHEETAH, None),
+                (Robot::ANT, None),
+                (Robot::HUMANOID, Some(53450))
             ]
         );
     }

@@ -159,27 +159,27 @@ mod tests {
 
     /// Every (robot, arch) pair of `ddpg-spec.md` §4.5 with the logged actor parameter count.
     const ACTOR_COUNTS: &[(Robot, Arch, usize)] = &[
-        (Robot::Walker2d, Arch::BASELINE, 20102),
-        (Robot::Walker2d, Arch::COMMANDER2_CONTROLLER1, 19523),
-        (Robot::Walker2d, Arch::COMMANDER1_CONTROLLER2, 7043),
-        (Robot::Walker2d, Arch::COMMANDER2_CONTROLLER2, 23811),
-        (Robot::HalfCheetah, Arch::BASELINE, 20102),
-        (Robot::HalfCheetah, Arch::COMMANDER2_CONTROLLER1, 19523),
-        (Robot::HalfCheetah, Arch::COMMANDER1_CONTROLLER2, 7043),
-        (Robot::HalfCheetah, Arch::COMMANDER2_CONTROLLER2, 23811),
-        (Robot::Ant, Arch::BASELINE, 32392),
-        (Robot::Ant, Arch::COMMANDER2_CONTROLLER1, 31426),
-        (Robot::Ant, Arch::COMMANDER1_CONTROLLER2, 15778),
-        (Robot::Ant, Arch::COMMANDER2_CONTROLLER2, 32546),
-        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK8_CONTROLLER2, 19202),
-        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2, 16978),
-        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 15866),
-        (Robot::Humanoid, Arch::BASELINE, 67473),
-        (Robot::Humanoid, Arch::COMMANDER2_CONTROLLER1, 65538),
-        (Robot::Humanoid, Arch::COMMANDER1_CONTROLLER2, 50842),
-        (Robot::Humanoid, Arch::COMMANDER2_CONTROLLER2, 67610),
-        (Robot::Humanoid, Arch::MIRRORED_SHALLOW, 65930),
-        (Robot::Humanoid, Arch::MIRRORED_DEEP, 53450),
+        (Robot::WALKER2D, Arch::BASELINE, 20102),
+        (Robot::WALKER2D, Arch::COMMANDER2_CONTROLLER1, 19523),
+        (Robot::WALKER2D, Arch::COMMANDER1_CONTROLLER2, 7043),
+        (Robot::WALKER2D, Arch::COMMANDER2_CONTROLLER2, 23811),
+        (Robot::HALF_CHEETAH, Arch::BASELINE, 20102),
+        (Robot::HALF_CHEETAH, Arch::COMMANDER2_CONTROLLER1, 19523),
+        (Robot::HALF_CHEETAH, Arch::COMMANDER1_CONTROLLER2, 7043),
+        (Robot::HALF_CHEETAH, Arch::COMMANDER2_CONTROLLER2, 23811),
+        (Robot::ANT, Arch::BASELINE, 32392),
+        (Robot::ANT, Arch::COMMANDER2_CONTROLLER1, 31426),
+        (Robot::ANT, Arch::COMMANDER1_CONTROLLER2, 15778),
+        (Robot::ANT, Arch::COMMANDER2_CONTROLLER2, 32546),
+        (Robot::ANT, Arch::COMMANDER2_BOTTLENECK8_CONTROLLER2, 19202),
+        (Robot::ANT, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2, 16978),
+        (Robot::ANT, Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2, 15866),
+        (Robot::HUMANOID, Arch::BASELINE, 67473),
+        (Robot::HUMANOID, Arch::COMMANDER2_CONTROLLER1, 65538),
+        (Robot::HUMANOID, Arch::COMMANDER1_CONTROLLER2, 50842),
+        (Robot::HUMANOID, Arch::COMMANDER2_CONTROLLER2, 67610),
+        (Robot::HUMANOID, Arch::MIRRORED_SHALLOW, 65930),
+        (Robot::HUMANOID, Arch::MIRRORED_DEEP, 53450),
     ];
 
     #[test]
@@ -189,9 +189,10 @@ mod tests {
             let d = describe(arch, robot, &cfg).unwrap();
             assert_eq!(d.actor.params, want, "{robot} {arch}");
             let critic_want = match robot {
-                Robot::Walker2d | Robot::HalfCheetah => 6017,
-                Robot::Ant => 12161,
-                Robot::Humanoid => 29697,
+                Robot::WALKER2D | Robot::HALF_CHEETAH => 6017,
+                Robot::ANT => 12161,
+                Robot::HUMANOID => 29697,
+                other => panic!("no logged critic count for {other}"),
             };
             assert_eq!(d.critic.params, critic_want, "{robot} critic");
             let sum: usize = d.actor.vars.iter().map(|v| v.len).sum();
@@ -203,7 +204,7 @@ mod tests {
     fn ant_balanced_shapes_match_the_logged_order() {
         let d = describe(
             Arch::COMMANDER2_CONTROLLER2,
-            Robot::Ant,
+            Robot::ANT,
             &DdpgConfig::default(),
         )
         .unwrap();
@@ -256,7 +257,7 @@ mod tests {
 
     #[test]
     fn critic_and_baseline_variables() {
-        let d = describe(Arch::BASELINE, Robot::Walker2d, &DdpgConfig::default()).unwrap();
+        let d = describe(Arch::BASELINE, Robot::WALKER2D, &DdpgConfig::default()).unwrap();
         let critic: Vec<(&str, Vec<usize>)> = d
             .critic
             .vars
@@ -288,7 +289,7 @@ mod tests {
     fn humanoid_controllers_in_creation_order() {
         let d = describe(
             Arch::COMMANDER2_CONTROLLER2,
-            Robot::Humanoid,
+            Robot::HUMANOID,
             &DdpgConfig::default(),
         )
         .unwrap();
@@ -324,7 +325,7 @@ mod tests {
             layer_norm: false,
             ..DdpgConfig::default()
         };
-        let d = describe(Arch::COMMANDER2_CONTROLLER2, Robot::Ant, &cfg).unwrap();
+        let d = describe(Arch::COMMANDER2_CONTROLLER2, Robot::ANT, &cfg).unwrap();
         // 32546 minus 2·(128 + 4·32 + 32)
         assert_eq!(d.actor.params, 32546 - 2 * (128 + 4 * 32 + 32));
         assert_eq!(d.critic.params, 12161 - 2 * 128);

@@ -762,7 +762,7 @@ mod tests {
             path: "x".into(),
             cells: vec![SideCell {
                 hash: "ab".repeat(32),
-                env: Robot::Ant,
+                env: Robot::ANT,
                 arch: Arch::BASELINE,
                 epochs: 3,
                 steps_per_epoch: 1000,

@@ -14,10 +14,11 @@
 //! [`Sim::do_simulation`]); MuJoCo 3's contact model (soft, convex, different solver defaults)
 //! is not MuJoCo 1.5's, so trajectories and contact costs cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
+use super::robot::{BodyPart, RobotDef};
+use super::task::{EnvRng, RewardTerms, RobotEntry};
 use super::task::{
     Task, forward_velocity, make_terms, normal_velocities, qpos0_plus_uniform, sum_sq,
 };
-use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
 pub const TERMS: &[&str] = &["forward", "ctrl", "contact", "survive"];
@@ -74,4 +75,34 @@ impl Task for Ant {
             *o = f.clamp(-1.0, 1.0);
         }
     }
+}
+
+/// Ant's facts and rules: its line of the robot catalogue (`env/catalogue.rs`).
+pub(super) const ROBOT: RobotEntry = RobotEntry {
+    def: RobotDef {
+        id: "Ant-v2",
+        model_file: "ant.xml",
+        obs_dim: 111,
+        act_dim: 8,
+        action_high: 1.0,
+        frame_skip: 5,
+        reads_contact_forces: true,
+        actuator_names: &[
+            "hip_4", "ankle_4", "hip_1", "ankle_1", "hip_2", "ankle_2", "hip_3", "ankle_3",
+        ],
+        parts: &[BodyPart {
+            name: "leg",
+            groups: &[&[0, 1], &[2, 3], &[4, 5], &[6, 7]],
+            width: 32,
+        }],
+        mirrored_parts: None,
+        obs_dim_of,
+        reference_rate: 900.0,
+    },
+    task: |sim| Ok(Box::new(Ant::new(sim)?)),
+};
+
+/// The observation's length: `qpos[2:]`, `qvel`, and 6 clipped contact forces per body.
+fn obs_dim_of(nq: usize, nv: usize, nbody: usize) -> usize {
+    nq - 2 + nv + 6 * nbody
 }

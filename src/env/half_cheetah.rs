@@ -6,10 +6,11 @@
 //!
 //! gymnasium's `HalfCheetah-v4` defines the same observation and reward.
 use super::mujoco::Sim;
+use super::robot::{PLANAR_LEGS, RobotDef, planar_obs};
+use super::task::{EnvRng, RewardTerms, RobotEntry};
 use super::task::{
     Task, forward_velocity, make_terms, normal_velocities, qpos0_plus_uniform, sum_sq,
 };
-use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
 pub const TERMS: &[&str] = &["forward", "ctrl"];
@@ -47,3 +48,22 @@ impl Task for HalfCheetah {
         vel.copy_from_slice(d.qvel());
     }
 }
+
+/// HalfCheetah's facts and rules: its line of the robot catalogue (`env/catalogue.rs`).
+pub(super) const ROBOT: RobotEntry = RobotEntry {
+    def: RobotDef {
+        id: "HalfCheetah-v2",
+        model_file: "half_cheetah.xml",
+        obs_dim: 17,
+        act_dim: 6,
+        action_high: 1.0,
+        frame_skip: 5,
+        reads_contact_forces: false,
+        actuator_names: &["bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"],
+        parts: PLANAR_LEGS,
+        mirrored_parts: None,
+        obs_dim_of: planar_obs,
+        reference_rate: 1500.0,
+    },
+    task: |_| Ok(Box::new(HalfCheetah)),
+};

@@ -16,8 +16,9 @@
 //! carried across checkpoints. MuJoCo 3's contact model differs from 1.5's, so the impact
 //! cost (and everything downstream of contacts) cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
+use super::robot::{BodyPart, RobotDef};
+use super::task::{EnvRng, RewardTerms, RobotEntry};
 use super::task::{Task, make_terms, qpos0_plus_uniform, sum_sq, uniform_velocities};
-use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
 pub const TERMS: &[&str] = &["forward", "ctrl", "impact", "survive"];
@@ -88,4 +89,71 @@ impl Task for Humanoid {
             at += p.len();
         }
     }
+}
+
+/// Humanoid's facts and rules: its line of the robot catalogue (`env/catalogue.rs`).
+pub(super) const ROBOT: RobotEntry = RobotEntry {
+    def: RobotDef {
+        id: "Humanoid-v2",
+        model_file: "humanoid.xml",
+        obs_dim: 376,
+        act_dim: 17,
+        action_high: 0.4,
+        frame_skip: 5,
+        reads_contact_forces: true,
+        actuator_names: &[
+            "abdomen_y",
+            "abdomen_z",
+            "abdomen_x",
+            "right_hip_x",
+            "right_hip_z",
+            "right_hip_y",
+            "right_knee",
+            "left_hip_x",
+            "left_hip_z",
+            "left_hip_y",
+            "left_knee",
+            "right_shoulder1",
+            "right_shoulder2",
+            "right_elbow",
+            "left_shoulder1",
+            "left_shoulder2",
+            "left_elbow",
+        ],
+        parts: &[
+            BodyPart {
+                name: "abdomen",
+                groups: &[&[0, 1, 2]],
+                width: 16,
+            },
+            BodyPart {
+                name: "hip-knee",
+                groups: &[&[3, 4, 5, 6], &[7, 8, 9, 10]],
+                width: 32,
+            },
+            BodyPart {
+                name: "arm",
+                groups: &[&[11, 12, 13], &[14, 15, 16]],
+                width: 24,
+            },
+        ],
+        // The abdomen drives both halves.
+        mirrored_parts: Some(&[BodyPart {
+            name: "body-half",
+            groups: &[
+                &[0, 1, 2, 3, 4, 5, 6, 11, 12, 13],
+                &[0, 1, 2, 7, 8, 9, 10, 14, 15, 16],
+            ],
+            width: 64,
+        }]),
+        obs_dim_of,
+        reference_rate: 450.0,
+    },
+    task: |sim| Ok(Box::new(Humanoid::new(sim))),
+};
+
+/// The observation's length: `qpos[2:]`, `qvel`, `cinert`, `cvel`, `qfrc_actuator`,
+/// `cfrc_ext`.
+fn obs_dim_of(nq: usize, nv: usize, nbody: usize) -> usize {
+    nq - 2 + nv + 10 * nbody + 6 * nbody + nv + 6 * nbody
 }

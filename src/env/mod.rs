@@ -3,6 +3,8 @@
 //! `env` knows nothing of agents or experiments: it loads a model, resets from a seeded RNG
 //! and steps with an action in the actuators' control range.
 pub mod ant;
+mod catalogue;
+mod error;
 pub mod half_cheetah;
 pub mod humanoid;
 mod mujoco;
@@ -15,33 +17,15 @@ pub mod walker2d;
 #[cfg(test)]
 mod tests;
 
+pub use catalogue::{ROBOTS, Robot};
+pub use error::EnvError;
 pub use mujoco::{MUJOCO_VERSION, Sim, TIME_LIMIT, assets_dir, mujoco_version};
 pub use physics::{CapsuleInertia, ContactMargins, Physics};
-pub use robot::{BodyPart, ROBOTS, Robot, RobotDef};
+pub use robot::{BodyPart, RobotDef};
 pub use robot_env::{RobotEnv, make_env, make_env_with};
+pub use task::{EnvRng, RewardTerms};
 
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-
-/// The random stream an env draws its reset noise from.
-pub type EnvRng = ChaCha8Rng;
-
-/// Named reward terms of one step (e.g. `forward`, `ctrl`, `contact`, `survive`), in the
-/// robot's fixed order; their sum is the reward.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct RewardTerms {
-    /// Term names, fixed per robot.
-    pub names: &'static [&'static str],
-    /// Term values, `names.len()` of them used.
-    pub values: [f64; 4],
-}
-
-impl RewardTerms {
-    /// `(name, value)` pairs in order.
-    pub fn iter(&self) -> impl Iterator<Item = (&'static str, f64)> + '_ {
-        self.names.iter().copied().zip(self.values.iter().copied())
-    }
-}
 
 /// What one env step reports besides the observation (written into the caller's buffer).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,35 +70,4 @@ pub trait Env: Send {
     fn save_state(&self) -> EnvState;
     /// Restores a snapshot taken by [`Env::save_state`] on the same model.
     fn restore_state(&mut self, state: &EnvState) -> Result<(), EnvError>;
-}
-
-/// Errors loading or driving an environment.
-#[derive(Debug, thiserror::Error)]
-pub enum EnvError {
-    /// The MJCF file is missing or MuJoCo rejected it.
-    #[error("cannot load model {path}: {reason}")]
-    Model {
-        /// The model file.
-        path: std::path::PathBuf,
-        /// MuJoCo's message.
-        reason: String,
-    },
-    /// The model's actuators do not match the robot's grouping table.
-    #[error("model {path} does not fit {robot}: {reason}")]
-    Mismatch {
-        /// The model file.
-        path: std::path::PathBuf,
-        /// The robot it was loaded for.
-        robot: Robot,
-        /// What differs.
-        reason: String,
-    },
-    /// A checkpointed state of the wrong size.
-    #[error("env state does not fit {robot}: {reason}")]
-    State {
-        /// The robot.
-        robot: Robot,
-        /// What differs.
-        reason: String,
-    },
 }

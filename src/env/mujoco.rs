@@ -15,8 +15,9 @@ use std::sync::Once;
 
 use mujoco_rs::prelude::{MjData, MjModel, MjtDisableBit, MjtObjBase, MjtState, MjtTrn};
 
+use super::error::EnvError;
 use super::physics::{self, Physics};
-use super::{EnvError, Robot};
+use super::robot::RobotDef;
 
 /// The MuJoCo release this crate is written and tested against; any other is refused.
 pub const MUJOCO_VERSION: &str = "3.17.0";
@@ -77,11 +78,11 @@ fn log_once(message: &mujoco_rs::wrappers::mj_logging::MjLogMessage) {
     }
 }
 
-/// A loaded model and its simulation data, checked against a [`Robot`].
+/// A loaded model and its simulation data, checked against a robot's facts.
 #[derive(Debug)]
 pub struct Sim {
     data: MjData<Box<MjModel>>,
-    robot: Robot,
+    robot: &'static RobotDef,
     path: PathBuf,
     dt: f64,
 }
@@ -90,12 +91,16 @@ impl Sim {
     /// Loads the MJCF at `path` for `robot`. Fails if the linked MuJoCo is not
     /// [`MUJOCO_VERSION`], if MuJoCo rejects the file, or if the model's actuators (the joints
     /// they drive, in order) or dimensions differ from the robot's table.
-    pub fn load(robot: Robot, path: &Path) -> Result<Sim, EnvError> {
+    pub fn load(robot: &'static RobotDef, path: &Path) -> Result<Sim, EnvError> {
         Sim::load_with(robot, path, &Physics::default())
     }
 
     /// [`Sim::load`] with the model-level `physics` options applied.
-    pub fn load_with(robot: Robot, path: &Path, physics: &Physics) -> Result<Sim, EnvError> {
+    pub fn load_with(
+        robot: &'static RobotDef,
+        path: &Path,
+        physics: &Physics,
+    ) -> Result<Sim, EnvError> {
         let version = mujoco_version();
         if version != MUJOCO_VERSION {
             return Err(EnvError::Model {
@@ -120,10 +125,10 @@ impl Sim {
         skip_island_discovery(&mut model);
         check_model(robot, &model).map_err(|reason| EnvError::Mismatch {
             path: path.to_path_buf(),
-            robot,
+            robot: robot.id,
             reason,
         })?;
-        let dt = model.opt().timestep * robot.frame_skip() as f64;
+        let dt = model.opt().timestep * robot.frame_skip as f64;
         let mut data = MjData::new(Box::new(model));
         data.forward();
         Ok(Sim {
@@ -134,8 +139,8 @@ impl Sim {
         })
     }
 
-    /// The robot this model was checked against.
-    pub fn robot(&self) -> Robot {
+    /// The facts of the robot this model was checked against.
+    pub fn robot(&self) -> &'static RobotDef {
         self.robot
     }
 
@@ -194,10 +199,10 @@ impl Sim {
     /// skip the call.
     pub fn do_simulation(&mut self, ctrl: &[f64]) {
         self.data.ctrl_mut().copy_from_slice(ctrl);
-        for _ in 0..self.robot.frame_skip() {
+        for _ in 0..self.robot.frame_skip {
             self.data.step();
         }
-        if self.robot.reads_contact_forces() {
+        if self.robot.reads_contact_forces {
             self.data.rne_post_constraint();
         }
     }
@@ -220,7 +225,7 @@ impl Sim {
     pub fn restore_physics(&mut self, state: &[f64]) -> Result<(), EnvError> {
         if state.len() != self.physics_len() {
             return Err(EnvError::State {
-                robot: self.robot,
+                robot: self.robot.id,
                 reason: format!(
                     "physics state has {} values, the model needs {}",
                     state.len(),
@@ -231,7 +236,7 @@ impl Sim {
         self.data
             .set_state(state, STATE_SPEC)
             .map_err(|e| EnvError::State {
-                robot: self.robot,
+                robot: self.robot.id,
                 reason: e.to_string(),
             })
     }
@@ -250,14 +255,14 @@ fn skip_island_discovery(model: &mut MjModel) {
 }
 
 /// Observation length the v2 rules give for this model's sizes.
-fn obs_dim_of(robot: Robot, model: &MjModel) -> usize {
+fn obs_dim_of(robot: &RobotDef, model: &MjModel) -> usize {
     let f = model.ffi();
-    (robot.def().obs_dim_of)(f.nq as usize, f.nv as usize, f.nbody as usize)
+    (robot.obs_dim_of)(f.nq as usize, f.nv as usize, f.nbody as usize)
 }
 
 /// Checks actuators (joint transmissions on the robot's joints, in order) and dimensions.
-fn check_model(robot: Robot, model: &MjModel) -> Result<(), String> {
-    let expected = robot.actuator_names();
+fn check_model(robot: &RobotDef, model: &MjModel) -> Result<(), String> {
+    let expected = robot.actuator_names;
     let nu = model.ffi().nu as usize;
     if nu != expected.len() {
         return Err(format!("{nu} actuators, {} expected", expected.len()));
@@ -281,10 +286,10 @@ fn check_model(robot: Robot, model: &MjModel) -> Result<(), String> {
         }
     }
     let obs = obs_dim_of(robot, model);
-    if obs != robot.obs_dim() {
+    if obs != robot.obs_dim {
         return Err(format!(
             "observation would have {obs} entries, {} expected",
-            robot.obs_dim()
+            robot.obs_dim
         ));
     }
     Ok(())

@@ -323,15 +323,15 @@ mod tests {
                 .sum();
             match robot {
                 // settotalmass = 14 rescales either way.
-                Robot::HalfCheetah => assert!(close(total(&now), total(&old)), "{robot}"),
+                Robot::HALF_CHEETAH => assert!(close(total(&now), total(&old)), "{robot}"),
                 // Every capsule at the default density (Ant 5, Walker2d and Humanoid 1000).
                 _ => {
-                    let rho = if robot == Robot::Ant { 5.0 } else { 1000.0 };
+                    let rho = if robot == Robot::ANT { 5.0 } else { 1000.0 };
                     let d = total(&now) - total(&old);
                     assert!((d - rho * lost).abs() < 1e-9 * total(&now), "{robot}: {d}");
                 }
             }
-            if robot == Robot::Ant {
+            if robot == Robot::ANT {
                 assert!(old.geom_margin().iter().all(|&v| v == 0.005));
             }
         }

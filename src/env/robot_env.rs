@@ -8,11 +8,11 @@ use super::mujoco::{Sim, TIME_LIMIT, assets_dir};
 use super::physics::Physics;
 use super::task::Task;
 use super::{Env, EnvError, EnvRng, EnvState, Robot, StepOutcome};
-use super::{ant::Ant, half_cheetah::HalfCheetah, humanoid::Humanoid, walker2d::Walker2d};
 
 /// A robot's v2 environment on a MuJoCo model.
 #[derive(Debug)]
 pub struct RobotEnv {
+    robot: Robot,
     sim: Sim,
     task: Box<dyn Task>,
     /// [`Task::x_position`] after the last reset or step. For Ant and Humanoid it is read from
@@ -36,21 +36,16 @@ pub fn make_env_with(
     physics: &Physics,
 ) -> Result<RobotEnv, EnvError> {
     let path = model.map_or_else(|| assets_dir().join(robot.model_file()), Path::to_path_buf);
-    let sim = Sim::load_with(robot, &path, physics)?;
-    let mismatch = |reason: String| EnvError::Mismatch {
+    let sim = Sim::load_with(robot.def(), &path, physics)?;
+    let task = robot.task(&sim).map_err(|reason| EnvError::Mismatch {
         path: path.clone(),
-        robot,
+        robot: robot.id(),
         reason,
-    };
-    let task: Box<dyn Task> = match robot {
-        Robot::Walker2d => Box::new(Walker2d),
-        Robot::HalfCheetah => Box::new(HalfCheetah),
-        Robot::Ant => Box::new(Ant::new(&sim).map_err(mismatch)?),
-        Robot::Humanoid => Box::new(Humanoid::new(&sim)),
-    };
+    })?;
     let (nq, nv) = (sim.data().qpos().len(), sim.data().qvel().len());
     let x_before = task.x_position(&sim);
     Ok(RobotEnv {
+        robot,
         sim,
         task,
         x_before,
@@ -99,7 +94,7 @@ impl RobotEnv {
         let (nq, nv) = (self.qpos.len(), self.qvel.len());
         if qpos.len() != nq || qvel.len() != nv {
             return Err(EnvError::State {
-                robot: self.sim.robot(),
+                robot: self.robot.id(),
                 reason: format!(
                     "initial state has {} qpos and {} qvel values, the model needs {nq} and {nv}",
                     qpos.len(),
@@ -122,15 +117,15 @@ impl RobotEnv {
 
 impl Env for RobotEnv {
     fn robot(&self) -> Robot {
-        self.sim.robot()
+        self.robot
     }
 
     fn obs_dim(&self) -> usize {
-        self.sim.robot().obs_dim()
+        self.robot.obs_dim()
     }
 
     fn act_dim(&self) -> usize {
-        self.sim.robot().act_dim()
+        self.robot.act_dim()
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f64]) {
@@ -174,7 +169,7 @@ impl Env for RobotEnv {
         let want = self.sim.physics_len() + 1;
         if state.physics.len() != want {
             return Err(EnvError::State {
-                robot: self.sim.robot(),
+                robot: self.robot.id(),
                 reason: format!(
                     "physics state has {} values, {want} expected",
                     state.physics.len()

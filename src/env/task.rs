@@ -5,8 +5,39 @@
 use rand::Rng;
 use rand_distr::StandardNormal;
 
+use rand_chacha::ChaCha8Rng;
+
 use super::mujoco::Sim;
-use super::{EnvRng, RewardTerms};
+use super::robot::RobotDef;
+
+/// The random stream an env draws its reset noise from.
+pub type EnvRng = ChaCha8Rng;
+
+/// Named reward terms of one step (e.g. `forward`, `ctrl`, `contact`, `survive`), in the
+/// robot's fixed order; their sum is the reward.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RewardTerms {
+    /// Term names, fixed per robot.
+    pub names: &'static [&'static str],
+    /// Term values, `names.len()` of them used.
+    pub values: [f64; 4],
+}
+
+impl RewardTerms {
+    /// `(name, value)` pairs in order.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static str, f64)> + '_ {
+        self.names.iter().copied().zip(self.values.iter().copied())
+    }
+}
+
+/// A robot's line of the catalogue: its facts and how to set up its task on a loaded model
+/// (`Err`: the model does not fit the task's rules). Each robot file defines its own.
+pub(crate) struct RobotEntry {
+    /// The facts.
+    pub def: RobotDef,
+    /// The task's rules on a model of this robot.
+    pub task: fn(&Sim) -> Result<Box<dyn Task>, String>,
+}
 
 /// The rules of one v2 task (gym 0.10.5's `step`, `_get_obs`, `reset_model`), given the
 /// shared simulation. Implemented once per robot file.

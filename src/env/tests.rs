@@ -33,13 +33,13 @@ fn links_mujoco_3_17_0() {
 
 #[test]
 fn half_cheetah_model_is_not_an_ant() {
-    let path = assets_dir().join(Robot::HalfCheetah.model_file());
-    let err = make_env(Robot::Ant, Some(&path)).unwrap_err();
+    let path = assets_dir().join(Robot::HALF_CHEETAH.model_file());
+    let err = make_env(Robot::ANT, Some(&path)).unwrap_err();
     assert!(
         matches!(
             err,
             EnvError::Mismatch {
-                robot: Robot::Ant,
+                robot: "Ant-v2",
                 ..
             }
         ),
@@ -51,15 +51,15 @@ fn half_cheetah_model_is_not_an_ant() {
 #[test]
 fn walker_model_is_not_a_cheetah() {
     // Same actuator count, different joints: caught by the joint names.
-    let path = assets_dir().join(Robot::Walker2d.model_file());
-    let err = make_env(Robot::HalfCheetah, Some(&path)).unwrap_err();
+    let path = assets_dir().join(Robot::WALKER2D.model_file());
+    let err = make_env(Robot::HALF_CHEETAH, Some(&path)).unwrap_err();
     assert!(err.to_string().contains("expected 'bthigh'"), "{err}");
 }
 
 #[test]
 fn missing_model_is_a_model_error() {
     let err = make_env(
-        Robot::Ant,
+        Robot::ANT,
         Some(std::path::Path::new("/nonexistent/ant.xml")),
     )
     .unwrap_err();
@@ -90,7 +90,7 @@ fn every_robot_is_one_tree_solved_without_island_discovery() {
 
 #[test]
 fn time_limit_truncates_at_exactly_1000_steps() {
-    let mut env = make_env(Robot::HalfCheetah, None).unwrap();
+    let mut env = make_env(Robot::HALF_CHEETAH, None).unwrap();
     let mut obs = vec![0.0; env.obs_dim()];
     env.reset(&mut rng(2), &mut obs);
     let a = vec![0.0; env.act_dim()];
@@ -125,8 +125,8 @@ fn restored_state_continues_bit_identically() {
 
 #[test]
 fn restore_rejects_a_foreign_state() {
-    let cheetah = make_env(Robot::HalfCheetah, None).unwrap().save_state();
-    let mut ant = make_env(Robot::Ant, None).unwrap();
+    let cheetah = make_env(Robot::HALF_CHEETAH, None).unwrap().save_state();
+    let mut ant = make_env(Robot::ANT, None).unwrap();
     assert!(matches!(
         ant.restore_state(&cheetah),
         Err(EnvError::State { .. })
@@ -135,7 +135,7 @@ fn restore_rejects_a_foreign_state() {
 
 #[test]
 fn ant_feels_the_ground() {
-    let mut env = make_env(Robot::Ant, None).unwrap();
+    let mut env = make_env(Robot::ANT, None).unwrap();
     let mut obs = vec![0.0; env.obs_dim()];
     env.reset(&mut rng(6), &mut obs);
     let a = vec![0.0; env.act_dim()];
@@ -175,7 +175,7 @@ fn reward_is_the_sum_of_its_terms() {
 
 #[test]
 fn reset_noise_stays_in_gyms_ranges() {
-    let mut env = make_env(Robot::Walker2d, None).unwrap();
+    let mut env = make_env(Robot::WALKER2D, None).unwrap();
     let mut obs = vec![0.0; env.obs_dim()];
     env.reset(&mut rng(9), &mut obs);
     let q0 = env.sim().model().qpos0().to_vec();
@@ -194,7 +194,7 @@ fn reset_noise_stays_in_gyms_ranges() {
 #[test]
 fn humanoid_charges_the_raw_control() {
     // data.ctrl keeps the unclamped action; gym v2's control cost reads it.
-    let mut env = make_env(Robot::Humanoid, None).unwrap();
+    let mut env = make_env(Robot::HUMANOID, None).unwrap();
     let mut obs = vec![0.0; env.obs_dim()];
     env.reset(&mut rng(10), &mut obs);
     let a = vec![1.0; env.act_dim()]; // ctrlrange is +-0.4

@@ -9,10 +9,11 @@
 //! The model is gymnasium's local-coordinate conversion of the 2018 file (MuJoCo 3 dropped
 //! global coordinates); gymnasium's `Walker2d-v4` defines the same observation and reward.
 use super::mujoco::Sim;
+use super::robot::{PLANAR_LEGS, RobotDef, planar_obs};
+use super::task::{EnvRng, RewardTerms, RobotEntry};
 use super::task::{
     Task, forward_velocity, make_terms, qpos0_plus_uniform, sum_sq, uniform_velocities,
 };
-use super::{EnvRng, RewardTerms};
 
 /// Reward term names, in gym's order.
 pub const TERMS: &[&str] = &["forward", "survive", "ctrl"];
@@ -55,3 +56,29 @@ impl Task for Walker2d {
         }
     }
 }
+
+/// Walker2d's facts and rules: its line of the robot catalogue (`env/catalogue.rs`).
+pub(super) const ROBOT: RobotEntry = RobotEntry {
+    def: RobotDef {
+        id: "Walker2d-v2",
+        model_file: "walker2d.xml",
+        obs_dim: 17,
+        act_dim: 6,
+        action_high: 1.0,
+        frame_skip: 4,
+        reads_contact_forces: false,
+        actuator_names: &[
+            "thigh_joint",
+            "leg_joint",
+            "foot_joint",
+            "thigh_left_joint",
+            "leg_left_joint",
+            "foot_left_joint",
+        ],
+        parts: PLANAR_LEGS,
+        mirrored_parts: None,
+        obs_dim_of: planar_obs,
+        reference_rate: 1500.0,
+    },
+    task: |_| Ok(Box::new(Walker2d)),
+};

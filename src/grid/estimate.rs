@@ -127,10 +127,10 @@ mod tests {
     #[test]
     fn measured_rates_override_the_reference_and_wall_is_bounded_by_the_longest_run() {
         let mut tp = Throughput::default();
-        tp.observe(Robot::Ant, Arch::BASELINE, 10_000, 10.0);
-        let (r, src) = tp.rate(Robot::Ant, Arch::BASELINE, 25);
+        tp.observe(Robot::ANT, Arch::BASELINE, 10_000, 10.0);
+        let (r, src) = tp.rate(Robot::ANT, Arch::BASELINE, 25);
         assert_eq!((r, src), (1000.0, RateSource::Measured));
-        let e = estimate(&tp, &[(Robot::Ant, Arch::BASELINE, 25, 3_600_000)], 8);
+        let e = estimate(&tp, &[(Robot::ANT, Arch::BASELINE, 25, 3_600_000)], 8);
         assert!((e.cpu_hours - 1.0).abs() < 1e-12);
         assert!(
             (e.wall_hours - 1.0).abs() < 1e-12,
@@ -142,20 +142,20 @@ mod tests {
     fn a_rate_timed_here_beats_the_table_and_the_store_beats_both() {
         let mut tp = Throughput::default();
         assert_eq!(
-            tp.rate(Robot::Ant, Arch::BASELINE, 25).1,
+            tp.rate(Robot::ANT, Arch::BASELINE, 25).1,
             RateSource::Reference
         );
-        tp.calibrated(Robot::Ant, Arch::BASELINE, 450.0);
+        tp.calibrated(Robot::ANT, Arch::BASELINE, 450.0);
         assert_eq!(
-            tp.rate(Robot::Ant, Arch::BASELINE, 25),
+            tp.rate(Robot::ANT, Arch::BASELINE, 25),
             (450.0, RateSource::Calibrated)
         );
-        let e = estimate(&tp, &[(Robot::Ant, Arch::BASELINE, 25, 450 * 3600)], 1);
+        let e = estimate(&tp, &[(Robot::ANT, Arch::BASELINE, 25, 450 * 3600)], 1);
         assert!(e.uses_calibrated && !e.uses_reference);
         assert!((e.cpu_hours - 1.0).abs() < 1e-12);
-        tp.observe(Robot::Ant, Arch::BASELINE, 10_000, 10.0);
+        tp.observe(Robot::ANT, Arch::BASELINE, 10_000, 10.0);
         assert_eq!(
-            tp.rate(Robot::Ant, Arch::BASELINE, 25).1,
+            tp.rate(Robot::ANT, Arch::BASELINE, 25).1,
             RateSource::Measured
         );
     }

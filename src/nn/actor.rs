@@ -634,7 +634,7 @@ mod tests {
     fn mirrored_scatter_averages_the_abdomen() {
         let l = layout(
             Arch::MIRRORED_SHALLOW,
-            Robot::Humanoid,
+            Robot::HUMANOID,
             DdpgConfig::default().actor_width,
         )
         .unwrap();

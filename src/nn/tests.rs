@@ -278,7 +278,7 @@ fn actor_gradients_with_a_large_ln_eps() {
         Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
         Arch::BASELINE,
     ] {
-        let case = ActorCase::new(arch, Robot::Ant, true, 0.5, 4, 11);
+        let case = ActorCase::new(arch, Robot::ANT, true, 0.5, 4, 11);
         let check = case.check_with(&case.grad(), 12);
         assert!(check.passed(), "{arch}: {check:?}");
     }
@@ -291,7 +291,7 @@ fn bottleneck2_branch_is_binary_and_its_gradient_still_checks() {
     // and everything downstream get full gradients; the check covers both.
     let case = ActorCase::new(
         Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
-        Robot::Ant,
+        Robot::ANT,
         true,
         1e-12,
         5,
@@ -320,7 +320,7 @@ fn bottleneck2_branch_is_binary_and_its_gradient_still_checks() {
 
 #[test]
 fn the_tolerance_catches_a_wrong_gradient() {
-    let case = ActorCase::new(Arch::COMMANDER2_CONTROLLER2, Robot::Ant, true, 1e-12, 3, 31);
+    let case = ActorCase::new(Arch::COMMANDER2_CONTROLLER2, Robot::ANT, true, 1e-12, 3, 31);
     let g = case.grad();
     assert!(case.check_with(&g, 32).passed());
     // (a) one entry off by 1e-4 of the gradient scale: pick the largest |g| entry of a
@@ -406,7 +406,7 @@ fn critic_with_new_actions_reuses_layer_one_exactly() {
     // The actor-loss pass: forward (s, a), backward, then Q(s, a') from the same workspace
     // equals a fresh forward on (s, a'), bit for bit, with and without layer norm.
     for layer_norm in [true, false] {
-        let case = CriticCase::new(Robot::Ant, layer_norm, 5, 9);
+        let case = CriticCase::new(Robot::ANT, layer_norm, 5, 9);
         let cr = &case.critic;
         let other: Vec<f64> = case.act.iter().map(|a| 0.5 - a * 0.7).collect();
         let mut ws = cr.workspace(case.batch);
@@ -525,10 +525,10 @@ fn unshared_names(shared: &str, groups: usize) -> Vec<String> {
 #[test]
 fn shared_controller_gradient_is_the_sum_of_per_limb_gradients() {
     for (robot, arch) in [
-        (Robot::Ant, Arch::COMMANDER2_CONTROLLER2),
-        (Robot::Walker2d, Arch::COMMANDER1_CONTROLLER2),
-        (Robot::Humanoid, Arch::COMMANDER2_CONTROLLER1),
-        (Robot::Humanoid, Arch::MIRRORED_DEEP),
+        (Robot::ANT, Arch::COMMANDER2_CONTROLLER2),
+        (Robot::WALKER2D, Arch::COMMANDER1_CONTROLLER2),
+        (Robot::HUMANOID, Arch::COMMANDER2_CONTROLLER1),
+        (Robot::HUMANOID, Arch::MIRRORED_DEEP),
     ] {
         let case = ActorCase::new(arch, robot, true, 1e-12, 4, 55);
         let ref_actor = ActorOf::<f64>::new(unshared(case.actor.layout()), true, 1e-12);
@@ -594,9 +594,9 @@ fn shared_controller_gradient_is_the_sum_of_per_limb_gradients() {
 #[test]
 fn f32_networks_agree_with_f64() {
     for (robot, arch) in [
-        (Robot::Ant, Arch::BASELINE),
-        (Robot::Humanoid, Arch::MIRRORED_SHALLOW),
-        (Robot::Ant, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2),
+        (Robot::ANT, Arch::BASELINE),
+        (Robot::HUMANOID, Arch::MIRRORED_SHALLOW),
+        (Robot::ANT, Arch::COMMANDER2_BOTTLENECK4_CONTROLLER2),
     ] {
         let case = ActorCase::new(arch, robot, true, 1e-12, 6, 66);
         let g64 = case.grad();
@@ -627,7 +627,7 @@ fn f32_networks_agree_with_f64() {
 fn workspaces_grow_and_shrink_without_changing_results() {
     let case = ActorCase::new(
         Arch::COMMANDER2_CONTROLLER2,
-        Robot::Humanoid,
+        Robot::HUMANOID,
         true,
         1e-12,
         5,
@@ -680,7 +680,7 @@ fn workspaces_grow_and_shrink_without_changing_results() {
 fn init_params_of_real_networks() {
     let l = layout(
         Arch::COMMANDER2_CONTROLLER2,
-        Robot::Ant,
+        Robot::ANT,
         DdpgConfig::default().actor_width,
     )
     .unwrap();
@@ -719,7 +719,7 @@ fn init_params_of_real_networks() {
 #[test]
 #[should_panic(expected = "observations of the forward pass")]
 fn actor_backward_refuses_other_observations() {
-    let case = ActorCase::new(Arch::BASELINE, Robot::HalfCheetah, true, 1e-12, 3, 1);
+    let case = ActorCase::new(Arch::BASELINE, Robot::HALF_CHEETAH, true, 1e-12, 3, 1);
     let mut ws = case.actor.workspace(case.batch);
     case.actor
         .forward(&case.theta, &case.obs, case.batch, &mut ws);
@@ -733,7 +733,7 @@ fn actor_backward_refuses_other_observations() {
 #[test]
 #[should_panic(expected = "observations of the forward pass")]
 fn critic_backward_refuses_other_observations() {
-    let case = CriticCase::new(Robot::HalfCheetah, true, 3, 2);
+    let case = CriticCase::new(Robot::HALF_CHEETAH, true, 3, 2);
     let mut ws = case.critic.workspace(case.batch);
     case.critic
         .forward(&case.theta, &case.obs, &case.act, case.batch, &mut ws);

@@ -260,7 +260,7 @@ pub fn figure3(a: &Analysis) -> Figure {
 /// Figure 4: Walker2d, the across-seed mean without smoothing.
 pub fn figure4(a: &Analysis) -> Figure {
     let compare = a.data.compare_original;
-    let env = Robot::Walker2d;
+    let env = Robot::WALKER2D;
     let cells: Vec<&ReportCell> = a
         .data
         .cells
@@ -342,7 +342,7 @@ fn failing(a: &Analysis, source: Source, run: &str) -> bool {
 /// Figure 5: Ant; every seed of the 2-unit bottleneck and of Commander-2-Controller-2, each
 /// smoothed, failing seeds marked; then the raw eval return of each one's best run.
 pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
-    let env = Robot::Ant;
+    let env = Robot::ANT;
     let mut panels = Vec::new();
     let mut best_panels = Vec::new();
     let mut archs = Vec::new();

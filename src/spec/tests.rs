@@ -231,9 +231,9 @@ hyperparameters.train_steps = 5
     let (ant, hum) = (&paper.cells[0], &paper.cells[1]);
     assert_eq!(
         (ant.spec.env, ant.epochs, ant.seeds.len()),
-        (Robot::Ant, 1000, 10)
+        (Robot::ANT, 1000, 10)
     );
-    assert_eq!((hum.spec.env, hum.epochs), (Robot::Humanoid, 3000));
+    assert_eq!((hum.spec.env, hum.epochs), (Robot::HUMANOID, 3000));
     assert_eq!(hum.seeds, [5, 6, 7, 8, 9, 10]);
     assert_eq!((ant.spec.ddpg.gamma, hum.spec.ddpg.gamma), (0.995, 0.99));
     assert_eq!(hum.spec.ddpg.train_steps, 50);
@@ -276,9 +276,9 @@ archs = ["baseline", "mirrored-deep"]
     assert_eq!(
         cells,
         [
-            (Robot::Ant, Arch::BASELINE),
-            (Robot::Humanoid, Arch::BASELINE),
-            (Robot::Humanoid, Arch::MIRRORED_DEEP)
+            (Robot::ANT, Arch::BASELINE),
+            (Robot::HUMANOID, Arch::BASELINE),
+            (Robot::HUMANOID, Arch::MIRRORED_DEEP)
         ]
     );
 }
@@ -400,7 +400,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
     let f3 = resolve_file(&shipped("paper/figure3.toml"), None).unwrap();
     assert_eq!(f3.cells.len(), 16);
     for c in &f3.cells {
-        let epochs = if c.spec.env == Robot::Humanoid {
+        let epochs = if c.spec.env == Robot::HUMANOID {
             3000
         } else {
             1000
@@ -415,7 +415,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
     let c2c2 = |e: &Experiment| {
         e.cells
             .iter()
-            .find(|c| c.spec.env == Robot::Ant && c.spec.arch == Arch::COMMANDER2_CONTROLLER2)
+            .find(|c| c.spec.env == Robot::ANT && c.spec.arch == Arch::COMMANDER2_CONTROLLER2)
             .map(|c| c.hash)
     };
     assert_eq!(c2c2(&f3), c2c2(&f5));
@@ -495,7 +495,7 @@ fn a_stored_cell_of_a_declared_architecture_brings_its_layers() {
     let unseen = json.replace("cell-roundtrip", "cell-roundtrip-unseen");
     let back: CellSpec = serde_json::from_str(&unseen).unwrap();
     assert_eq!(back.arch.id(), "cell-roundtrip-unseen");
-    let layout = back.arch.layout(crate::env::Robot::Ant, 128).unwrap();
+    let layout = back.arch.layout(crate::env::Robot::ANT, 128).unwrap();
     assert_eq!(layout.trunk, vec![32]);
     assert_eq!(back.canonical_json(), unseen);
     // A catalogue id with layers is not a stored cell of this release.

@@ -392,7 +392,7 @@ mod tests {
         (0..2)
             .map(|s| ExternalRun {
                 run: format!("Ant-v2__sharing_none__seed_{s}"),
-                env: Robot::Ant,
+                env: Robot::ANT,
                 arch: Arch::BASELINE,
                 budget_steps: 1_000_000,
                 train_steps: 25,
