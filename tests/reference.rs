@@ -141,16 +141,16 @@ fn compare_original_on_an_empty_store_reads_the_shipped_file() {
     let orig: Vec<_> = data
         .runs
         .iter()
-        .filter(|r| r.source == Source::Original)
+        .filter(|r| r.key.source == Source::Original)
         .collect();
     // The 1M, 25-train-step Ant baseline runs: seeds 0-9, each cut at epoch 100.
     assert_eq!(
-        orig.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        orig.iter().map(|r| r.key.seed).collect::<Vec<_>>(),
         (0..10).collect::<Vec<_>>()
     );
     assert!(orig.iter().all(|r| r.epochs_done == 100
         && r.status == RunStatusKind::Done
-        && (r.env, r.arch) == (Robot::ANT, Arch::BASELINE)));
+        && (r.key.env, r.key.arch) == (Robot::ANT, Arch::BASELINE)));
     let rows = data
         .frame
         .column("source")
@@ -193,8 +193,8 @@ fn an_import_into_the_store_takes_the_place_of_the_shipped_file() {
     let orig: Vec<_> = data
         .runs
         .iter()
-        .filter(|r| r.source == Source::Original)
-        .map(|r| (r.seed, r.epochs_done))
+        .filter(|r| r.key.source == Source::Original)
+        .map(|r| (r.key.seed, r.epochs_done))
         .collect();
     assert_eq!(orig, [(4, 2)]);
     assert_eq!(data.original.unwrap().runs, 1);

@@ -222,7 +222,7 @@ fn page_structure_on_a_store_written_through_the_store_api() {
     let verdict = |env: Robot, arch: Arch, seed: u32| {
         a.audit
             .iter()
-            .find(|s| s.env == env && s.arch == arch && s.seed == seed)
+            .find(|s| s.key.env == env && s.key.arch == arch && s.key.seed == seed)
             .map(|s| s.verdict)
             .unwrap()
     };
@@ -319,7 +319,7 @@ fn curves_are_the_notebooks_mean_and_percentiles_then_smoothed() {
     let f = a
         .finals
         .iter()
-        .find(|f| f.cell == cell.cell && f.seed == 2)
+        .find(|f| f.key.cell == cell.cell && f.key.seed == 2)
         .unwrap();
     let want = stats::mean(&runs[2][200..]);
     assert!((f.final_return - want).abs() < 1e-9);
@@ -683,7 +683,7 @@ fn the_importer_reads_a_tree_of_progress_csv_files() {
     assert!(
         a.audit
             .iter()
-            .filter(|s| s.source == Source::Ours)
+            .filter(|s| s.key.source == Source::Ours)
             .all(|s| s.verdict == Verdict::Incomplete)
     );
     let r = report::render(&a, &[], store.root(), "now").unwrap();
@@ -759,8 +759,8 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
     let collapsed: Vec<(Robot, Arch, u32)> = a
         .audit
         .iter()
-        .filter(|s| s.source == Source::Original && s.verdict == Verdict::Collapsed)
-        .map(|s| (s.env, s.arch, s.seed))
+        .filter(|s| s.key.source == Source::Original && s.verdict == Verdict::Collapsed)
+        .map(|s| (s.key.env, s.key.arch, s.key.seed))
         .collect();
     let b2_failing: Vec<u32> = collapsed
         .iter()

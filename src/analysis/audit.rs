@@ -14,9 +14,7 @@
 use serde::Serialize;
 
 use super::final_perf::SeedFinal;
-use super::load::{Dataset, RunStatusKind, Source};
-use crate::arch::Arch;
-use crate::env::Robot;
+use super::load::{Dataset, RunStatusKind, SeedKey};
 
 /// A seed whose final return is more than this below its own best 50-epoch rolling mean (and
 /// more than [`COLLAPSE_DROP_FRACTION`] of that best's magnitude) has lost what it learned.
@@ -71,18 +69,9 @@ impl Verdict {
 /// One seed of the audit.
 #[derive(Clone, Debug, Serialize)]
 pub struct SeedAudit {
-    /// Ours or original.
-    pub source: Source,
-    /// The cell.
-    pub cell: String,
-    /// The robot.
-    pub env: Robot,
-    /// The architecture.
-    pub arch: Arch,
-    /// Seed index.
-    pub seed: u32,
-    /// The run's name.
-    pub run: String,
+    /// Which seed.
+    #[serde(flatten)]
+    pub key: SeedKey,
     /// Epochs it has / should have.
     pub epochs: u32,
     /// Epochs of the cell.
@@ -110,7 +99,7 @@ pub fn audit(data: &Dataset, finals: &[SeedFinal]) -> Vec<SeedAudit> {
         .map(|r| {
             let f = finals
                 .iter()
-                .find(|f| f.source == r.source && f.run == r.run);
+                .find(|f| f.key.source == r.key.source && f.key.run == r.key.run);
             let (verdict, reason) = match r.status {
                 RunStatusKind::Diverged => (Verdict::Diverged, r.detail.clone()),
                 RunStatusKind::Done if r.complete() => judge(f),
@@ -127,12 +116,7 @@ pub fn audit(data: &Dataset, finals: &[SeedFinal]) -> Vec<SeedAudit> {
                 }
             };
             SeedAudit {
-                source: r.source,
-                cell: r.cell.clone(),
-                env: r.env,
-                arch: r.arch,
-                seed: r.seed,
-                run: r.run.clone(),
+                key: r.key.clone(),
                 epochs: r.epochs_done,
                 epochs_planned: r.epochs_planned,
                 verdict,
@@ -196,16 +180,21 @@ fn judge(f: Option<&SeedFinal>) -> (Verdict, String) {
 mod tests {
     use super::*;
     use crate::analysis::final_perf::CollapseWindows;
+    use crate::analysis::load::Source;
+    use crate::arch::Arch;
+    use crate::env::Robot;
 
     fn seed(returns: &[f64]) -> SeedFinal {
         let c = CollapseWindows::of(returns);
         SeedFinal {
-            source: Source::Ours,
-            cell: "c".into(),
-            env: Robot::ANT,
-            arch: Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
-            seed: 1,
-            run: "r".into(),
+            key: SeedKey {
+                source: Source::Ours,
+                cell: "c".into(),
+                env: Robot::ANT,
+                arch: Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2,
+                seed: 1,
+                run: "r".into(),
+            },
             epochs: returns.len() as u32,
             complete: true,
             final_return: c.final_return,

@@ -6,7 +6,7 @@
 use polars::prelude::PolarsResult;
 use serde::Serialize;
 
-use super::load::{Dataset, Source};
+use super::load::{Dataset, SeedKey, Source};
 use super::stats::{self, Interval, TwoSample};
 use crate::arch::Arch;
 use crate::env::Robot;
@@ -19,18 +19,9 @@ pub const ROLL_WINDOW: usize = 50;
 /// One seed's numbers.
 #[derive(Clone, Debug, Serialize)]
 pub struct SeedFinal {
-    /// Ours or original.
-    pub source: Source,
-    /// The cell.
-    pub cell: String,
-    /// The robot.
-    pub env: Robot,
-    /// The architecture.
-    pub arch: Arch,
-    /// Seed index.
-    pub seed: u32,
-    /// The run's name.
-    pub run: String,
+    /// Which seed.
+    #[serde(flatten)]
+    pub key: SeedKey,
     /// Epochs it has.
     pub epochs: u32,
     /// It has every epoch of the cell (only complete runs enter the cell statistics).
@@ -172,19 +163,18 @@ pub struct Comparison {
 pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
     let mut out = Vec::new();
     for ((src, name), series) in data.eval_series()? {
-        let Some(info) = data.runs.iter().find(|r| r.source == src && r.run == name) else {
+        let Some(info) = data
+            .runs
+            .iter()
+            .find(|r| r.key.source == src && r.key.run == name)
+        else {
             continue;
         };
         let returns: Vec<f64> = series.iter().map(|(_, _, v)| *v).collect();
         let n = returns.len();
         let (final_window, roll_window) = (n.min(FINAL_WINDOW), n.min(ROLL_WINDOW));
         out.push(SeedFinal {
-            source: src,
-            cell: info.cell.clone(),
-            env: info.env,
-            arch: info.arch,
-            seed: info.seed,
-            run: info.run.clone(),
+            key: info.key.clone(),
             epochs: n as u32,
             complete: info.complete() && info.status == super::load::RunStatusKind::Done,
             final_return: stats::mean(&returns[n - final_window..]),
@@ -202,11 +192,11 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
     // Data order: source, then the dataset's cell order, then seed.
     let cell_pos = |c: &str| data.cells.iter().position(|x| x.cell == c);
     out.sort_by(|a, b| {
-        (a.source, cell_pos(&a.cell), a.seed, &a.run).cmp(&(
-            b.source,
-            cell_pos(&b.cell),
-            b.seed,
-            &b.run,
+        (a.key.source, cell_pos(&a.key.cell), a.key.seed, &a.key.run).cmp(&(
+            b.key.source,
+            cell_pos(&b.key.cell),
+            b.key.seed,
+            &b.key.run,
         ))
     });
     Ok(out)
@@ -227,7 +217,7 @@ pub fn summarize(
     let seeds: Vec<&SeedFinal> = finals
         .iter()
         .filter(|s| {
-            s.source == source && s.cell == cell && s.complete && s.final_return.is_finite()
+            s.key.source == source && s.key.cell == cell && s.complete && s.final_return.is_finite()
         })
         .collect();
     let values: Vec<f64> = seeds.iter().map(|s| s.final_return).collect();
@@ -248,7 +238,7 @@ pub fn summarize(
         arch: c.arch,
         n: values.len(),
         n_left_out: runs.len().saturating_sub(values.len()),
-        seeds: seeds.iter().map(|s| s.seed).collect(),
+        seeds: seeds.iter().map(|s| s.key.seed).collect(),
         final_window: seeds.iter().map(|s| s.final_window).min().unwrap_or(0),
         mean: stats::mean(&values),
         median: stats::percentile(&values, 50.0),

@@ -93,9 +93,10 @@ pub enum RunStatusKind {
     Unreadable,
 }
 
-/// One run (seed) of a cell, ours or original.
-#[derive(Clone, Debug, Serialize)]
-pub struct RunInfo {
+/// Which seed a row is about: the leading fields of every per-seed table (runs, audit, final
+/// performance), flattened into each table's rows in report.json.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct SeedKey {
     /// Ours or original.
     pub source: Source,
     /// The cell (our 12-character hash prefix; the original runs are grouped under the cell
@@ -109,6 +110,14 @@ pub struct RunInfo {
     pub seed: u32,
     /// Its name: `<cell>/seed-<i>` for ours, the run directory for the original.
     pub run: String,
+}
+
+/// One run (seed) of a cell, ours or original.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunInfo {
+    /// Which run.
+    #[serde(flatten)]
+    pub key: SeedKey,
     /// Epochs it should have (the cell's; for the original: the cut).
     pub epochs_planned: u32,
     /// Epochs it has (within the cut).
@@ -185,12 +194,12 @@ struct FrameBuilder {
 
 impl FrameBuilder {
     fn key(&mut self, info: &RunInfo) {
-        self.source.push(info.source.as_str());
-        self.cell.push(info.cell.clone());
-        self.env.push(info.env.id());
-        self.arch.push(info.arch.id());
-        self.seed.push(info.seed);
-        self.run.push(info.run.clone());
+        self.source.push(info.key.source.as_str());
+        self.cell.push(info.key.cell.clone());
+        self.env.push(info.key.env.id());
+        self.arch.push(info.key.arch.id());
+        self.seed.push(info.key.seed);
+        self.run.push(info.key.run.clone());
         self.partial.push(!info.complete());
     }
 
@@ -282,12 +291,14 @@ fn cells_of(experiments: &[Experiment], compare: bool) -> Vec<ReportCell> {
 fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -> RunInfo {
     let hash = &cell.hash;
     let mut info = RunInfo {
-        source: Source::Ours,
-        cell: cell.cell.clone(),
-        env: cell.env,
-        arch: cell.arch,
-        seed,
-        run: format!("{}/seed-{seed}", cell.cell),
+        key: SeedKey {
+            source: Source::Ours,
+            cell: cell.cell.clone(),
+            env: cell.env,
+            arch: cell.arch,
+            seed,
+            run: format!("{}/seed-{seed}", cell.cell),
+        },
         epochs_planned: cell.epochs,
         epochs_done: 0,
         status: RunStatusKind::Missing,
@@ -368,12 +379,14 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
 fn original_run(cell: &ReportCell, r: &ExternalRun, fb: &mut FrameBuilder) -> RunInfo {
     let kept: Vec<_> = r.epochs.iter().filter(|e| e.epoch <= cell.epochs).collect();
     let mut info = RunInfo {
-        source: Source::Original,
-        cell: cell.cell.clone(),
-        env: cell.env,
-        arch: cell.arch,
-        seed: r.seed_index,
-        run: r.run.clone(),
+        key: SeedKey {
+            source: Source::Original,
+            cell: cell.cell.clone(),
+            env: cell.env,
+            arch: cell.arch,
+            seed: r.seed_index,
+            run: r.run.clone(),
+        },
         epochs_planned: cell.epochs,
         epochs_done: kept.len() as u32,
         status: RunStatusKind::Done,
@@ -453,7 +466,7 @@ pub fn load(
         for &seed in &c.seeds {
             let info = our_run(store, c, seed, &mut fb);
             if info.status == RunStatusKind::Unreadable {
-                warnings.push(format!("{}: {}", info.run, info.detail));
+                warnings.push(format!("{}: {}", info.key.run, info.detail));
             }
             runs.push(info);
         }
@@ -498,7 +511,7 @@ impl Dataset {
     ) -> impl Iterator<Item = &'a RunInfo> + 'a {
         self.runs
             .iter()
-            .filter(move |r| r.source == source && r.cell == cell)
+            .filter(move |r| r.key.source == source && r.key.cell == cell)
     }
 
     /// Each run's `(epoch, step, eval return)` by epoch (ascending), keyed by (source, run).

@@ -21,7 +21,7 @@ pub use audit::{SeedAudit, Verdict};
 pub use claims::{ClaimResult, ClaimStatus};
 pub use curves::Curve;
 pub use final_perf::{CellSummary, Comparison, SeedFinal};
-pub use load::{Dataset, ReportCell, RunInfo, RunStatusKind, Source};
+pub use load::{Dataset, ReportCell, RunInfo, RunStatusKind, SeedKey, Source};
 pub use trace::CellTrace;
 pub use verdict::{Agreement, CellVerdict};
 
@@ -71,7 +71,7 @@ impl Analysis {
     pub fn verdict(&self, source: Source, run: &str) -> Option<&SeedAudit> {
         self.audit
             .iter()
-            .find(|a| a.source == source && a.run == run)
+            .find(|a| a.key.source == source && a.key.run == run)
     }
 }
 

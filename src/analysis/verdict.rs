@@ -91,7 +91,7 @@ pub type WindowStatistics = BTreeMap<(Source, String), Vec<SeedStatistic>>;
 
 fn counts(r: &RunInfo) -> bool {
     r.complete()
-        && match r.source {
+        && match r.key.source {
             Source::Ours => r.status == RunStatusKind::Done,
             Source::Original => true,
         }
@@ -103,8 +103,12 @@ pub fn window_statistics(data: &Dataset, evals: &EvalSeries) -> WindowStatistics
     let mut out: WindowStatistics = BTreeMap::new();
     for c in &data.cells {
         let w = Window::of_cell(c.epochs);
-        for r in data.runs.iter().filter(|r| r.cell == c.cell && counts(r)) {
-            let Some(series) = evals.get(&(r.source, r.run.clone())) else {
+        for r in data
+            .runs
+            .iter()
+            .filter(|r| r.key.cell == c.cell && counts(r))
+        {
+            let Some(series) = evals.get(&(r.key.source, r.key.run.clone())) else {
                 continue;
             };
             let vals: Vec<f64> = series
@@ -115,11 +119,11 @@ pub fn window_statistics(data: &Dataset, evals: &EvalSeries) -> WindowStatistics
             if vals.len() as u32 != w.len() || vals.iter().any(|v| !v.is_finite()) {
                 continue;
             }
-            out.entry((r.source, c.cell.clone()))
+            out.entry((r.key.source, c.cell.clone()))
                 .or_default()
                 .push(SeedStatistic {
-                    seed: r.seed,
-                    run: r.run.clone(),
+                    seed: r.key.seed,
+                    run: r.key.run.clone(),
                     value: stats::mean(&vals),
                 });
         }

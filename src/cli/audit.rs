@@ -43,10 +43,10 @@ pub fn run(args: AuditArgs) -> Result<i32, CliError> {
     for s in &a.audit {
         println!(
             "{:<8} {:<14} {:<36} {:>4} {:>11} {:<10} {:>8} {:>8}  {}",
-            s.source.as_str(),
-            s.env.id(),
-            s.arch.id(),
-            s.seed,
+            s.key.source.as_str(),
+            s.key.env.id(),
+            s.key.arch.id(),
+            s.key.seed,
             format!("{}/{}", s.epochs, s.epochs_planned),
             s.verdict.as_str(),
             num(s.final_return),

@@ -51,6 +51,19 @@ pub struct Panel {
     pub svg: Option<String>,
 }
 
+impl Panel {
+    /// An empty panel titled `title`.
+    fn new(title: String) -> Panel {
+        Panel {
+            title,
+            series: Vec::new(),
+            absent: None,
+            notes: Vec::new(),
+            svg: None,
+        }
+    }
+}
+
 /// A legend entry.
 #[derive(Clone, Debug, Serialize)]
 pub struct LegendEntry {
@@ -166,6 +179,77 @@ fn seeds_note(a: &Analysis, cells: &[&ReportCell], source: Source) -> Option<Str
     (!parts.is_empty()).then(|| format!("{}: {}", source.label(), parts.join("; ")))
 }
 
+/// The cells whose across-seed curves figures 3 and 4 draw on `env`: every architecture but
+/// the bottlenecks (Figure 5's).
+fn curve_cells(a: &Analysis, env: Robot) -> Vec<&ReportCell> {
+    a.data
+        .cells
+        .iter()
+        .filter(|c| c.env == env && !Arch::has_bottleneck(c.arch))
+        .collect()
+}
+
+/// Which across-seed curve a panel draws.
+#[derive(Clone, Copy)]
+enum Smoothing {
+    /// Figure 3: the smoothed mean and its smoothed 25-75 band, thick lines.
+    Smoothed,
+    /// Figure 4: the raw mean, thin lines.
+    Raw,
+}
+
+/// Each source's across-seed curve of every cell into `p` (and the lines to draw), with the
+/// panel's notes on seeds and on cells without runs; the architectures drawn go to `archs`.
+fn cell_curves(
+    a: &Analysis,
+    cells: &[&ReportCell],
+    smoothing: Smoothing,
+    p: &mut Panel,
+    archs: &mut Vec<Arch>,
+) -> Vec<Series> {
+    let compare = a.data.compare_original;
+    let mut series = Vec::new();
+    for &source in &sources(a) {
+        for c in cells {
+            let Some(cv) = a.curve(source, &c.cell) else {
+                continue;
+            };
+            archs.push(c.arch);
+            let (y, band, width) = match smoothing {
+                Smoothing::Smoothed => (
+                    cv.mean_smooth.clone(),
+                    Some((cv.p25_smooth.clone(), cv.p75_smooth.clone())),
+                    2,
+                ),
+                Smoothing::Raw => (cv.mean.clone(), None, 1),
+            };
+            series.push(Series {
+                label: label(c.arch, source, compare),
+                color: arch_color(c.arch),
+                x: cv.step.clone(),
+                y,
+                band,
+                dashed: dashed(source),
+                width,
+                end_label: None,
+            });
+            p.series.push(PanelSeries {
+                label: label(c.arch, source, compare),
+                source,
+                cell: c.cell.clone(),
+                arch: c.arch,
+                run: None,
+                seeds: cv.n.iter().max().copied().unwrap_or(0),
+                points: cv.step.len(),
+                marked: false,
+            });
+        }
+        p.notes.extend(seeds_note(a, cells, source));
+        p.notes.extend(no_runs_note(a, cells, source));
+    }
+    series
+}
+
 /// Figure 3: per robot, every non-bottleneck architecture's smoothed across-seed mean with
 /// its smoothed 25-75 band; the original dashed beside ours.
 pub fn figure3(a: &Analysis) -> Figure {
@@ -173,55 +257,14 @@ pub fn figure3(a: &Analysis) -> Figure {
     let mut archs = Vec::new();
     let mut panels = Vec::new();
     for env in Robot::ALL {
-        let cells: Vec<&ReportCell> = a
-            .data
-            .cells
-            .iter()
-            .filter(|c| c.env == env && !Arch::has_bottleneck(c.arch))
-            .collect();
-        let mut p = Panel {
-            title: env.id().to_string(),
-            series: Vec::new(),
-            absent: None,
-            notes: Vec::new(),
-            svg: None,
-        };
+        let cells = curve_cells(a, env);
+        let mut p = Panel::new(env.id().to_string());
         if cells.is_empty() {
             p.absent = Some(format!("{} is not in these experiments.", env.id()));
             panels.push(p);
             continue;
         }
-        let mut series = Vec::new();
-        for &source in &sources(a) {
-            for c in &cells {
-                let Some(cv) = a.curve(source, &c.cell) else {
-                    continue;
-                };
-                archs.push(c.arch);
-                series.push(Series {
-                    label: label(c.arch, source, compare),
-                    color: arch_color(c.arch),
-                    x: cv.step.clone(),
-                    y: cv.mean_smooth.clone(),
-                    band: Some((cv.p25_smooth.clone(), cv.p75_smooth.clone())),
-                    dashed: dashed(source),
-                    width: 2,
-                    end_label: None,
-                });
-                p.series.push(PanelSeries {
-                    label: label(c.arch, source, compare),
-                    source,
-                    cell: c.cell.clone(),
-                    arch: c.arch,
-                    run: None,
-                    seeds: cv.n.iter().max().copied().unwrap_or(0),
-                    points: cv.step.len(),
-                    marked: false,
-                });
-            }
-            p.notes.extend(seeds_note(a, &cells, source));
-            p.notes.extend(no_runs_note(a, &cells, source));
-        }
+        let series = cell_curves(a, &cells, Smoothing::Smoothed, &mut p, &mut archs);
         let names: Vec<&str> = cells.iter().map(|c| c.arch.paper_name()).collect();
         let absent = format!(
             "No runs in the store for {} ({}).{}",
@@ -259,57 +302,15 @@ pub fn figure3(a: &Analysis) -> Figure {
 
 /// Figure 4: Walker2d, the across-seed mean without smoothing.
 pub fn figure4(a: &Analysis) -> Figure {
-    let compare = a.data.compare_original;
     let env = Robot::WALKER2D;
-    let cells: Vec<&ReportCell> = a
-        .data
-        .cells
-        .iter()
-        .filter(|c| c.env == env && !Arch::has_bottleneck(c.arch))
-        .collect();
-    let mut p = Panel {
-        title: format!("{} (unsmoothed)", env.id()),
-        series: Vec::new(),
-        absent: None,
-        notes: Vec::new(),
-        svg: None,
-    };
+    let cells = curve_cells(a, env);
+    let mut p = Panel::new(format!("{} (unsmoothed)", env.id()));
     let mut archs = Vec::new();
     let panel = if cells.is_empty() {
         p.absent = Some(format!("{} is not in these experiments.", env.id()));
         p
     } else {
-        let mut series = Vec::new();
-        for &source in &sources(a) {
-            for c in &cells {
-                let Some(cv) = a.curve(source, &c.cell) else {
-                    continue;
-                };
-                archs.push(c.arch);
-                series.push(Series {
-                    label: label(c.arch, source, compare),
-                    color: arch_color(c.arch),
-                    x: cv.step.clone(),
-                    y: cv.mean.clone(),
-                    band: None,
-                    dashed: dashed(source),
-                    width: 1,
-                    end_label: None,
-                });
-                p.series.push(PanelSeries {
-                    label: label(c.arch, source, compare),
-                    source,
-                    cell: c.cell.clone(),
-                    arch: c.arch,
-                    run: None,
-                    seeds: cv.n.iter().max().copied().unwrap_or(0),
-                    points: cv.step.len(),
-                    marked: false,
-                });
-            }
-            p.notes.extend(seeds_note(a, &cells, source));
-            p.notes.extend(no_runs_note(a, &cells, source));
-        }
+        let series = cell_curves(a, &cells, Smoothing::Raw, &mut p, &mut archs);
         finish(
             p,
             series,
@@ -348,25 +349,16 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
     let mut archs = Vec::new();
     for &source in &sources(a) {
         let mut best_series = Vec::new();
-        let mut best_p = Panel {
-            title: format!("Ant-v2: best run of each network ({})", source.label()),
-            series: Vec::new(),
-            absent: None,
-            notes: Vec::new(),
-            svg: None,
-        };
+        let mut best_p = Panel::new(format!(
+            "Ant-v2: best run of each network ({})",
+            source.label()
+        ));
         for arch in FIG5_ARCHS {
-            let mut p = Panel {
-                title: format!(
-                    "Ant-v2: {} ({}), every seed",
-                    arch.paper_name(),
-                    source.label()
-                ),
-                series: Vec::new(),
-                absent: None,
-                notes: Vec::new(),
-                svg: None,
-            };
+            let mut p = Panel::new(format!(
+                "Ant-v2: {} ({}), every seed",
+                arch.paper_name(),
+                source.label()
+            ));
             let Some(cell) = a.data.cells.iter().find(|c| c.env == env && c.arch == arch) else {
                 p.absent = Some(format!(
                     "{} on Ant-v2 is not in these experiments (experiments/paper/figure5.toml has it).",
@@ -382,37 +374,37 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
             let mut marked = Vec::new();
             let mut best: Option<(f64, &str, u32)> = None;
             for r in a.data.runs_of(source, &cell.cell) {
-                let Some(ev) = evals.get(&(source, r.run.clone())) else {
+                let Some(ev) = evals.get(&(source, r.key.run.clone())) else {
                     continue;
                 };
                 let x: Vec<f64> = ev.iter().map(|e| e.1).collect();
                 let y: Vec<f64> = ev.iter().map(|e| e.2).collect();
-                let fail = failing(a, source, &r.run);
+                let fail = failing(a, source, &r.key.run);
                 if fail {
-                    marked.push(format!("seed {}", r.seed));
+                    marked.push(format!("seed {}", r.key.seed));
                 }
                 if let Some(f) = a
                     .finals
                     .iter()
-                    .find(|f| f.source == source && f.run == r.run)
+                    .find(|f| f.key.source == source && f.key.run == r.key.run)
                     && f.complete
                     && f.final_return.is_finite()
                     && best.is_none_or(|b| f.final_return > b.0)
                 {
-                    best = Some((f.final_return, &r.run, r.seed));
+                    best = Some((f.final_return, &r.key.run, r.key.seed));
                 }
                 p.series.push(PanelSeries {
-                    label: format!("seed {}", r.seed),
+                    label: format!("seed {}", r.key.seed),
                     source,
                     cell: cell.cell.clone(),
                     arch,
-                    run: Some(r.run.clone()),
+                    run: Some(r.key.run.clone()),
                     seeds: 1,
                     points: x.len(),
                     marked: fail,
                 });
                 series.push(Series {
-                    label: format!("seed {}", r.seed),
+                    label: format!("seed {}", r.key.seed),
                     color: arch_color(arch),
                     x,
                     y: rolling_mean(&y, crate::analysis::curves::SMOOTHING_WINDOW),

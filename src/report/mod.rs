@@ -34,14 +34,14 @@ pub fn notes(a: &Analysis) -> Vec<String> {
         .data
         .runs
         .iter()
-        .filter(|r| r.source == Source::Ours)
+        .filter(|r| r.key.source == Source::Ours)
         .collect();
     let with_data = ours.iter().filter(|r| r.epochs_done > 0).count();
     let originals = a
         .data
         .runs
         .iter()
-        .filter(|r| r.source == Source::Original)
+        .filter(|r| r.key.source == Source::Original)
         .count();
     if with_data == 0 {
         n.push(if originals > 0 {
@@ -67,7 +67,7 @@ pub fn notes(a: &Analysis) -> Vec<String> {
     let short = a
         .finals
         .iter()
-        .filter(|f| f.source == Source::Ours && (f.epochs as usize) < FINAL_WINDOW)
+        .filter(|f| f.key.source == Source::Ours && (f.epochs as usize) < FINAL_WINDOW)
         .map(|f| f.epochs)
         .max();
     if let Some(e) = short {

@@ -116,14 +116,14 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         .data
         .runs
         .iter()
-        .filter(|r| r.source == crate::analysis::Source::Ours)
+        .filter(|r| r.key.source == crate::analysis::Source::Ours)
         .collect::<Vec<_>>();
     let ours_with_data = ours.iter().filter(|r| r.epochs_done > 0).count();
     let originals = a
         .data
         .runs
         .iter()
-        .filter(|r| r.source == crate::analysis::Source::Original)
+        .filter(|r| r.key.source == crate::analysis::Source::Original)
         .count();
     let _ = write!(
         h,

@@ -328,7 +328,7 @@ pub fn sparkline(values: &[f64], color: (u8, u8, u8), mark_end: bool) -> String 
 pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
     let mut h = String::new();
     let srcs: Vec<Source> = {
-        let mut v: Vec<Source> = a.audit.iter().map(|s| s.source).collect();
+        let mut v: Vec<Source> = a.audit.iter().map(|s| s.key.source).collect();
         v.dedup();
         v
     };
@@ -337,7 +337,7 @@ pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
         let count = |v: Verdict| {
             a.audit
                 .iter()
-                .filter(|x| x.source == *s && x.verdict == v)
+                .filter(|x| x.key.source == *s && x.verdict == v)
                 .count()
         };
         let _ = write!(
@@ -346,7 +346,7 @@ pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
              <span class=\"v-collapsed\">{} collapsed</span>, <span class=\"v-diverged\">{} diverged</span>, \
              <span class=\"v-incomplete\">{} incomplete</span></li>",
             s.label(),
-            a.audit.iter().filter(|x| x.source == *s).count(),
+            a.audit.iter().filter(|x| x.key.source == *s).count(),
             count(Verdict::Ok),
             count(Verdict::Collapsed),
             count(Verdict::Diverged),
@@ -361,11 +361,11 @@ pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
     );
     for s in &a.audit {
         let values: Vec<f64> = evals
-            .get(&(s.source, s.run.clone()))
+            .get(&(s.key.source, s.key.run.clone()))
             .map(|v| v.iter().map(|e| e.2).collect())
             .unwrap_or_default();
         let bad = matches!(s.verdict, Verdict::Collapsed | Verdict::Diverged);
-        let cls = if s.source == Source::Original {
+        let cls = if s.key.source == Source::Original {
             " class=\"original\""
         } else {
             ""
@@ -374,17 +374,17 @@ pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
             h,
             "<tr{cls}><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}/{}</td>\
              <td class=\"l v-{v}\">{v}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"reason\" title=\"{}\">{}</td></tr>",
-            s.source.label(),
-            s.env.short_name(),
-            arch_cell(s.arch),
-            s.seed,
+            s.key.source.label(),
+            s.key.env.short_name(),
+            arch_cell(s.key.arch),
+            s.key.seed,
             s.epochs,
             s.epochs_planned,
             num(s.final_return.unwrap_or(f64::NAN), 0),
             num(s.best_roll.unwrap_or(f64::NAN), 0),
             num(s.first_roll.unwrap_or(f64::NAN), 0),
-            sparkline(&values, arch_color(s.arch), bad),
-            esc(&s.run),
+            sparkline(&values, arch_color(s.key.arch), bad),
+            esc(&s.key.run),
             esc(&s.reason),
             v = s.verdict.as_str(),
         );
@@ -410,7 +410,7 @@ pub fn cells_table(a: &Analysis) -> String {
             a.data
                 .runs_of(s, &c.cell)
                 .filter(|r| {
-                    a.verdict(s, &r.run)
+                    a.verdict(s, &r.key.run)
                         .is_some_and(|v| matches!(v.verdict, Verdict::Ok | Verdict::Collapsed))
                 })
                 .count()

@@ -195,38 +195,28 @@ fn runs_frame(runs: &[ExternalRun]) -> PolarsResult<DataFrame> {
     DataFrame::new(n, columns)
 }
 
+/// The values of a column without nulls; a null is an error naming the column and row.
+fn non_null<T>(name: &str, values: impl Iterator<Item = Option<T>>) -> Result<Vec<T>, String> {
+    values
+        .enumerate()
+        .map(|(i, v)| v.ok_or_else(|| format!("null in column `{name}` at row {i}")))
+        .collect()
+}
+
 fn strs(df: &DataFrame, name: &str) -> Result<Vec<String>, String> {
     let s = super::records::series(df, name, &DataType::String)?;
     let ca = s.str().map_err(|e| e.to_string())?;
-    ca.iter()
-        .enumerate()
-        .map(|(i, v)| {
-            v.map(str::to_string)
-                .ok_or_else(|| format!("null in column `{name}` at row {i}"))
-        })
-        .collect()
+    non_null(name, ca.iter().map(|v| v.map(str::to_string)))
 }
 
 fn u32s(df: &DataFrame, name: &str) -> Result<Vec<u32>, String> {
-    let ca = super::records::series(df, name, &DataType::UInt32)?
-        .u32()
-        .map_err(|e| e.to_string())?
-        .clone();
-    ca.iter()
-        .enumerate()
-        .map(|(i, v)| v.ok_or_else(|| format!("null in column `{name}` at row {i}")))
-        .collect()
+    let s = super::records::series(df, name, &DataType::UInt32)?;
+    non_null(name, s.u32().map_err(|e| e.to_string())?.iter())
 }
 
 fn u64s(df: &DataFrame, name: &str) -> Result<Vec<u64>, String> {
-    let ca = super::records::series(df, name, &DataType::UInt64)?
-        .u64()
-        .map_err(|e| e.to_string())?
-        .clone();
-    ca.iter()
-        .enumerate()
-        .map(|(i, v)| v.ok_or_else(|| format!("null in column `{name}` at row {i}")))
-        .collect()
+    let s = super::records::series(df, name, &DataType::UInt64)?;
+    non_null(name, s.u64().map_err(|e| e.to_string())?.iter())
 }
 
 fn f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
