@@ -270,7 +270,7 @@ pub struct PackReport {
 impl PackReport {
     /// A report of nothing done yet: what was left out is known before anything is written,
     /// the totals are filled in at the end.
-    fn started(
+    pub(super) fn started(
         from: &Path,
         into: &Path,
         left_out: Vec<LeftOut>,
@@ -348,25 +348,25 @@ impl Store {
 }
 
 /// A done run read from the source: the bytes that will be copied, checked.
-struct SourceRun {
-    name: String,
-    hash_short: String,
-    seed_index: u32,
-    cell_bytes: Vec<u8>,
-    manifest_bytes: Vec<u8>,
-    records_bytes: Vec<u8>,
-    records: Vec<EpochRecord>,
+pub(super) struct SourceRun {
+    pub(super) name: String,
+    pub(super) hash_short: String,
+    pub(super) seed_index: u32,
+    pub(super) cell_bytes: Vec<u8>,
+    pub(super) manifest_bytes: Vec<u8>,
+    pub(super) records_bytes: Vec<u8>,
+    pub(super) records: Vec<EpochRecord>,
 }
 
 /// An external source read from the source store.
-struct SourceExternal {
-    name: String,
-    records_bytes: Vec<u8>,
-    source_bytes: Vec<u8>,
+pub(super) struct SourceExternal {
+    pub(super) name: String,
+    pub(super) records_bytes: Vec<u8>,
+    pub(super) source_bytes: Vec<u8>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Action {
+pub(super) enum Action {
     Add,
     Replace,
     /// The folder's run is a prefix of the store's, which extended it: replaced, no conflict.
@@ -374,7 +374,7 @@ enum Action {
     Unchanged,
 }
 
-fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, StoreError> {
+pub(super) fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, StoreError> {
     match fs::read(path) {
         Ok(b) => Ok(Some(b)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
@@ -454,7 +454,7 @@ fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, Str
 }
 
 /// The done runs of `src` that pass `only`, the runs left out, and how many were filtered.
-fn collect_runs(
+pub(super) fn collect_runs(
     src: &Store,
     only: &[RunFilter],
 ) -> Result<(Vec<SourceRun>, Vec<LeftOut>, usize), StoreError> {
@@ -495,7 +495,7 @@ fn collect_runs(
 }
 
 /// Every complete external source of `root` (a `source.json` marks a complete import).
-fn collect_externals(root: &Path) -> Result<Vec<SourceExternal>, StoreError> {
+pub(super) fn collect_externals(root: &Path) -> Result<Vec<SourceExternal>, StoreError> {
     let mut out = Vec::new();
     let mut dirs = checkpoint::list_dir(&root.join(EXTERNAL_DIR))?;
     dirs.sort();
@@ -540,7 +540,7 @@ fn is_prefix_of(theirs_bytes: &[u8], path: &Path, ours: &[EpochRecord]) -> bool 
         .is_ok_and(|theirs| theirs.len() < ours.len() && records::is_prefix(&theirs, ours))
 }
 
-fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) -> String {
+pub(super) fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) -> String {
     let Ok(theirs) = records::decode_records(theirs_bytes, path) else {
         return "the records there cannot be read".into();
     };
@@ -580,7 +580,7 @@ fn resolved(p: &Path) -> PathBuf {
     }
 }
 
-fn check_apart(from: &Path, into: &Path) -> Result<(), StoreError> {
+pub(super) fn check_apart(from: &Path, into: &Path) -> Result<(), StoreError> {
     let (a, b) = (resolved(from), resolved(into));
     if a.starts_with(&b) || b.starts_with(&a) {
         return Err(StoreError::Invalid {
@@ -632,16 +632,16 @@ fn tree_bytes(dir: &Path) -> Result<u64, StoreError> {
 }
 
 /// What a folder holds.
-struct Census {
-    cells: usize,
-    runs: usize,
-    external: Vec<String>,
-    run_bytes: u64,
-    external_bytes: u64,
-    total_bytes: u64,
+pub(super) struct Census {
+    pub(super) cells: usize,
+    pub(super) runs: usize,
+    pub(super) external: Vec<String>,
+    pub(super) run_bytes: u64,
+    pub(super) external_bytes: u64,
+    pub(super) total_bytes: u64,
 }
 
-fn census(store: &Store) -> Result<Census, StoreError> {
+pub(super) fn census(store: &Store) -> Result<Census, StoreError> {
     let list = store.list()?;
     let mut cells: Vec<&str> = list
         .iter()
@@ -757,7 +757,7 @@ pub(crate) fn remark_after_migration(root: &Path, moved: usize) -> Result<(), St
     atomic::write_json(&path, &new_marker(&c, history))
 }
 
-fn conflict_error(into: &Path, conflicts: &[String], what: &str) -> StoreError {
+pub(super) fn conflict_error(into: &Path, conflicts: &[String], what: &str) -> StoreError {
     let shown: Vec<&str> = conflicts.iter().take(20).map(String::as_str).collect();
     let more = conflicts.len().saturating_sub(shown.len());
     StoreError::Conflict {
@@ -996,131 +996,6 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
     report.run_bytes = c.run_bytes;
     report.external_bytes = c.external_bytes;
     report.total_bytes = c.total_bytes + marker_bytes(into);
-    Ok(report)
-}
-
-/// Copies the runs (and external sources) of the packed folder `from` into the store `into`,
-/// as done runs: `grid status` counts them done, `grid run` skips them. A run the store has
-/// already is left as it is when its records are byte-identical; otherwise (other records,
-/// or a partial, running or failed run of its own) nothing is copied at all and the
-/// conflicts are named: the store's own runs are never overwritten.
-pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
-    if !from.is_packed() {
-        return Err(StoreError::Invalid {
-            path: from.root().to_path_buf(),
-            problem: format!(
-                "is not a packed results folder (no {PACKED_FILE}); `wsrl store unpack` reads \
-                 what `wsrl store pack` wrote"
-            ),
-        });
-    }
-    into.check_writable()?;
-    check_apart(from.root(), into.root())?;
-    let (runs, left_out, filtered) = collect_runs(from, &[])?;
-    let externals = collect_externals(from.root())?;
-
-    let mut conflicts = Vec::new();
-    let mut actions = Vec::with_capacity(runs.len());
-    for r in &runs {
-        let run_dir = into
-            .root()
-            .join(&r.hash_short)
-            .join(layout::seed_dir_name(r.seed_index));
-        let path = run_dir.join(RECORDS_FILE);
-        let action = if !run_dir.join(MANIFEST_FILE).exists() {
-            Action::Add
-        } else {
-            let state = super::run_state_at(&run_dir, Some(r.records.len() as u32)).0;
-            match (&state, read_bytes(&path)?) {
-                (RunState::Done { .. }, Some(b)) if b == r.records_bytes => Action::Unchanged,
-                (RunState::Done { .. }, Some(b)) => {
-                    conflicts.push(format!(
-                        "{}: {}",
-                        r.name,
-                        records_difference(&r.records, &b, &path)
-                    ));
-                    Action::Replace
-                }
-                (state, _) => {
-                    conflicts.push(format!("{}: the store's run is {state}", r.name));
-                    Action::Replace
-                }
-            }
-        };
-        actions.push(action);
-    }
-    let mut ext_actions = Vec::with_capacity(externals.len());
-    for e in &externals {
-        let dir = source_dir(into.root(), &e.name);
-        let action = if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
-            Action::Add
-        } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref()
-            == Some(&e.records_bytes[..])
-        {
-            Action::Unchanged
-        } else {
-            conflicts.push(format!(
-                "external source `{}`: the store has another import of it",
-                e.name
-            ));
-            Action::Replace
-        };
-        ext_actions.push(action);
-    }
-    if !conflicts.is_empty() {
-        return Err(conflict_error(
-            into.root(),
-            &conflicts,
-            "the store's own runs are never overwritten; remove them first to take the packed ones",
-        ));
-    }
-
-    let mut report = PackReport::started(from.root(), into.root(), left_out, filtered, Vec::new());
-    for (r, action) in runs.iter().zip(&actions) {
-        if *action == Action::Unchanged {
-            report.unchanged.push(r.name.clone());
-            continue;
-        }
-        let cell: CellFile =
-            serde_json::from_slice(&r.cell_bytes).map_err(|source| StoreError::Json {
-                path: from.root().join(&r.hash_short).join(CELL_FILE),
-                source,
-            })?;
-        into.write_cell(&cell.cell)?;
-        let dir = into.run_dir(&cell.hash, r.seed_index);
-        atomic::ensure_dir(&dir)?;
-        // The run's own lock, as a session of it would take: no grid run starts it meanwhile.
-        let _lock = RunLock::acquire(&dir)?;
-        if dir.join(MANIFEST_FILE).exists() {
-            return Err(StoreError::Conflict {
-                path: dir,
-                problem: "the run appeared while unpacking; nothing more was copied".into(),
-            });
-        }
-        atomic::remove_temps(&dir)?;
-        // The manifest last: the run counts as done only once its records are there.
-        atomic::write_bytes(&dir.join(RECORDS_FILE), &r.records_bytes)?;
-        atomic::write_bytes(&dir.join(MANIFEST_FILE), &r.manifest_bytes)?;
-        report.added.push(r.name.clone());
-    }
-    for (e, action) in externals.iter().zip(&ext_actions) {
-        if *action == Action::Unchanged {
-            report.external_unchanged.push(e.name.clone());
-            continue;
-        }
-        let dir = source_dir(into.root(), &e.name);
-        atomic::ensure_dir(&dir)?;
-        // source.json last: it marks a complete import.
-        atomic::write_bytes(&dir.join(EXTERNAL_RECORDS_FILE), &e.records_bytes)?;
-        atomic::write_bytes(&dir.join(EXTERNAL_SOURCE_FILE), &e.source_bytes)?;
-        report.external_written.push(e.name.clone());
-    }
-    let c = census(into)?;
-    report.cells = c.cells;
-    report.runs = c.runs;
-    report.run_bytes = c.run_bytes;
-    report.external_bytes = c.external_bytes;
-    report.total_bytes = c.total_bytes;
     Ok(report)
 }
 
