@@ -21,7 +21,7 @@ use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 
 use crate::env::{BodyPart, Robot};
-use crate::nn::{ActorHead, ActorLayout, ControllerLayout};
+use crate::nn::{ActorHead, ActorLayout, ActorOutput, ControllerLayout};
 
 /// The layers of an architecture, independent of the robot it runs on: the catalogue's rows
 /// and a spec's `[architecture.<id>]` tables are both this.
@@ -107,6 +107,7 @@ impl ArchForm {
                     trunk_scope: "actor".into(),
                     trunk,
                     head: ActorHead::Dense,
+                    output: ActorOutput::Tanh,
                 };
                 layout.validate()?;
                 return Ok(layout);
@@ -138,6 +139,7 @@ impl ArchForm {
                     })
                     .collect(),
             ),
+            output: ActorOutput::Tanh,
         };
         layout.validate()?;
         Ok(layout)

@@ -31,6 +31,28 @@ pub struct ActorLayout {
     pub trunk: Vec<usize>,
     /// What follows the trunk.
     pub head: ActorHead,
+    /// What the outputs go through last: tanh (DDPG's actions) or nothing (the mean and
+    /// log-std of a Gaussian policy, see [`ActorLayout::gaussian`]).
+    #[serde(default, skip_serializing_if = "ActorOutput::is_tanh")]
+    pub output: ActorOutput,
+}
+
+/// The last step of an actor's outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActorOutput {
+    /// `tanh`: deterministic actions in [-1, 1] (DDPG).
+    #[default]
+    Tanh,
+    /// The pre-activations as they are (the parameters of a distribution).
+    Linear,
+}
+
+impl ActorOutput {
+    /// Whether this is the default, [`ActorOutput::Tanh`].
+    pub fn is_tanh(&self) -> bool {
+        *self == ActorOutput::Tanh
+    }
 }
 
 /// The part of an actor after its trunk.
@@ -63,6 +85,35 @@ impl ControllerLayout {
 }
 
 impl ActorLayout {
+    /// The same actor as a Gaussian policy's head (SAC, PPO): `2 × act_dim` linear outputs,
+    /// the mean of every joint then its log-std, each written by the controller (and limb)
+    /// that drives the joint, so limbs that share a controller's weights share both. The
+    /// commander and branches are unchanged; only each output layer doubles its width.
+    pub fn gaussian(&self) -> ActorLayout {
+        let a = self.act_dim;
+        let head = match &self.head {
+            ActorHead::Dense => ActorHead::Dense,
+            ActorHead::Controllers(cs) => ActorHead::Controllers(
+                cs.iter()
+                    .map(|c| ControllerLayout {
+                        groups: c
+                            .groups
+                            .iter()
+                            .map(|g| g.iter().copied().chain(g.iter().map(|&i| i + a)).collect())
+                            .collect(),
+                        ..c.clone()
+                    })
+                    .collect(),
+            ),
+        };
+        ActorLayout {
+            act_dim: 2 * a,
+            head,
+            output: ActorOutput::Linear,
+            ..self.clone()
+        }
+    }
+
     /// Checks the layout: positive widths, equal-length non-empty groups, indices in range,
     /// and every action index written by at least one group (as the original asserts).
     pub fn validate(&self) -> Result<(), String> {
@@ -191,7 +242,8 @@ impl<T> ActorWorkspaceOf<T> {
     pub fn batch(&self) -> usize {
         self.n
     }
-    /// The actions (after tanh) of the last forward pass, `batch × act_dim`.
+    /// The outputs of the last forward pass (actions after tanh, or a Gaussian head's linear
+    /// parameters), `batch × act_dim`.
     pub fn actions(&self, act_dim: usize) -> &[T] {
         &self.act[..self.n * act_dim]
     }
@@ -463,7 +515,10 @@ impl<T: Real> ActorOf<T> {
             }
         }
         let act = &mut act[..n * a];
-        T::tanh_slice(&pre[..n * a], act);
+        match self.layout.output {
+            ActorOutput::Tanh => T::tanh_slice(&pre[..n * a], act),
+            ActorOutput::Linear => act.copy_from_slice(&pre[..n * a]),
+        }
         act
     }
 
@@ -501,8 +556,13 @@ impl<T: Real> ActorOf<T> {
         } = ws;
         let p = params;
         let dpre = &mut dpre[..n * a];
-        for ((dp, &y), &da) in dpre.iter_mut().zip(&act[..n * a]).zip(d_actions) {
-            *dp = da * (T::ONE - y * y);
+        match self.layout.output {
+            ActorOutput::Tanh => {
+                for ((dp, &y), &da) in dpre.iter_mut().zip(&act[..n * a]).zip(d_actions) {
+                    *dp = da * (T::ONE - y * y);
+                }
+            }
+            ActorOutput::Linear => dpre.copy_from_slice(d_actions),
         }
         let tw = t_width(&self.trunk);
         {

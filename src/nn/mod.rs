@@ -28,7 +28,8 @@ mod tanh;
 mod tests;
 
 pub use actor::{
-    Actor, ActorHead, ActorLayout, ActorOf, ActorWorkspace, ActorWorkspaceOf, ControllerLayout,
+    Actor, ActorHead, ActorLayout, ActorOf, ActorOutput, ActorWorkspace, ActorWorkspaceOf,
+    ControllerLayout,
 };
 pub use adam::Adam;
 pub use critic::{Critic, CriticOf, CriticWorkspace, CriticWorkspaceOf};

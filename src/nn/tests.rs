@@ -179,6 +179,10 @@ struct ActorCase {
 impl ActorCase {
     fn new(arch: Arch, robot: Robot, layer_norm: bool, eps: f64, batch: usize, seed: u64) -> Self {
         let l = layout(arch, robot, DdpgConfig::default().actor_width).unwrap();
+        ActorCase::of(l, layer_norm, eps, batch, seed)
+    }
+
+    fn of(l: ActorLayout, layer_norm: bool, eps: f64, batch: usize, seed: u64) -> Self {
         let actor = ActorOf::<f64>::new(l, layer_norm, eps);
         let mut r = rng(seed);
         let theta = busy_params(actor.params_info(), &mut r);
@@ -234,9 +238,14 @@ fn all_pairs() -> Vec<(Robot, Arch)> {
 }
 
 fn run_actor_checks(layer_norm: bool, eps: f64) {
+    run_actor_checks_of(layer_norm, eps, |l| l);
+}
+
+fn run_actor_checks_of(layer_norm: bool, eps: f64, head: impl Fn(ActorLayout) -> ActorLayout) {
     let mut failures = Vec::new();
     for (k, (robot, arch)) in all_pairs().into_iter().enumerate() {
-        let case = ActorCase::new(arch, robot, layer_norm, eps, 8, 100 + k as u64);
+        let l = head(layout(arch, robot, DdpgConfig::default().actor_width).unwrap());
+        let case = ActorCase::of(l, layer_norm, eps, 8, 100 + k as u64);
         let g = case.grad();
         let check = case.check_with(&g, 7 + k as u64);
         eprintln!(
@@ -263,6 +272,45 @@ fn run_actor_checks(layer_norm: bool, eps: f64) {
 fn actor_gradients_match_finite_differences_every_arch_and_robot() {
     // LN with the original's ε = 1e-12 (includes the 2-unit bottleneck).
     run_actor_checks(true, 1e-12);
+}
+
+#[test]
+fn gaussian_head_gradients_match_finite_differences_every_arch_and_robot() {
+    // The SAC/PPO head: linear mean and log-std outputs, written by the limb's controller.
+    run_actor_checks_of(true, 1e-12, |l| l.gaussian());
+}
+
+#[test]
+fn a_gaussian_head_doubles_only_the_output_layers_and_shares_as_the_actor_does() {
+    for (robot, arch) in all_pairs() {
+        let l = layout(arch, robot, DdpgConfig::default().actor_width).unwrap();
+        let g = l.gaussian();
+        assert!(g.validate().is_ok(), "{robot} {arch}");
+        let (a, b) = (
+            ActorOf::<f64>::new(l.clone(), true, 1e-12),
+            ActorOf::<f64>::new(g, true, 1e-12),
+        );
+        let names = |x: &ActorOf<f64>| -> Vec<String> {
+            x.params_info().iter().map(|p| p.name.clone()).collect()
+        };
+        assert_eq!(names(&a), names(&b), "{robot} {arch}: the same variables");
+        for (p, q) in a.params_info().iter().zip(b.params_info()) {
+            let output = p.name.contains("/output/");
+            assert_eq!(
+                q.len,
+                if output { p.len * 2 } else { p.len },
+                "{robot} {arch} {}",
+                p.name
+            );
+        }
+        // Each joint's mean and log-std come from the same limb: coverage is the actor's, twice.
+        let c = a.layout().coverage();
+        assert_eq!(
+            b.layout().coverage(),
+            [c.clone(), c].concat(),
+            "{robot} {arch}"
+        );
+    }
 }
 
 #[test]
