@@ -18,17 +18,6 @@ const ENTRIES: [RobotEntry; 4] = [
     humanoid::ROBOT,
 ];
 
-/// Every robot's facts, in the table's order.
-pub const ROBOTS: [RobotDef; ENTRIES.len()] = {
-    let mut defs = [ENTRIES[0].def; ENTRIES.len()];
-    let mut i = 0;
-    while i < defs.len() {
-        defs[i] = ENTRIES[i].def;
-        i += 1;
-    }
-    defs
-};
-
 /// One of the study's MuJoCo robots, with gym v2 semantics: a handle on its line of the
 /// catalogue. Ordered as the paper's figures.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -73,7 +62,7 @@ impl Robot {
 
     /// Its facts.
     pub fn def(self) -> &'static RobotDef {
-        &ROBOTS[usize::from(self.0)]
+        &self.entry().def
     }
 
     /// Its task's rules on a loaded model of it (`Err`: the model does not fit them).
@@ -234,8 +223,9 @@ mod tests {
 
     #[test]
     fn the_table_lists_every_robot_once_and_every_actuator_in_one_part() {
-        for (i, d) in ROBOTS.iter().enumerate() {
-            assert_eq!(Robot::from_id(d.id), Some(Robot::ALL[i]), "{}", d.id);
+        for r in Robot::ALL {
+            let d = r.def();
+            assert_eq!(Robot::from_id(d.id), Some(r), "{}", d.id);
             assert_eq!(d.actuator_names.len(), d.act_dim, "{}", d.id);
             let driven: usize = d.parts.iter().map(|p| p.groups.concat().len()).sum();
             assert_eq!(driven, d.act_dim, "{}: every actuator in one part", d.id);

@@ -17,7 +17,7 @@ pub mod walker2d;
 #[cfg(test)]
 mod tests;
 
-pub use catalogue::{ROBOTS, Robot};
+pub use catalogue::Robot;
 pub use error::EnvError;
 pub use mujoco::{MUJOCO_VERSION, Sim, TIME_LIMIT, assets_dir, mujoco_version};
 pub use physics::{CapsuleInertia, ContactMargins, Physics};

@@ -16,7 +16,7 @@ pub struct BodyPart {
 }
 
 /// Everything the project knows about one robot besides the rules of its task: the data half
-/// of its line in the robot catalogue ([`ROBOTS`](super::ROBOTS)), written in its own file.
+/// of its line in the robot catalogue (`catalogue.rs`), written in its own file.
 #[derive(Clone, Copy, Debug)]
 pub struct RobotDef {
     /// The gym id, e.g. `Ant-v2`.

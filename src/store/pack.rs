@@ -374,6 +374,19 @@ pub(super) enum Action {
     Unchanged,
 }
 
+/// What copying external source `e` into `dir` would do: add it (none there), nothing (the
+/// same records there), or replace other records (a conflict unless asked for).
+pub(super) fn external_action(dir: &Path, e: &SourceExternal) -> Result<Action, StoreError> {
+    Ok(if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
+        Action::Add
+    } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref() == Some(&e.records_bytes[..])
+    {
+        Action::Unchanged
+    } else {
+        Action::Replace
+    })
+}
+
 pub(super) fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, StoreError> {
     match fs::read(path) {
         Ok(b) => Ok(Some(b)),
@@ -874,17 +887,10 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
     }
     let mut ext_actions = Vec::with_capacity(externals.len());
     for e in &externals {
-        let dir = source_dir(into, &e.name);
-        let action = if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
-            Action::Add
-        } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref()
-            == Some(&e.records_bytes[..])
-        {
-            Action::Unchanged
-        } else {
+        let action = external_action(&source_dir(into, &e.name), e)?;
+        if action == Action::Replace {
             conflicts.push(format!("external source `{}`: its records differ", e.name));
-            Action::Replace
-        };
+        }
         ext_actions.push(action);
     }
     if !conflicts.is_empty() && !opts.replace {

@@ -8,7 +8,7 @@ use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::lock::RunLock;
 use super::pack::{
     Action, PACKED_FILE, PackReport, census, check_apart, collect_externals, collect_runs,
-    conflict_error, read_bytes, records_difference,
+    conflict_error, external_action, read_bytes, records_difference,
 };
 use super::{CellFile, RunState, Store};
 
@@ -64,20 +64,13 @@ pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
     }
     let mut ext_actions = Vec::with_capacity(externals.len());
     for e in &externals {
-        let dir = source_dir(into.root(), &e.name);
-        let action = if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
-            Action::Add
-        } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref()
-            == Some(&e.records_bytes[..])
-        {
-            Action::Unchanged
-        } else {
+        let action = external_action(&source_dir(into.root(), &e.name), e)?;
+        if action == Action::Replace {
             conflicts.push(format!(
                 "external source `{}`: the store has another import of it",
                 e.name
             ));
-            Action::Replace
-        };
+        }
         ext_actions.push(action);
     }
     if !conflicts.is_empty() {
