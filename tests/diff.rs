@@ -72,7 +72,7 @@ fn run_changed_code(cell: &Cell, store: &Path) {
         let setup = RunSetup {
             robot: cell.spec.env,
             arch: cell.spec.arch,
-            cfg: cell.spec.ddpg.clone(),
+            cfg: cell.spec.ddpg().expect("a DDPG cell").clone(),
             seed: cell.spec.seed_rule.derive(seed_index),
             physics: cell.spec.physics,
         };

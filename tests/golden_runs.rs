@@ -106,7 +106,7 @@ fn library_runs_give_the_golden_values() {
             let setup = RunSetup {
                 robot: cell.spec.env,
                 arch: cell.spec.arch,
-                cfg: cell.spec.ddpg.clone(),
+                cfg: cell.spec.ddpg().expect("a DDPG cell").clone(),
                 seed: cell.spec.seed_rule.derive(0),
                 physics: cell.spec.physics,
             };

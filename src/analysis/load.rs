@@ -60,8 +60,12 @@ pub struct ReportCell {
     pub epochs: u32,
     /// Env steps of its budget.
     pub total_steps: u64,
-    /// Gradient steps per cycle.
+    /// Gradient steps per 50 env steps (DDPG's cycle; SAC's one per step makes 50).
     pub train_steps: usize,
+    /// The algorithm (`ddpg`, `sac`); left out of report.json for DDPG, whose reports
+    /// predate the choice.
+    #[serde(skip_serializing_if = "is_ddpg")]
+    pub algorithm: &'static str,
     /// Seed indices the experiments ask for.
     pub seeds: Vec<u32>,
     /// The experiments it belongs to (names).
@@ -271,7 +275,8 @@ fn cells_of(experiments: &[Experiment], compare: bool) -> Vec<ReportCell> {
                 physics: c.spec.physics.tag(),
                 epochs: c.epochs,
                 total_steps: c.total_steps(),
-                train_steps: c.spec.ddpg.train_steps,
+                train_steps: c.spec.algorithm.updates_per_kilostep() / 20,
+                algorithm: c.spec.algorithm.name(),
                 seeds: c.seeds.clone(),
                 experiments: vec![e.name.clone()],
                 original_pool: if compare {
@@ -540,4 +545,8 @@ impl Dataset {
         }
         Ok(out)
     }
+}
+
+fn is_ddpg(name: &&str) -> bool {
+    *name == "ddpg"
 }

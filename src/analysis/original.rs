@@ -19,7 +19,7 @@ use crate::store::ExternalRun;
 /// The `noise_` name of the original runs for a cell's parameter-noise settings, if the
 /// original ran that noise (only adaptive parameter noise with sigma0 = delta).
 pub fn noise_name(cell: &CellSpec) -> Option<String> {
-    let p = &cell.ddpg.param_noise;
+    let p = &cell.ddpg()?.param_noise;
     (p.initial_sigma == p.desired_distance).then(|| format!("adaptive-param_{}", p.initial_sigma))
 }
 
@@ -32,18 +32,18 @@ pub fn noise_name(cell: &CellSpec) -> Option<String> {
 /// 1000 epochs (all 16 such pairs in the original logs). Counting both would double those
 /// seeds in every statistic of a cell shorter than 1M steps; the longest log is kept.
 pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec, epochs: u32) -> Vec<&'a ExternalRun> {
-    let Some(noise) = noise_name(cell) else {
+    let (Some(noise), Some(ddpg)) = (noise_name(cell), cell.ddpg()) else {
         return Vec::new();
     };
     // The original epoch is 1000 steps; a cell with other epochs is not comparable by epoch.
-    if cell.ddpg.steps_per_epoch() != 1000 {
+    if ddpg.steps_per_epoch() != 1000 {
         return Vec::new();
     }
     let mut by_seed: std::collections::BTreeMap<u32, &ExternalRun> = Default::default();
     for r in runs.iter().filter(|r| {
         r.env == cell.env
             && r.arch == cell.arch
-            && r.train_steps as usize == cell.ddpg.train_steps
+            && r.train_steps as usize == ddpg.train_steps
             && r.noise == noise
             && r.budget_steps >= cell.steps_of(epochs)
     }) {
@@ -62,13 +62,17 @@ pub fn pool<'a>(runs: &'a [ExternalRun], cell: &CellSpec, epochs: u32) -> Vec<&'
 
 /// How a cell's pool at `epochs` was chosen, in words (for the report's provenance).
 pub fn pool_rule(cell: &CellSpec, epochs: u32) -> String {
-    match noise_name(cell) {
-        None => "no original runs used this exploration noise".into(),
-        Some(noise) => format!(
+    match (noise_name(cell), cell.ddpg()) {
+        (_, None) => format!(
+            "the original runs are DDPG's; this cell trains with {}",
+            cell.algorithm.name()
+        ),
+        (None, _) => "no original runs used this exploration noise".into(),
+        (Some(noise), Some(ddpg)) => format!(
             "original runs of {} {} with {} train steps, noise {noise}, budget >= {} steps, cut at epoch {}",
             cell.env.id(),
             cell.arch.id(),
-            cell.ddpg.train_steps,
+            ddpg.train_steps,
             cell.steps_of(epochs),
             epochs
         ),

@@ -37,7 +37,7 @@ pub struct TrainBench {
 const PEAK_TIME: Duration = Duration::from_millis(300);
 
 struct Count;
-impl RunSink for Count {
+impl RunSink<Trainer> for Count {
     fn on_epoch(&mut self, _: &Trainer, _: &crate::ddpg::EpochRecord) -> Flow {
         Flow::Continue
     }

@@ -258,7 +258,7 @@ pub fn run(cmd: GridCmd) -> Result<i32, super::CliError> {
                 .iter()
                 .map(|r| {
                     u64::from(r.epochs_done())
-                        * plan.cells[r.cell].spec.ddpg.steps_per_epoch() as u64
+                        * plan.cells[r.cell].spec.algorithm.steps_per_epoch() as u64
                 })
                 .sum();
             let visible = !args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr());

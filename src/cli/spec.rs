@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use serde_json::{Value, json};
 
 use super::EXIT_BAD_INPUT;
-use crate::spec::{Cell, Experiment, resolve_file};
+use crate::spec::{Algorithm, Cell, Experiment, resolve_file};
 
 /// Experiment specs: resolve, validate, hash.
 #[derive(Debug, Args)]
@@ -145,12 +145,15 @@ fn cell_text(c: &Cell) -> String {
         rule.stride,
         spec.schema,
     );
+    if !matches!(spec.algorithm, Algorithm::Ddpg(_)) {
+        s.push_str(&format!("    algorithm = {}\n", spec.algorithm.name()));
+    }
+    let config = match &spec.algorithm {
+        Algorithm::Ddpg(c) => serde_json::to_value(c),
+        Algorithm::Sac(c) => serde_json::to_value(c),
+    };
     let mut hp = Vec::new();
-    leaves(
-        &serde_json::to_value(&spec.ddpg).unwrap_or(Value::Null),
-        "",
-        &mut hp,
-    );
+    leaves(&config.unwrap_or(Value::Null), "", &mut hp);
     hp.sort();
     for (k, v) in hp {
         s.push_str(&format!("    {k} = {v}\n"));

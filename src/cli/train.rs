@@ -39,7 +39,7 @@ struct CliSink {
     error: Option<String>,
 }
 
-impl RunSink for CliSink {
+impl RunSink<Trainer> for CliSink {
     fn on_epoch(&mut self, _: &Trainer, r: &EpochRecord) -> Flow {
         self.records.push(r.clone());
         self.bar.set_position(u64::from(r.epoch));

@@ -125,6 +125,20 @@ impl ReplayMemory {
         self.gather(idx, batch);
     }
 
+    /// Fills `batch` with `n` transitions drawn uniformly, with replacement, from all held (as
+    /// Stable-Baselines3's `ReplayBuffer.sample`; SAC). Needs `len >= 1`.
+    pub fn sample_uniform(
+        &self,
+        rng: &mut impl Rng,
+        n: usize,
+        idx: &mut Vec<usize>,
+        batch: &mut Batch,
+    ) {
+        idx.clear();
+        idx.extend((0..n).map(|_| rng.random_range(0..self.len)));
+        self.gather(idx, batch);
+    }
+
     /// Fills only `obs0` with `n` sampled observations (the sigma-adaptation batch).
     pub fn sample_obs(
         &self,

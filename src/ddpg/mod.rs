@@ -2,6 +2,7 @@
 //!
 //! Roles as in Acme: the behaviour policy (perturbed actor, [`noise`]), the [`learner`]
 //! (updates), and the loop ([`trainer`]: rollouts, training, evaluation).
+pub mod agent;
 mod config;
 pub mod describe;
 pub mod eval;
@@ -14,6 +15,7 @@ mod record;
 pub mod rng;
 pub mod trainer;
 
+pub use agent::{Agent, Flow, RunSetup, RunSink, TrainError};
 pub use config::{DdpgConfig, NoiseRefresh, ParamNoiseConfig};
 pub use record::EpochRecord;
-pub use trainer::{Flow, MemorySink, RunSetup, RunSink, TrainError, Trainer, TrainerSnapshot};
+pub use trainer::{MemorySink, Trainer, TrainerSnapshot};

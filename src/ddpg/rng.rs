@@ -24,6 +24,8 @@ pub enum Purpose {
     TrainEnv = 4,
     /// Reset noise of the evaluation env.
     EvalEnv = 5,
+    /// A stochastic policy's draws inside its updates (SAC's reparameterised actions).
+    Update = 6,
 }
 
 /// Creates the stream for `purpose` from the run seed.

@@ -10,6 +10,7 @@ use std::time::Instant;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::agent::{Agent, Flow, RunSetup, RunSink, TrainError};
 use super::eval::evaluate;
 use super::learner::{Learner, LearnerState, UpdateStats};
 use super::memory::{Batch, ReplayMemory};
@@ -18,66 +19,8 @@ use super::normalizer::ObsNormalizer;
 use super::policy::Policy;
 use super::rng::{self, Purpose, StreamPos};
 use super::{DdpgConfig, EpochRecord, NoiseRefresh};
-use crate::arch::Arch;
-use crate::env::{Env, EnvError, EnvState, Physics, Robot, make_env_with};
+use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, Critic};
-
-/// What one run is: robot, architecture, hyperparameters and seed.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunSetup {
-    /// The robot.
-    pub robot: Robot,
-    /// The actor architecture.
-    pub arch: Arch,
-    /// All hyperparameters.
-    pub cfg: DdpgConfig,
-    /// The seed every stream derives from (see [`rng::original_seed`]).
-    pub seed: u64,
-    /// Model-level physics options of the robot (default: MuJoCo 3.17 as it is).
-    ///
-    /// Not serialised: checkpoints are bincode, which has no optional fields, and those written
-    /// before the option existed must stay readable. A checkpoint lives in its cell's run
-    /// directory, whose hash includes the physics, so the runner sets it from the cell.
-    #[serde(skip)]
-    pub physics: Physics,
-}
-
-/// Why training stopped early.
-#[derive(Debug, thiserror::Error)]
-pub enum TrainError {
-    /// The environment could not be built or restored.
-    #[error(transparent)]
-    Env(#[from] EnvError),
-    /// The architecture does not fit the robot.
-    #[error("{0}")]
-    Layout(String),
-    /// A loss, parameter or observation became NaN or infinite.
-    #[error("diverged at epoch {epoch}: {reason}")]
-    Diverged {
-        /// The epoch in which it was detected.
-        epoch: u32,
-        /// What was not finite.
-        reason: String,
-    },
-    /// A checkpoint does not fit this run.
-    #[error("checkpoint does not fit this run: {0}")]
-    Snapshot(String),
-}
-
-/// What the sink tells the loop after an epoch.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Flow {
-    /// Go on.
-    Continue,
-    /// Stop now (interrupted); the sink has already checkpointed if it wanted to.
-    Stop,
-}
-
-/// Receives each epoch's record; wired to the store by the grid, to memory in tests.
-pub trait RunSink {
-    /// Called after each epoch's evaluation.
-    fn on_epoch(&mut self, trainer: &Trainer, record: &EpochRecord) -> Flow;
-}
 
 /// Everything but the replay memory needed to continue a run bit-identically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -512,14 +455,54 @@ impl Trainer {
     }
 
     /// Trains until `epochs` are complete or the sink says stop; returns the epochs done.
-    pub fn train(&mut self, epochs: u32, sink: &mut dyn RunSink) -> Result<u32, TrainError> {
-        while self.epoch < epochs {
-            let record = self.run_epoch()?;
-            if sink.on_epoch(self, &record) == Flow::Stop {
-                break;
-            }
-        }
-        Ok(self.epoch)
+    pub fn train(
+        &mut self,
+        epochs: u32,
+        sink: &mut dyn RunSink<Trainer>,
+    ) -> Result<u32, TrainError> {
+        self.train_to(epochs, sink)
+    }
+}
+
+impl Agent for Trainer {
+    type Config = DdpgConfig;
+    type Snapshot = TrainerSnapshot;
+
+    fn start(setup: RunSetup) -> Result<Self, TrainError> {
+        Trainer::new(setup)
+    }
+    fn resume(snap: TrainerSnapshot, replay_log: &Batch) -> Result<Self, TrainError> {
+        Trainer::from_snapshot(snap, replay_log)
+    }
+    fn snapshot_setup(snap: &mut TrainerSnapshot) -> &mut RunSetup {
+        &mut snap.setup
+    }
+    fn snapshot_replay_total(snap: &TrainerSnapshot) -> u64 {
+        snap.replay_total
+    }
+    fn epochs_done(&self) -> u32 {
+        self.epoch
+    }
+    fn next_epoch(&mut self) -> Result<EpochRecord, TrainError> {
+        self.run_epoch()
+    }
+    fn take_snapshot(&self) -> TrainerSnapshot {
+        self.snapshot()
+    }
+    fn replay_after(&self, since: u64) -> Batch {
+        self.replay_since(since)
+    }
+    fn named_params(&self) -> Vec<(String, &[f32])> {
+        let st = &self.learner.state;
+        [
+            ("actor", &st.actor),
+            ("actor_target", &st.actor_target),
+            ("critic", &st.critic),
+            ("critic_target", &st.critic_target),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.as_slice()))
+        .collect()
     }
 }
 
@@ -530,8 +513,8 @@ pub struct MemorySink {
     pub records: Vec<EpochRecord>,
 }
 
-impl RunSink for MemorySink {
-    fn on_epoch(&mut self, _: &Trainer, record: &EpochRecord) -> Flow {
+impl<A: ?Sized> RunSink<A> for MemorySink {
+    fn on_epoch(&mut self, _: &A, record: &EpochRecord) -> Flow {
         self.records.push(record.clone());
         Flow::Continue
     }

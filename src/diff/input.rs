@@ -378,7 +378,7 @@ impl Side {
                 env: m.cell.env,
                 arch: m.cell.arch,
                 epochs: m.epochs_goal,
-                steps_per_epoch: m.cell.ddpg.steps_per_epoch() as u64,
+                steps_per_epoch: m.cell.algorithm.steps_per_epoch() as u64,
                 runs: Vec::new(),
             });
             // Runs of one cell may have been asked for different budgets: the longest.

@@ -14,8 +14,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::arch::Arch;
-use crate::ddpg::{DdpgConfig, RunSetup, Trainer};
+use crate::ddpg::{Agent, RunSetup, Trainer};
 use crate::env::{Physics, Robot};
+use crate::sac::{SacConfig, SacTrainer};
+use crate::spec::Algorithm;
 use crate::store::{CodeVersion, HostInfo};
 
 /// The cache file, if a cache directory can be named.
@@ -51,45 +53,71 @@ impl Rates {
         }
     }
 
-    /// The cell's cost-bearing fields, after the machine's.
-    fn key(&self, robot: Robot, arch: Arch, cfg: &DdpgConfig) -> String {
-        format!(
-            "{}|{}|{}|train_steps={}|eval_episodes={}",
-            self.machine,
-            robot.id(),
-            arch.id(),
-            cfg.train_steps,
-            cfg.eval_episodes
-        )
+    /// The cell's cost-bearing fields, after the machine's (DDPG's key is as it was before
+    /// there were other algorithms, so its cached rates still hold).
+    fn key(&self, robot: Robot, arch: Arch, algorithm: &Algorithm) -> String {
+        let (r, a) = (robot.id(), arch.id());
+        match algorithm {
+            Algorithm::Ddpg(c) => format!(
+                "{}|{r}|{a}|train_steps={}|eval_episodes={}",
+                self.machine, c.train_steps, c.eval_episodes
+            ),
+            Algorithm::Sac(c) => format!(
+                "{}|{r}|{a}|sac|batch={}|width={}x{}|gradient_steps={}|eval_episodes={}",
+                self.machine,
+                c.batch_size,
+                c.actor_width,
+                c.critic_width,
+                c.gradient_steps,
+                c.eval_episodes
+            ),
+        }
     }
 
-    /// The cached rate (env steps per second, evaluation included) of `robot` x `arch` at
-    /// `cfg`.
-    pub fn get(&self, robot: Robot, arch: Arch, cfg: &DdpgConfig) -> Option<f64> {
-        self.cached.get(&self.key(robot, arch, cfg)).copied()
+    /// The cached rate (env steps per second, evaluation included) of `robot` x `arch` with
+    /// `algorithm`.
+    pub fn get(&self, robot: Robot, arch: Arch, algorithm: &Algorithm) -> Option<f64> {
+        self.cached.get(&self.key(robot, arch, algorithm)).copied()
     }
 
-    /// Times one epoch of `robot` x `arch` at `cfg` on this thread and caches the rate;
-    /// returns env steps per second, evaluation included.
+    /// Times one epoch of `robot` x `arch` with `algorithm` on this thread and caches the
+    /// rate; returns env steps per second, evaluation included. SAC's epoch is timed with
+    /// training from its first step (its random-action warm-up would time env steps alone).
     pub fn measure(
         &mut self,
         robot: Robot,
         arch: Arch,
-        cfg: &DdpgConfig,
+        algorithm: &Algorithm,
         physics: Physics,
     ) -> Result<f64, String> {
-        let mut t = Trainer::new(RunSetup {
+        fn time_epoch<A: Agent>(setup: RunSetup<A::Config>) -> Result<f64, String> {
+            let mut t = A::start(setup).map_err(|e| e.to_string())?;
+            let start = Instant::now();
+            t.next_epoch().map_err(|e| e.to_string())?;
+            Ok(start.elapsed().as_secs_f64().max(1e-6))
+        }
+        let setup = |cfg| RunSetup {
             robot,
             arch,
-            cfg: cfg.clone(),
+            cfg,
             seed: 0,
             physics,
-        })
-        .map_err(|e| e.to_string())?;
-        let start = Instant::now();
-        t.run_epoch().map_err(|e| e.to_string())?;
-        let rate = cfg.steps_per_epoch() as f64 / start.elapsed().as_secs_f64().max(1e-6);
-        self.cached.insert(self.key(robot, arch, cfg), rate);
+        };
+        let seconds = match algorithm {
+            Algorithm::Ddpg(c) => time_epoch::<Trainer>(setup(c.clone()))?,
+            Algorithm::Sac(c) => time_epoch::<SacTrainer>(RunSetup {
+                robot,
+                arch,
+                cfg: SacConfig {
+                    learning_starts: 0,
+                    ..c.clone()
+                },
+                seed: 0,
+                physics,
+            })?,
+        };
+        let rate = algorithm.steps_per_epoch() as f64 / seconds;
+        self.cached.insert(self.key(robot, arch, algorithm), rate);
         self.save();
         Ok(rate)
     }

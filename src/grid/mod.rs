@@ -192,11 +192,11 @@ impl Plan {
                 continue;
             }
             seen.push((c.env, c.arch));
-            let rate = match rates.get(c.env, c.arch, &c.ddpg) {
+            let rate = match rates.get(c.env, c.arch, &c.algorithm) {
                 Some(r) => Some(r),
                 None if calibrate => {
                     on_calibrate(&format!("{} {}", c.env, c.arch));
-                    rates.measure(c.env, c.arch, &c.ddpg, c.physics).ok()
+                    rates.measure(c.env, c.arch, &c.algorithm, c.physics).ok()
                 }
                 None => None,
             };
@@ -212,7 +212,7 @@ impl Plan {
         let cell = &self.cells[r.cell];
         let c = &cell.spec;
         let left = c.steps_of(cell.epochs.saturating_sub(r.epochs_done()));
-        (c.env, c.arch, c.ddpg.train_steps, left)
+        (c.env, c.arch, c.algorithm.updates_per_kilostep() / 20, left)
     }
 }
 
@@ -295,7 +295,7 @@ pub fn run_plan(
         let cell = &plan.cells[r.cell];
         let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
         let line = progress.start_run(label.clone(), cell.epochs, r.epochs_done());
-        let steps_per_epoch = cell.spec.ddpg.steps_per_epoch() as u64;
+        let steps_per_epoch = cell.spec.algorithm.steps_per_epoch() as u64;
         let on_epoch = |rec: &crate::ddpg::EpochRecord| {
             line.epoch(rec.epoch, rec.eval_return);
             progress.advance(steps_per_epoch);

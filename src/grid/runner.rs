@@ -4,8 +4,9 @@
 //! run done or failed. The only place where the trainer meets the store.
 
 use crate::ddpg::memory::Batch;
-use crate::ddpg::{EpochRecord, Flow, RunSetup, RunSink, TrainError, Trainer};
-use crate::spec::CellSpec;
+use crate::ddpg::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError, Trainer};
+use crate::sac::SacTrainer;
+use crate::spec::{Algorithm, CellSpec};
 use crate::store::{ReplayChunk, ReplayColumns, RunHandle, Store, StoreError};
 
 use super::Interrupt;
@@ -103,9 +104,9 @@ struct StoreSink<'a> {
 }
 
 impl StoreSink<'_> {
-    fn checkpoint(&mut self, trainer: &Trainer) -> Result<(), StoreError> {
-        let snap = trainer.snapshot();
-        let new = trainer.replay_since(self.saved_total);
+    fn checkpoint<A: Agent>(&mut self, trainer: &A) -> Result<(), StoreError> {
+        let snap = trainer.take_snapshot();
+        let new = trainer.replay_after(self.saved_total);
         let terminals: Vec<bool> = new.terminals.iter().map(|&t| t != 0.0).collect();
         let chunk = ReplayChunk {
             obs0: &new.obs0,
@@ -115,18 +116,18 @@ impl StoreSink<'_> {
             terminals: &terminals,
         };
         self.handle
-            .save_checkpoint(trainer.epoch(), &snap, chunk, &self.records)?;
-        self.saved_total = snap.replay_total;
+            .save_checkpoint(trainer.epochs_done(), &snap, chunk, &self.records)?;
+        self.saved_total = A::snapshot_replay_total(&snap);
         Ok(())
     }
 }
 
-impl RunSink for StoreSink<'_> {
-    fn on_epoch(&mut self, trainer: &Trainer, record: &EpochRecord) -> Flow {
+impl<A: Agent> RunSink<A> for StoreSink<'_> {
+    fn on_epoch(&mut self, trainer: &A, record: &EpochRecord) -> Flow {
         self.records.push(record.clone());
         self.handle.heartbeat();
         (self.on_epoch)(record);
-        let epoch = trainer.epoch();
+        let epoch = trainer.epochs_done();
         let stop = self.interrupt.is_set() && epoch < self.epochs;
         let last = epoch == self.epochs;
         let periodic = epoch.is_multiple_of(self.every) && !last;
@@ -157,40 +158,73 @@ pub fn run_one(
     on_epoch: &(dyn Fn(&EpochRecord) + Sync),
     warn: &(dyn Fn(String) + Sync),
 ) -> Result<RunOutcome, RunError> {
-    let mut handle = match store.begin_run(cell, seed_index, epochs, &crate::env::mujoco_version())
-    {
+    let handle = match store.begin_run(cell, seed_index, epochs, &crate::env::mujoco_version()) {
         Ok(h) => h,
         Err(StoreError::AlreadyDone { .. }) => return Ok(RunOutcome::Cached),
         Err(e) => return Err(e.into()),
     };
-    let resume = handle.load_latest_checkpoint::<crate::ddpg::TrainerSnapshot>()?;
+    let ctx = RunCtx {
+        cell,
+        epochs,
+        seed_index,
+        opts,
+        interrupt,
+        on_epoch,
+        warn,
+    };
+    match &cell.algorithm {
+        Algorithm::Ddpg(c) => run_with::<Trainer>(handle, c.clone(), &ctx),
+        Algorithm::Sac(c) => run_with::<SacTrainer>(handle, c.clone(), &ctx),
+    }
+}
+
+/// What [`run_one`] was asked, for the algorithm's own run.
+struct RunCtx<'a> {
+    cell: &'a CellSpec,
+    epochs: u32,
+    seed_index: u32,
+    opts: &'a RunOptions,
+    interrupt: &'a Interrupt,
+    on_epoch: &'a (dyn Fn(&EpochRecord) + Sync),
+    warn: &'a (dyn Fn(String) + Sync),
+}
+
+/// [`run_one`] with the cell's algorithm `A`, its config `cfg`, the run's lock held.
+fn run_with<A: Agent>(
+    mut handle: RunHandle,
+    cfg: A::Config,
+    ctx: &RunCtx<'_>,
+) -> Result<RunOutcome, RunError> {
+    let (cell, epochs, opts, interrupt) = (ctx.cell, ctx.epochs, ctx.opts, ctx.interrupt);
+    let resume = handle.load_latest_checkpoint::<A::Snapshot>()?;
     for w in &resume.warnings {
-        warn(w.to_string());
+        (ctx.warn)(w.to_string());
     }
     let setup = RunSetup {
         robot: cell.env,
         arch: cell.arch,
-        cfg: cell.ddpg.clone(),
-        seed: cell.seed_rule.derive(seed_index),
+        cfg,
+        seed: cell.seed_rule.derive(ctx.seed_index),
         physics: cell.physics,
     };
     let (mut trainer, records, saved_total, resumed_from) = match resume.checkpoint {
         Some(mut loaded) => {
+            let in_snapshot = A::snapshot_setup(&mut loaded.state);
             // Not in the checkpoint (see `RunSetup::physics`): the cell's own.
-            loaded.state.setup.physics = setup.physics;
-            if loaded.state.setup != setup {
+            in_snapshot.physics = setup.physics;
+            if *in_snapshot != setup {
                 return Err(RunError::Setup(format!(
                     "{}: checkpoint is of another run",
                     loaded.path.display()
                 )));
             }
-            let total = loaded.state.replay_total;
-            let t = Trainer::from_snapshot(loaded.state, &replay_log(&loaded.replay))
+            let total = A::snapshot_replay_total(&loaded.state);
+            let t = A::resume(loaded.state, &replay_log(&loaded.replay))
                 .map_err(|e| RunError::Setup(format!("{}: {e}", loaded.path.display())))?;
             (t, loaded.records, total, loaded.epoch)
         }
         None => (
-            Trainer::new(setup).map_err(|e| RunError::Setup(e.to_string()))?,
+            A::start(setup).map_err(|e| RunError::Setup(e.to_string()))?,
             Vec::new(),
             0,
             0,
@@ -205,12 +239,12 @@ pub fn run_one(
         final_checkpoint: opts.final_checkpoint,
         saved_total,
         interrupt,
-        on_epoch,
+        on_epoch: ctx.on_epoch,
         error: None,
         interrupted_at: None,
     };
     // The budget only bounds the loop: nothing in training reads it (see `CellSpec`).
-    let result = trainer.train(epochs, &mut sink);
+    let result = trainer.train_to(epochs, &mut sink);
     let (records, error, interrupted_at) = (
         std::mem::take(&mut sink.records),
         sink.error.take(),
@@ -219,7 +253,7 @@ pub fn run_one(
     if let Some(source) = error {
         if let StoreError::Corrupt { .. } = source {
             // Recomputed records that differ from the stored ones: not a full disk.
-            handle.fail(&source.to_string(), trainer.epoch())?;
+            handle.fail(&source.to_string(), trainer.epochs_done())?;
             return Err(source.into());
         }
         let resumes_from = handle.manifest().checkpoint_epoch.unwrap_or(0);
@@ -239,7 +273,7 @@ pub fn run_one(
             Ok(RunOutcome::Failed { reason, epoch })
         }
         Err(e) => {
-            let epoch = trainer.epoch() + 1;
+            let epoch = trainer.epochs_done() + 1;
             handle.fail(&e.to_string(), epoch)?;
             Ok(RunOutcome::Failed {
                 reason: e.to_string(),
@@ -249,20 +283,15 @@ pub fn run_one(
         Ok(_) if interrupted_at.is_some() => {
             handle.suspend()?;
             Ok(RunOutcome::Interrupted {
-                epoch: trainer.epoch(),
+                epoch: trainer.epochs_done(),
             })
         }
         Ok(_) => {
-            let st = trainer.learner_state();
-            let digest = [
-                ("actor", &st.actor),
-                ("actor_target", &st.actor_target),
-                ("critic", &st.critic),
-                ("critic_target", &st.critic_target),
-            ]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), crate::store::manifest::param_digest(v)))
-            .collect();
+            let digest = trainer
+                .named_params()
+                .into_iter()
+                .map(|(k, v)| (k, crate::store::manifest::param_digest(v)))
+                .collect();
             handle.finish_with_params(&records, digest)?;
             Ok(RunOutcome::Done { resumed_from })
         }

@@ -23,6 +23,7 @@ mod sgemm;
 pub(crate) mod simd;
 mod subnormal;
 mod tanh;
+mod value_net;
 
 #[cfg(test)]
 mod tests;
@@ -33,6 +34,7 @@ pub use actor::{
 };
 pub use adam::Adam;
 pub use critic::{Critic, CriticOf, CriticWorkspace, CriticWorkspaceOf};
-pub use init::init_params;
+pub use init::{init_params, torch_init_params};
 pub use params::{ParamInfo, ParamKind, add_l2_grad, l2_loss, perturb, soft_update};
 pub use real::Real;
+pub use value_net::{ValueNet, ValueNetOf, ValueWorkspace, ValueWorkspaceOf};

@@ -790,3 +790,71 @@ fn critic_backward_refuses_other_observations() {
     case.critic
         .backward(&case.theta, &copy, &mut ws, &case.c, &mut g, None);
 }
+
+#[test]
+fn value_net_gradients_match_finite_differences() {
+    // SAC's Q(s, a) over [obs | action] (two hidden layers) and PPO's V(s) (one and two), with
+    // and without layer norm; parameters and every input entry.
+    for (k, (in_dim, widths)) in [
+        (23usize, vec![16usize, 12]),
+        (17, vec![9]),
+        (8, vec![7, 6, 5]),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for layer_norm in [false, true] {
+            let net = ValueNetOf::<f64>::new("qf0", in_dim, &widths, layer_norm, 1e-12);
+            let mut r = rng(70 + k as u64);
+            let theta = busy_params(net.params_info(), &mut r);
+            let batch = 5;
+            let x = uniform(batch * in_dim, 2.0, &mut r);
+            let c = uniform(batch, 1.0, &mut r);
+            let loss = |t: &[f64], x: &[f64], ws: &mut ValueWorkspaceOf<f64>| -> f64 {
+                let v = net.forward(t, x, batch, ws);
+                v.iter().zip(&c).map(|(v, c)| v * c).sum()
+            };
+            let mut ws = net.workspace(batch);
+            net.forward(&theta, &x, batch, &mut ws);
+            let mut g = vec![f64::NAN; net.num_params()];
+            let dx = net
+                .backward(&theta, &mut ws, &c, Some(&mut g), true)
+                .expect("input gradient")
+                .to_vec();
+            // Only the input's gradient, the kernels' skipped: the same numbers.
+            net.forward(&theta, &x, batch, &mut ws);
+            let only = net
+                .backward(&theta, &mut ws, &c, None, true)
+                .expect("input");
+            assert_eq!(only, &dx[..]);
+            assert!(g.iter().chain(&dx).all(|v| v.is_finite()));
+            let mut ws2 = net.workspace(batch);
+            let check = fd_compare(
+                net.params_info(),
+                &theta,
+                &g,
+                |t| loss(t, &x, &mut ws2),
+                &mut rng(6),
+            );
+            assert!(
+                check.passed(),
+                "value net {in_dim} {widths:?} ln={layer_norm}: {check:?}"
+            );
+            let scale = dx.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let mut xs = x.clone();
+            for i in 0..xs.len() {
+                xs[i] = x[i] + H;
+                let up = loss(&theta, &xs, &mut ws2);
+                xs[i] = x[i] - H;
+                let down = loss(&theta, &xs, &mut ws2);
+                xs[i] = x[i];
+                let fd = (up - down) / (2.0 * H);
+                assert!(
+                    (dx[i] - fd).abs() <= RTOL * fd.abs() + ATOL * scale,
+                    "input {i}: analytic {} vs fd {fd}",
+                    dx[i]
+                );
+            }
+        }
+    }
+}

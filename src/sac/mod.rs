@@ -1,5 +1,17 @@
-//! Soft Actor-Critic (issue 20, in progress): the paper's open question asks how the
-//! commander-controller architectures fare under other algorithms. So far, the squashed
-//! Gaussian policy over a Gaussian head ([`squashed`]); the learner and trainer follow.
+//! Soft Actor-Critic, the first of the paper's open question's algorithms (section 7: "test our
+//! policy architectures with other state-of-the-art deep RL algorithms"): every actor
+//! architecture as a squashed Gaussian policy, trained as Stable-Baselines3 2.9 trains SAC.
+//!
+//! The policy ([`squashed`]) over a Gaussian head ([`crate::nn::ActorLayout::gaussian`]), the
+//! learner (twin critics, learned entropy coefficient: [`learner`]), the loop ([`trainer`]);
+//! the defaults are rl-zoo's ([`SacConfig`]). Replay memory, random streams, records and the
+//! runner's interface ([`crate::ddpg::Agent`]) are DDPG's.
 
+mod config;
+pub mod learner;
 pub mod squashed;
+pub mod trainer;
+
+pub use config::SacConfig;
+pub use learner::{SacLearner, SacState, SacStats};
+pub use trainer::{SacSnapshot, SacTrainer};

@@ -24,11 +24,13 @@
 //! Raw structs close to the TOML live in `raw`, validation and layering in [`resolve`], the
 //! identity (canonical JSON + BLAKE3) in [`hash`], the one error type in [`error`].
 
+pub mod algorithm;
 pub mod error;
 pub mod hash;
 mod raw;
 pub mod resolve;
 
+pub use algorithm::{ALGORITHMS, Algorithm};
 pub use error::{Location, SpecError};
 pub use hash::{CellHash, SHORT_HASH_LEN, canonical_json};
 pub use resolve::{

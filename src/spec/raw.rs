@@ -20,6 +20,10 @@ pub(crate) struct RawSpec<H> {
     pub name: Option<String>,
     /// Free text for humans.
     pub description: Option<String>,
+    /// `ddpg` (default) or `sac`: which config the `hyperparameters` tables are (read first,
+    /// on its own: [`crate::spec::algorithm`]).
+    #[allow(dead_code)]
+    pub algorithm: Option<String>,
     /// Robots, by gym id (`Ant-v2`) or short name (`Ant`).
     pub envs: Vec<String>,
     /// Architectures, by id (`commander2-controller2`), fork name or paper name, or the id of

@@ -17,12 +17,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::algorithm::{ALGORITHMS, Algorithm, Hyper};
 use super::error::{Location, SpecError};
 use super::hash::{CellHash, canonical_json};
 use super::raw::{RawEnvOverride, RawProfile, RawProfileEnv, RawSeeds, RawSpec};
 use crate::arch::{Arch, ArchDecl, ArchForm};
 use crate::ddpg::DdpgConfig;
 use crate::env::{Physics, Robot};
+use crate::sac::SacConfig;
 
 /// Version of the resolved cell form; part of every cell's identity. Bump it when the meaning
 /// of a resolved field changes without its value changing (so old runs stop matching).
@@ -106,8 +108,10 @@ pub struct CellSpec {
     pub arch_form: Option<ArchForm>,
     /// Seed index -> run seed.
     pub seed_rule: SeedRule,
-    /// Every hyperparameter.
-    pub ddpg: DdpgConfig,
+    /// The algorithm and every hyperparameter; in the canonical form under the algorithm's
+    /// name (`"ddpg": {...}`), as DDPG's config was before other algorithms.
+    #[serde(flatten)]
+    pub algorithm: Algorithm,
     /// Model-level physics options of the robot; left out of the canonical form when default,
     /// so cells that name none keep the hashes they had before the option existed.
     #[serde(default, skip_serializing_if = "Physics::is_default")]
@@ -124,16 +128,25 @@ struct CellSpecFields {
     #[serde(default)]
     arch_form: Option<ArchForm>,
     seed_rule: SeedRule,
-    ddpg: DdpgConfig,
+    #[serde(default)]
+    ddpg: Option<DdpgConfig>,
+    #[serde(default)]
+    sac: Option<SacConfig>,
     #[serde(default)]
     physics: Physics,
 }
 
 impl TryFrom<CellSpecFields> for CellSpec {
-    type Error = crate::arch::DeclareError;
+    type Error = String;
 
     /// A stored cell of a declared architecture declares it (its layers were hashed with it).
     fn try_from(f: CellSpecFields) -> Result<Self, Self::Error> {
+        let algorithm = match (f.ddpg, f.sac) {
+            (Some(c), None) => Algorithm::Ddpg(c),
+            (None, Some(c)) => Algorithm::Sac(c),
+            (None, None) => return Err("a cell names no algorithm (`ddpg` or `sac`)".into()),
+            (Some(_), Some(_)) => return Err("a cell names two algorithms".into()),
+        };
         if let Some(form) = &f.arch_form {
             Arch::declare(ArchDecl {
                 id: f.arch.id().to_string(),
@@ -141,7 +154,8 @@ impl TryFrom<CellSpecFields> for CellSpec {
                 short_name: None,
                 color: None,
                 form: form.clone(),
-            })?;
+            })
+            .map_err(|e| e.to_string())?;
         }
         Ok(CellSpec {
             schema: f.schema,
@@ -149,7 +163,7 @@ impl TryFrom<CellSpecFields> for CellSpec {
             arch: f.arch,
             arch_form: f.arch_form,
             seed_rule: f.seed_rule,
-            ddpg: f.ddpg,
+            algorithm,
             physics: f.physics,
         })
     }
@@ -169,7 +183,12 @@ impl CellSpec {
 
     /// Env steps of `epochs` epochs.
     pub fn steps_of(&self, epochs: u32) -> u64 {
-        u64::from(epochs) * self.ddpg.steps_per_epoch() as u64
+        u64::from(epochs) * self.algorithm.steps_per_epoch() as u64
+    }
+
+    /// The DDPG config, if the cell trains with DDPG.
+    pub fn ddpg(&self) -> Option<&DdpgConfig> {
+        self.algorithm.ddpg()
     }
 }
 
@@ -374,83 +393,6 @@ fn parse_as<'de, T: Deserialize<'de>>(ctx: &Ctx<'_>, text: &'de str) -> Result<T
 // ---------------------------------------------------------------------------------------------
 // Field checks
 
-/// Checks every field of one layer's config; defaults are valid, so a failure is always a
-/// value the user wrote in that layer. Returns (field path, problem).
-pub(crate) fn check_ddpg(c: &DdpgConfig) -> Result<(), (&'static str, String)> {
-    fn unit(name: &'static str, x: f64) -> Result<(), (&'static str, String)> {
-        if x > 0.0 && x <= 1.0 {
-            Ok(())
-        } else {
-            Err((name, format!("must be in (0, 1], got {x}")))
-        }
-    }
-    fn positive(name: &'static str, x: f64) -> Result<(), (&'static str, String)> {
-        if x > 0.0 && x.is_finite() {
-            Ok(())
-        } else {
-            Err((name, format!("must be a finite number > 0, got {x}")))
-        }
-    }
-    fn non_negative(name: &'static str, x: f64) -> Result<(), (&'static str, String)> {
-        if x >= 0.0 && x.is_finite() {
-            Ok(())
-        } else {
-            Err((name, format!("must be a finite number >= 0, got {x}")))
-        }
-    }
-    fn at_least_one(name: &'static str, n: usize) -> Result<(), (&'static str, String)> {
-        if n >= 1 {
-            Ok(())
-        } else {
-            Err((name, "must be at least 1, got 0".to_string()))
-        }
-    }
-    unit("gamma", c.gamma)?;
-    unit("tau", c.tau)?;
-    at_least_one("batch_size", c.batch_size)?;
-    positive("actor_lr", c.actor_lr)?;
-    positive("critic_lr", c.critic_lr)?;
-    non_negative("critic_l2", c.critic_l2)?;
-    positive("reward_scale", c.reward_scale)?;
-    positive("layer_norm_eps", c.layer_norm_eps)?;
-    at_least_one("actor_width", c.actor_width)?;
-    at_least_one("critic_width", c.critic_width)?;
-    positive("obs_clip", c.obs_clip)?;
-    at_least_one("memory_limit", c.memory_limit)?;
-    at_least_one("rollout_steps", c.rollout_steps)?;
-    at_least_one("cycles_per_epoch", c.cycles_per_epoch)?;
-    at_least_one("train_steps", c.train_steps)?;
-    at_least_one("eval_episodes", c.eval_episodes)?;
-    let p = &c.param_noise;
-    positive("param_noise.initial_sigma", p.initial_sigma)?;
-    positive("param_noise.desired_distance", p.desired_distance)?;
-    if !(p.adoption_coefficient > 1.0 && p.adoption_coefficient.is_finite()) {
-        return Err((
-            "param_noise.adoption_coefficient",
-            format!(
-                "must be a finite number > 1 (sigma is multiplied or divided by it), got {}",
-                p.adoption_coefficient
-            ),
-        ));
-    }
-    at_least_one("param_noise.adaptation_interval", p.adaptation_interval)?;
-    Ok(())
-}
-
-/// Checks between fields, on a cell's merged config. Returns (fields involved, problem).
-fn check_ddpg_cross(c: &DdpgConfig) -> Result<(), (&'static [&'static str], String)> {
-    if c.batch_size > c.memory_limit {
-        return Err((
-            &["batch_size", "memory_limit"],
-            format!(
-                "batch_size {} exceeds memory_limit {}: a batch could never be drawn",
-                c.batch_size, c.memory_limit
-            ),
-        ));
-    }
-    Ok(())
-}
-
 // ---------------------------------------------------------------------------------------------
 // Layers
 
@@ -511,9 +453,9 @@ fn check_seeds(
     Ok(Some(seen.into_iter().collect()))
 }
 
-fn check_hyper(ctx: &Ctx<'_>, at: &KeyPath, h: &Option<DdpgConfig>) -> Result<(), SpecError> {
+fn check_hyper<H: Hyper>(ctx: &Ctx<'_>, at: &KeyPath, h: &Option<H>) -> Result<(), SpecError> {
     if let Some(c) = h {
-        check_ddpg(c).map_err(|(field, problem)| {
+        c.check().map_err(|(field, problem)| {
             ctx.invalid(&at.key("hyperparameters").keys(field), problem)
         })?;
     }
@@ -625,9 +567,9 @@ struct Checked {
 }
 
 /// Validates the typed pass: every layer's values where they are written.
-fn check_typed(
+fn check_typed<H: Hyper>(
     ctx: &Ctx<'_>,
-    raw: &RawSpec<DdpgConfig>,
+    raw: &RawSpec<H>,
     builtin_names: &[String],
 ) -> Result<Checked, SpecError> {
     let root = KeyPath::root();
@@ -766,14 +708,44 @@ pub fn resolve_str(
     profile: Option<&str>,
 ) -> Result<Experiment, SpecError> {
     let ctx = Ctx::new(file, text);
+    // Which algorithm's config the hyperparameter tables are; a file that does not parse says
+    // so in the typed pass, with its line.
+    #[derive(Deserialize)]
+    struct Which {
+        algorithm: Option<toml::Value>,
+    }
+    let which = toml::from_str::<Which>(text).ok().and_then(|w| w.algorithm);
+    match which.as_ref().map(|v| v.as_str()) {
+        None | Some(Some("ddpg")) => resolve_as::<DdpgConfig>(&ctx, text, file, profile),
+        Some(Some("sac")) => resolve_as::<SacConfig>(&ctx, text, file, profile),
+        Some(other) => {
+            let got = match other {
+                Some(name) => format!("`{name}`"),
+                None => format!("a {}", which.as_ref().map_or("value", |v| v.type_str())),
+            };
+            Err(ctx.invalid(
+                &KeyPath::root().key("algorithm"),
+                format!("unknown algorithm {got} (known: {})", ALGORITHMS.join(", ")),
+            ))
+        }
+    }
+}
+
+/// [`resolve_str`] once the hyperparameter tables are known to be `H`'s.
+fn resolve_as<H: Hyper>(
+    ctx: &Ctx<'_>,
+    text: &str,
+    file: &Path,
+    profile: Option<&str>,
+) -> Result<Experiment, SpecError> {
     let builtin = builtins();
     let builtin_names: Vec<String> = builtin.profile.keys().cloned().collect();
 
     // Pass 1: every key and type against the real config, with toml's line/column.
-    let typed: RawSpec<DdpgConfig> = parse_as(&ctx, text)?;
-    let checked = check_typed(&ctx, &typed, &builtin_names)?;
+    let typed: RawSpec<H> = parse_as(ctx, text)?;
+    let checked = check_typed(ctx, &typed, &builtin_names)?;
     // Pass 2: which keys each layer sets.
-    let raw: RawSpec<toml::Table> = parse_as(&ctx, text)?;
+    let raw: RawSpec<toml::Table> = parse_as(ctx, text)?;
 
     // Profiles: built-in, then the file's on top, field by field.
     let mut profiles: BTreeMap<String, Profile> = BTreeMap::new();
@@ -851,8 +823,8 @@ pub fn resolve_str(
         }
     }
 
-    let defaults = toml::Table::try_from(DdpgConfig::default())
-        .unwrap_or_else(|e| unreachable!("DdpgConfig serialises to TOML: {e}"));
+    let defaults = toml::Table::try_from(H::default())
+        .unwrap_or_else(|e| unreachable!("a default config serialises to TOML: {e}"));
 
     let mut cells = Vec::new();
     for &robot in &checked.envs {
@@ -880,14 +852,14 @@ pub fn resolve_str(
                 deep_merge(&mut merged, h);
             }
         }
-        let ddpg: DdpgConfig = toml::Value::Table(merged).try_into().map_err(|e| {
+        let hyper: H = toml::Value::Table(merged).try_into().map_err(|e| {
             // Each layer deserialised on its own in pass 1, so merging cannot break it.
             ctx.invalid(
                 &KeyPath::root().key("hyperparameters"),
                 format!("internal: {e}"),
             )
         })?;
-        if let Err((fields, problem)) = check_ddpg_cross(&ddpg) {
+        if let Err((fields, problem)) = hyper.check_cross() {
             // Blame the highest layer that sets one of the fields.
             let at = chain
                 .iter()
@@ -926,7 +898,7 @@ pub fn resolve_str(
                     ),
                 ));
             }
-            if let Err(e) = arch.layout(robot, ddpg.actor_width) {
+            if let Err(e) = arch.layout(robot, hyper.actor_width()) {
                 // A declared architecture's error is in its declaration.
                 let at = if arch.is_catalogued() {
                     arch_path.clone()
@@ -941,7 +913,7 @@ pub fn resolve_str(
                 arch: *arch,
                 arch_form: arch.declared_form(),
                 seed_rule: SeedRule::ORIGINAL,
-                ddpg: ddpg.clone(),
+                algorithm: hyper.clone().into_algorithm(),
                 physics,
             };
             let hash = spec.hash();

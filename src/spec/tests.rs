@@ -42,11 +42,11 @@ fn builtin_profiles_parse_and_defaults_are_valid() {
     let e = resolve(BASE);
     assert_eq!(e.profiles, ["paper", "quick", "smoke", "verdict"]);
     assert_eq!(e.profile, "paper");
-    resolve::check_ddpg(&DdpgConfig::default()).unwrap();
+    algorithm::check_ddpg(&DdpgConfig::default()).unwrap();
     let c = &e.cells[0];
     assert_eq!(c.epochs, DEFAULT_EPOCHS);
     assert_eq!(c.seeds, (0..10).collect::<Vec<_>>());
-    assert_eq!(c.spec.ddpg, DdpgConfig::default());
+    assert_eq!(c.spec.ddpg(), Some(&DdpgConfig::default()));
     assert_eq!(c.total_steps(), 1_000_000);
 }
 
@@ -235,8 +235,14 @@ hyperparameters.train_steps = 5
     );
     assert_eq!((hum.spec.env, hum.epochs), (Robot::HUMANOID, 3000));
     assert_eq!(hum.seeds, [5, 6, 7, 8, 9, 10]);
-    assert_eq!((ant.spec.ddpg.gamma, hum.spec.ddpg.gamma), (0.995, 0.99));
-    assert_eq!(hum.spec.ddpg.train_steps, 50);
+    assert_eq!(
+        (
+            ant.spec.ddpg().unwrap().gamma,
+            hum.spec.ddpg().unwrap().gamma
+        ),
+        (0.995, 0.99)
+    );
+    assert_eq!(hum.spec.ddpg().unwrap().train_steps, 50);
 
     // The file's quick keeps the built-in's epochs = 100 and overrides max_seeds.
     let quick = resolve_at(text, "quick");
@@ -258,9 +264,9 @@ hyperparameters.train_steps = 5
     assert!(
         fast.cells
             .iter()
-            .all(|c| c.epochs == 10 && c.spec.ddpg.train_steps == 5)
+            .all(|c| c.epochs == 10 && c.spec.ddpg().unwrap().train_steps == 5)
     );
-    assert_eq!(fast.cells[1].spec.ddpg.gamma, 0.99);
+    assert_eq!(fast.cells[1].spec.ddpg().unwrap().gamma, 0.99);
 }
 
 #[test]
@@ -407,7 +413,7 @@ fn shipped_figure_files_resolve_to_the_paper_grids() {
         };
         assert_eq!(c.epochs, epochs, "{:?}", c.spec.env);
         assert_eq!(c.seeds, (0..10).collect::<Vec<_>>());
-        assert_eq!(c.spec.ddpg, DdpgConfig::default());
+        assert_eq!(c.spec.ddpg(), Some(&DdpgConfig::default()));
     }
     let f5 = resolve_file(&shipped("paper/figure5.toml"), None).unwrap();
     assert_eq!(f5.cells.len(), 4);
@@ -505,4 +511,71 @@ fn a_stored_cell_of_a_declared_architecture_brings_its_layers() {
     );
     let e = serde_json::from_str::<CellSpec>(&forged).unwrap_err();
     assert!(e.to_string().contains("paper's architectures"), "{e}");
+}
+
+#[test]
+fn algorithm_sac_reads_its_own_hyperparameters_and_names_its_cells_apart() {
+    let sac = r#"
+algorithm = "sac"
+envs = ["HalfCheetah-v2"]
+archs = ["baseline"]
+[hyperparameters]
+batch_size = 64
+"#;
+    let e = resolve_str(sac, Path::new("s.toml"), None).expect("resolves");
+    let c = &e.cells[0];
+    let Algorithm::Sac(cfg) = &c.spec.algorithm else {
+        panic!("a SAC cell: {:?}", c.spec.algorithm)
+    };
+    assert_eq!((cfg.batch_size, cfg.learning_starts), (64, 10_000));
+    assert!(c.spec.canonical_json().contains("\"sac\":{"));
+    // The same robot and architecture under DDPG: its form names `ddpg`, as before there
+    // was a choice, and a different hash.
+    let ddpg = resolve_str(
+        "envs = [\"HalfCheetah-v2\"]\narchs = [\"baseline\"]\n",
+        Path::new("d.toml"),
+        None,
+    )
+    .expect("resolves");
+    let d = &ddpg.cells[0];
+    assert!(d.spec.canonical_json().contains("\"ddpg\":{"));
+    assert!(!d.spec.canonical_json().contains("algorithm"));
+    assert_ne!(d.hash, c.hash);
+    let explicit = resolve_str(
+        "algorithm = \"ddpg\"\nenvs = [\"HalfCheetah-v2\"]\narchs = [\"baseline\"]\n",
+        Path::new("d.toml"),
+        None,
+    )
+    .expect("resolves");
+    assert_eq!(explicit.cells[0].hash, d.hash);
+    // A stored SAC cell reads back as itself.
+    let back: CellSpec = serde_json::from_str(&c.spec.canonical_json()).expect("reads back");
+    assert_eq!(&back, &c.spec);
+}
+
+#[test]
+fn algorithm_errors_name_the_field() {
+    let err = |text: &str| {
+        resolve_str(text, Path::new("bad.toml"), None)
+            .expect_err("refused")
+            .to_string()
+    };
+    let e = err("algorithm = \"ppo2\"\nenvs = [\"Ant-v2\"]\narchs = [\"baseline\"]\n");
+    assert!(e.contains("bad.toml") && e.contains("algorithm"), "{e}");
+    assert!(
+        e.contains("unknown algorithm `ppo2`") && e.contains("ddpg, sac"),
+        "{e}"
+    );
+    // A DDPG field under SAC is an unknown key of SAC's config, named with its table.
+    let e = err(
+        "algorithm = \"sac\"\nenvs = [\"Ant-v2\"]\narchs = [\"baseline\"]\n[hyperparameters]\nactor_lr = 1e-3\n",
+    );
+    assert!(
+        e.contains("hyperparameters") && e.contains("actor_lr"),
+        "{e}"
+    );
+    let e = err(
+        "algorithm = \"sac\"\nenvs = [\"Ant-v2\"]\narchs = [\"baseline\"]\n[hyperparameters]\ntau = 2.0\n",
+    );
+    assert!(e.contains("hyperparameters.tau"), "{e}");
 }

@@ -180,7 +180,7 @@ impl RunHandle {
             )?)
         };
         let total = self.replay_total + new_transitions.len() as u64;
-        let window = self.manifest.cell.ddpg.memory_limit as u64;
+        let window = self.manifest.cell.algorithm.replay_capacity() as u64;
         let prev_segments = self.last.as_ref().map_or(&[][..], |(_, s)| s.as_slice());
         let segments = checkpoint::live_segments(prev_segments, segment, total, window);
         let body = Body {
@@ -396,7 +396,7 @@ impl RunHandle {
                 body.records.len()
             )));
         }
-        let window = m.cell.ddpg.memory_limit as u64;
+        let window = m.cell.algorithm.replay_capacity() as u64;
         let replay = checkpoint::load_replay(
             &self.dir,
             obs_dim,

@@ -69,7 +69,10 @@ pub fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, S
                 .read_manifest(&cell.hash, seed)
                 .expect("manifest")
                 .expect("present");
-            assert_eq!(m.final_params.len(), 4, "final parameter digests recorded");
+            assert!(
+                m.final_params.len() >= 4,
+                "final parameter digests recorded"
+            );
             out.push((
                 cell.spec.env.to_string(),
                 cell.spec.arch.to_string(),

@@ -178,7 +178,7 @@ pub fn plan_submission(
             let runs = sel.runs.iter().map(|r| {
                 let cell = &plan.cells[r.cell];
                 let c = &cell.spec;
-                let steps = cell.total_steps().min(c.ddpg.memory_limit as u64);
+                let steps = cell.total_steps().min(c.algorithm.replay_capacity() as u64);
                 (c.env.obs_dim(), c.env.act_dim(), steps)
             });
             format!("{}M", super::default_mem_mib(runs))
