@@ -89,6 +89,26 @@ test-slurm BIN=bin: setup
     cargo build --release --quiet
     scripts/slurm-test.sh {{BIN}}
 
+# The Stable-Baselines3 venv (SB3 2.9.2, torch, gymnasium's v4 robots) of the reference runs; several GB, only for `sb3-*`.
+setup-sb3: setup
+    @python3 scripts/setup.py --sb3
+
+# SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there are kept).
+sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000": build setup-sb3
+    {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells.json
+    for env in {{ENVS}}; do for seed in {{SEEDS}}; do \
+      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells.json')); print(next(k for k in ('sac', 'ppo', 'ddpg') if k in d['cells'][0]['spec']))"); \
+      out=results/sb3-reference/$algo/$env-seed$seed.csv; mkdir -p results/sb3-reference/$algo; \
+      if [ -f $out ]; then echo "$out: kept"; continue; fi; \
+      OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
+    done; done
+
+# Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `sb3-reference ENVS=...` first.
+sb3-compare ALGO="sac" STORE="runs": build setup-sb3
+    {{bin}} grid run experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}}
+    just sb3-reference experiments/beyond/{{ALGO}}-reference.toml
+    {{deps}}/sb3-venv/bin/python scripts/sb3_compare.py --wsrl {{bin}} --spec experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}} --sb3 results/sb3-reference/{{ALGO}} --out reports/sb3-{{ALGO}}
+
 # Long learning checks (real training, 3 seeds x 100 epochs); not in the default suite.
 learn-check: setup
     cargo test --release --quiet --test learning -- --ignored --nocapture --test-threads 1

@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """One Stable-Baselines3 run on a gymnasium v4 robot, logged as wsrl logs its runs.
 
-The reference side of issue 20's comparison (`just sb3-compare`): SB3's SAC (or PPO) with the
-hyperparameters wsrl's spec gives its own runs (passed in as JSON, so the two cannot drift),
-on one thread, evaluated every `--eval-every` env steps with `--eval-episodes` deterministic
-episodes on a separate env, as wsrl evaluates. Writes a CSV of
+The reference side of issue 20's comparisons (`just sb3-compare`): SB3's SAC or PPO with the
+hyperparameters of wsrl's own cell (read from `wsrl spec show --json`, so the two cannot
+drift; or given as JSON), on one thread, evaluated every `--eval-every` env steps with
+`--eval-episodes` deterministic episodes on a separate env, as wsrl evaluates. Writes a CSV of
 `algorithm,env,seed,epoch,step,eval_return,wall_s` (atomically, at the end).
 
-    python scripts/sb3_reference.py --algorithm sac --env HalfCheetah-v4 --seed 0 \
-        --steps 100000 --hyperparameters '{"learning_starts": 10000}' --out sac-hc-0.csv
+    wsrl spec show experiments/beyond/sac-reference.toml --json > cells.json
+    python scripts/sb3_reference.py --cells cells.json --env HalfCheetah-v4 --seed 0 \
+        --steps 100000 --out results/sb3-reference/sac/HalfCheetah-v4-seed0.csv
 """
 import argparse
 import csv
@@ -54,9 +55,60 @@ class Evaluate(BaseCallback):
         return True
 
 
+# gymnasium's robot -> our v2 robot of the same model and rules (parity-tested).
+OURS = {"HalfCheetah-v4": "HalfCheetah-v2", "Walker2d-v4": "Walker2d-v2", "Ant-v4": "Ant-v2",
+        "Humanoid-v4": "Humanoid-v2"}
+
+
+def from_cells(path, env_id, act_dim):
+    """(algorithm, SB3 constructor arguments, VecNormalize arguments, eval every, eval
+    episodes) of the baseline cell of our robot `env_id` in a `wsrl spec show --json`
+    document. What SB3 cannot express is refused, not silently dropped."""
+    doc = json.load(open(path))
+    cells = [c for c in doc["cells"] if c["env"] == OURS[env_id] and c["arch"] == "baseline"]
+    if len(cells) != 1:
+        sys.exit(f"{path}: {len(cells)} baseline cells of {OURS[env_id]} (need one)")
+    spec = cells[0]["spec"]
+    width = lambda w: [w, w]
+    if "sac" in spec:
+        c = spec["sac"]
+        if c["layer_norm"] or c["timeout_terminal"]:
+            sys.exit(f"{path}: layer_norm and timeout_terminal have no SB3 SAC equivalent")
+        hp = {"learning_rate": c["learning_rate"], "buffer_size": c["buffer_size"],
+              "learning_starts": c["learning_starts"], "batch_size": c["batch_size"],
+              "tau": c["tau"], "gamma": c["gamma"], "train_freq": 1,
+              "gradient_steps": c["gradient_steps"],
+              "ent_coef": f"auto_{c['initial_ent_coef']}",
+              "target_entropy": c["target_entropy_per_dim"] * act_dim,
+              "policy_kwargs": {"net_arch": {"pi": width(c["actor_width"]),
+                                             "qf": width(c["critic_width"])},
+                                "n_critics": c["n_critics"]}}
+        return "sac", hp, {}, c["steps_per_epoch"], c["eval_episodes"]
+    if "ppo" in spec:
+        c = spec["ppo"]
+        hp = {"learning_rate": c["learning_rate"], "n_steps": c["n_steps"],
+              "batch_size": c["batch_size"], "n_epochs": c["n_epochs"], "gamma": c["gamma"],
+              "gae_lambda": c["gae_lambda"], "clip_range": c["clip_range"],
+              "ent_coef": c["ent_coef"], "vf_coef": c["vf_coef"],
+              "max_grad_norm": c["max_grad_norm"],
+              "policy_kwargs": {"log_std_init": c["log_std_init"], "ortho_init": False,
+                                "activation_fn": "relu",
+                                "net_arch": {"pi": width(c["actor_width"]),
+                                             "vf": width(c["value_width"])},
+                                "optimizer_kwargs": {"eps": c["adam_eps"]}}}
+        norm = {}
+        if c["normalize_observations"] or c["normalize_rewards"]:
+            norm = {"norm_obs": c["normalize_observations"],
+                    "norm_reward": c["normalize_rewards"], "gamma": c["gamma"],
+                    "clip_obs": c["normalize_clip"], "clip_reward": c["normalize_clip"]}
+        return "ppo", hp, norm, c["steps_per_epoch"], c["eval_episodes"]
+    sys.exit(f"{path}: the {OURS[env_id]} cell is neither SAC's nor PPO's")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--algorithm", choices=["sac", "ppo"], required=True)
+    ap.add_argument("--algorithm", choices=["sac", "ppo"])
+    ap.add_argument("--cells", help="`wsrl spec show --json` output: the hyperparameters")
     ap.add_argument("--env", required=True, help="a gymnasium id, e.g. HalfCheetah-v4")
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--steps", type=int, required=True)
@@ -65,11 +117,19 @@ def main():
                     help="JSON: VecNormalize arguments (PPO); empty = no normalisation")
     ap.add_argument("--eval-every", type=int, default=1000)
     ap.add_argument("--eval-episodes", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     hp = json.loads(args.hyperparameters)
+    if args.cells:
+        act_dim = gym.make(args.env).action_space.shape[0]
+        args.algorithm, hp, norm_kwargs, args.eval_every, args.eval_episodes = from_cells(
+            args.cells, args.env, act_dim)
+        args.normalize = json.dumps(norm_kwargs)
+    if args.algorithm is None:
+        sys.exit("--algorithm or --cells is needed")
     policy_kwargs = hp.pop("policy_kwargs", {})
     if "activation_fn" in policy_kwargs:
         policy_kwargs["activation_fn"] = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[

@@ -9,7 +9,9 @@ What lands where:
   .deps/assets/gymnasium/humanoid.xml                              gymnasium==1.4.0 (parity test)
   .deps/gym-0.10.5-src/*.py                                        v2 env sources, for reference
   .deps/SOURCES.json                                               which package gave which file
-With --venv it also builds .deps/venv (mujoco + gymnasium + scipy) for the parity tests.
+With --venv it also builds .deps/venv (mujoco + gymnasium + scipy) for the parity tests, and
+with --sb3 .deps/sb3-venv (Stable-Baselines3, PyTorch, gymnasium's v4 robots) for the
+reference runs of issue 20 (`just sb3-compare`; several GB, so never in the default suite).
 A second run finds the stamp and returns at once.
 """
 import hashlib
@@ -36,6 +38,13 @@ VENV_PACKAGES = [f"mujoco=={MUJOCO}", f"gymnasium=={GYMNASIUM}", "numpy==2.4.6",
                  "rliable==1.2.0", "imageio==2.38.2", "pandas==2.3.3",
                  # Reads records.parquet for the analysis scripts (scripts/sigma_vs_return.py).
                  "pyarrow==26.0.1"]
+
+SB3_STAMP = DEPS / ".stamp-sb3-venv-v1"
+# The reference implementation and what its scripts read (scripts/sb3_reference.py,
+# scripts/sb3_compare.py). PyPI's torch wheel; the runs use one CPU thread.
+SB3_PACKAGES = ["stable-baselines3==2.9.2", "torch==2.16.0", f"gymnasium=={GYMNASIUM}",
+                f"mujoco=={MUJOCO}", "imageio==2.38.2", "packaging==26.4", "pandas==3.1.2",
+                "pyarrow==26.0.1", "scipy==1.17.1", "matplotlib==3.10.9"]
 
 
 def pip_download(spec, dest, sdist=False):
@@ -120,6 +129,15 @@ def venv():
     VENV_STAMP.write_text(" ".join(VENV_PACKAGES) + "\n")
 
 
+def sb3_venv():
+    py = DEPS / "sb3-venv" / "bin" / "python"
+    if not py.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(DEPS / "sb3-venv")], check=True)
+    subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
+                    *SB3_PACKAGES], check=True)
+    SB3_STAMP.write_text(" ".join(SB3_PACKAGES) + "\n")
+
+
 def main():
     DEPS.mkdir(parents=True, exist_ok=True)
     if not STAMP.exists():
@@ -130,6 +148,11 @@ def main():
     if "--venv" in sys.argv and not current:
         print("setup: building the parity venv (mujoco, gymnasium, scipy, rliable)", file=sys.stderr)
         venv()
+    sb3_current = SB3_STAMP.exists() and SB3_STAMP.read_text().split() == SB3_PACKAGES
+    if "--sb3" in sys.argv and not sb3_current:
+        print("setup: building the Stable-Baselines3 venv (torch, SB3; a few minutes)",
+              file=sys.stderr)
+        sb3_venv()
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ pub mod diff;
 pub mod env;
 pub mod grid;
 pub mod nn;
+pub mod ppo;
 pub mod report;
 pub mod sac;
 pub mod spec;

@@ -151,6 +151,7 @@ fn cell_text(c: &Cell) -> String {
     let config = match &spec.algorithm {
         Algorithm::Ddpg(c) => serde_json::to_value(c),
         Algorithm::Sac(c) => serde_json::to_value(c),
+        Algorithm::Ppo(c) => serde_json::to_value(c),
     };
     let mut hp = Vec::new();
     leaves(&config.unwrap_or(Value::Null), "", &mut hp);

@@ -16,6 +16,7 @@ use std::time::Instant;
 use crate::arch::Arch;
 use crate::ddpg::{Agent, RunSetup, Trainer};
 use crate::env::{Physics, Robot};
+use crate::ppo::PpoTrainer;
 use crate::sac::{SacConfig, SacTrainer};
 use crate::spec::Algorithm;
 use crate::store::{CodeVersion, HostInfo};
@@ -71,6 +72,16 @@ impl Rates {
                 c.gradient_steps,
                 c.eval_episodes
             ),
+            Algorithm::Ppo(c) => format!(
+                "{}|{r}|{a}|ppo|n_steps={}|batch={}|epochs={}|width={}x{}|eval_episodes={}",
+                self.machine,
+                c.n_steps,
+                c.batch_size,
+                c.n_epochs,
+                c.actor_width,
+                c.value_width,
+                c.eval_episodes
+            ),
         }
     }
 
@@ -112,6 +123,13 @@ impl Rates {
                     learning_starts: 0,
                     ..c.clone()
                 },
+                seed: 0,
+                physics,
+            })?,
+            Algorithm::Ppo(c) => time_epoch::<PpoTrainer>(RunSetup {
+                robot,
+                arch,
+                cfg: c.clone(),
                 seed: 0,
                 physics,
             })?,

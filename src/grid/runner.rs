@@ -5,6 +5,7 @@
 
 use crate::ddpg::memory::Batch;
 use crate::ddpg::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError, Trainer};
+use crate::ppo::PpoTrainer;
 use crate::sac::SacTrainer;
 use crate::spec::{Algorithm, CellSpec};
 use crate::store::{ReplayChunk, ReplayColumns, RunHandle, Store, StoreError};
@@ -175,6 +176,7 @@ pub fn run_one(
     match &cell.algorithm {
         Algorithm::Ddpg(c) => run_with::<Trainer>(handle, c.clone(), &ctx),
         Algorithm::Sac(c) => run_with::<SacTrainer>(handle, c.clone(), &ctx),
+        Algorithm::Ppo(c) => run_with::<PpoTrainer>(handle, c.clone(), &ctx),
     }
 }
 

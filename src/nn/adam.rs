@@ -54,6 +54,24 @@ impl Adam {
         step_simd(params, grads, &mut self.m, &mut self.v, k);
     }
 
+    /// One step as PyTorch's `torch.optim.Adam` takes it (Stable-Baselines3's optimiser):
+    /// ε added to the bias-corrected sqrt(v̂), which is [`Self::step`] with
+    /// ε·sqrt(1 − β2^t) in place of ε. The optimiser of a new construction of `Adam::new`
+    /// with `eps` (SB3's PPO: 1e-5).
+    pub fn step_torch(&mut self, params: &mut [f32], grads: &[f32]) {
+        let mut k = self.advance(params.len(), grads.len());
+        k.eps = (self.eps * (1.0 - self.beta2.powf(self.t as f64)).sqrt()) as f32;
+        step_simd(params, grads, &mut self.m, &mut self.v, k);
+    }
+
+    /// Zero moments for `n` parameters with ε = `eps` (torch's default is 1e-8 too).
+    pub fn with_eps(n: usize, lr: f64, eps: f64) -> Adam {
+        Adam {
+            eps,
+            ..Adam::new(n, lr)
+        }
+    }
+
     /// Checks lengths, counts the step and returns its constants.
     fn advance(&mut self, n_params: usize, n_grads: usize) -> StepConsts {
         assert_eq!(n_params, self.m.len(), "adam: params length");
@@ -182,6 +200,35 @@ mod tests {
 
     fn step(adam: &mut Adam, p: &mut [f32], g: &[f32]) {
         adam.step(p, g);
+    }
+
+    #[test]
+    fn torch_steps_match_torchs_formula() {
+        // torch.optim.Adam: m̂ = m/(1-β1^t), v̂ = v/(1-β2^t), θ -= lr·m̂/(sqrt(v̂) + ε), in f64
+        // here against our f32 (agreement to f32 rounding).
+        let (lr, eps) = (1e-3, 1e-5);
+        let mut adam = Adam::with_eps(2, lr, eps);
+        let mut p = vec![1.0f32, -2.0];
+        let (mut m, mut v, mut q) = ([0.0f64; 2], [0.0f64; 2], [1.0f64, -2.0]);
+        for t in 1..=5 {
+            let g = [0.5 / t as f64, -4e-4 * t as f64];
+            adam.step_torch(&mut p, &[g[0] as f32, g[1] as f32]);
+            for j in 0..2 {
+                m[j] = 0.9 * m[j] + 0.1 * g[j];
+                v[j] = 0.999 * v[j] + 0.001 * g[j] * g[j];
+                let (mh, vh) = (
+                    m[j] / (1.0 - 0.9f64.powi(t)),
+                    v[j] / (1.0 - 0.999f64.powi(t)),
+                );
+                q[j] -= lr * mh / (vh.sqrt() + eps);
+                assert!(
+                    (f64::from(p[j]) - q[j]).abs() < 1e-6,
+                    "t={t} j={j}: {} vs {}",
+                    p[j],
+                    q[j]
+                );
+            }
+        }
     }
 
     #[test]

@@ -10,6 +10,10 @@
 //! 4. the actor's loss `mean(alpha log pi(a~|s) - min_i Q_i(s, a~))` through the critics as
 //!    step 3 left them; one Adam step;
 //! 5. soft updates of the critics' targets (the actor has none).
+//!
+//! Adam adds its ε (1e-8) to the uncorrected sqrt(v), as the DDPG code's; torch adds it to the
+//! bias-corrected one ([`Adam::step_torch`]): at SAC's ε the two differ only where
+//! |gradient| ~ 1e-8.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;

@@ -1,4 +1,5 @@
-//! Which algorithm a cell trains with, and its hyperparameters: `algorithm = "ddpg" | "sac"` at
+//! Which algorithm a cell trains with, and its hyperparameters: `algorithm = "ddpg" | "sac" |
+//! "ppo"` at
 //! a spec's top level (default `ddpg`), the `[hyperparameters]` tables then being that
 //! algorithm's config. In a cell's canonical form the config sits under the algorithm's name
 //! (`"ddpg": {...}`, `"sac": {...}`), so a DDPG cell's form, and hash, is what it was before
@@ -8,6 +9,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::ddpg::DdpgConfig;
+use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
 
 /// The algorithm of a cell, with every hyperparameter.
@@ -18,10 +20,12 @@ pub enum Algorithm {
     Ddpg(DdpgConfig),
     /// Soft Actor-Critic, as Stable-Baselines3 runs it (rl-zoo defaults).
     Sac(SacConfig),
+    /// Proximal Policy Optimisation, as Stable-Baselines3 runs it (rl-zoo defaults).
+    Ppo(PpoConfig),
 }
 
 /// The names `algorithm` accepts.
-pub const ALGORITHMS: [&str; 2] = ["ddpg", "sac"];
+pub const ALGORITHMS: [&str; 3] = ["ddpg", "sac", "ppo"];
 
 impl Algorithm {
     /// Its name, as a spec writes it.
@@ -29,13 +33,14 @@ impl Algorithm {
         match self {
             Algorithm::Ddpg(_) => "ddpg",
             Algorithm::Sac(_) => "sac",
+            Algorithm::Ppo(_) => "ppo",
         }
     }
     /// The DDPG config, for what only DDPG has (parameter noise, the original runs).
     pub fn ddpg(&self) -> Option<&DdpgConfig> {
         match self {
             Algorithm::Ddpg(c) => Some(c),
-            Algorithm::Sac(_) => None,
+            Algorithm::Sac(_) | Algorithm::Ppo(_) => None,
         }
     }
     /// Env steps between evaluations (one epoch).
@@ -43,6 +48,7 @@ impl Algorithm {
         match self {
             Algorithm::Ddpg(c) => c.steps_per_epoch(),
             Algorithm::Sac(c) => c.steps_per_epoch,
+            Algorithm::Ppo(c) => c.steps_per_epoch,
         }
     }
     /// Replay capacity in transitions: how much of a run's log a checkpoint must keep.
@@ -50,6 +56,7 @@ impl Algorithm {
         match self {
             Algorithm::Ddpg(c) => c.memory_limit,
             Algorithm::Sac(c) => c.buffer_size,
+            Algorithm::Ppo(_) => 0,
         }
     }
     /// Gradient steps per 1000 env steps: the cost figure estimates and labels use.
@@ -57,6 +64,7 @@ impl Algorithm {
         match self {
             Algorithm::Ddpg(c) => c.train_steps * c.cycles_per_epoch * 1000 / c.steps_per_epoch(),
             Algorithm::Sac(c) => c.gradient_steps * 1000,
+            Algorithm::Ppo(c) => c.n_epochs * c.n_steps.div_ceil(c.batch_size) * 1000 / c.n_steps,
         }
     }
     /// Evaluation episodes per epoch.
@@ -64,6 +72,7 @@ impl Algorithm {
         match self {
             Algorithm::Ddpg(c) => c.eval_episodes,
             Algorithm::Sac(c) => c.eval_episodes,
+            Algorithm::Ppo(c) => c.eval_episodes,
         }
     }
 }
@@ -94,6 +103,18 @@ impl Hyper for DdpgConfig {
     }
     fn into_algorithm(self) -> Algorithm {
         Algorithm::Ddpg(self)
+    }
+}
+
+impl Hyper for PpoConfig {
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        PpoConfig::check(self)
+    }
+    fn actor_width(&self) -> usize {
+        self.actor_width
+    }
+    fn into_algorithm(self) -> Algorithm {
+        Algorithm::Ppo(self)
     }
 }
 

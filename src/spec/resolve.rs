@@ -24,6 +24,7 @@ use super::raw::{RawEnvOverride, RawProfile, RawProfileEnv, RawSeeds, RawSpec};
 use crate::arch::{Arch, ArchDecl, ArchForm};
 use crate::ddpg::DdpgConfig;
 use crate::env::{Physics, Robot};
+use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
 
 /// Version of the resolved cell form; part of every cell's identity. Bump it when the meaning
@@ -133,6 +134,8 @@ struct CellSpecFields {
     #[serde(default)]
     sac: Option<SacConfig>,
     #[serde(default)]
+    ppo: Option<PpoConfig>,
+    #[serde(default)]
     physics: Physics,
 }
 
@@ -141,11 +144,14 @@ impl TryFrom<CellSpecFields> for CellSpec {
 
     /// A stored cell of a declared architecture declares it (its layers were hashed with it).
     fn try_from(f: CellSpecFields) -> Result<Self, Self::Error> {
-        let algorithm = match (f.ddpg, f.sac) {
-            (Some(c), None) => Algorithm::Ddpg(c),
-            (None, Some(c)) => Algorithm::Sac(c),
-            (None, None) => return Err("a cell names no algorithm (`ddpg` or `sac`)".into()),
-            (Some(_), Some(_)) => return Err("a cell names two algorithms".into()),
+        let algorithm = match (f.ddpg, f.sac, f.ppo) {
+            (Some(c), None, None) => Algorithm::Ddpg(c),
+            (None, Some(c), None) => Algorithm::Sac(c),
+            (None, None, Some(c)) => Algorithm::Ppo(c),
+            (None, None, None) => {
+                return Err("a cell names no algorithm (`ddpg`, `sac` or `ppo`)".into());
+            }
+            _ => return Err("a cell names more than one algorithm".into()),
         };
         if let Some(form) = &f.arch_form {
             Arch::declare(ArchDecl {
@@ -718,6 +724,7 @@ pub fn resolve_str(
     match which.as_ref().map(|v| v.as_str()) {
         None | Some(Some("ddpg")) => resolve_as::<DdpgConfig>(&ctx, text, file, profile),
         Some(Some("sac")) => resolve_as::<SacConfig>(&ctx, text, file, profile),
+        Some(Some("ppo")) => resolve_as::<PpoConfig>(&ctx, text, file, profile),
         Some(other) => {
             let got = match other {
                 Some(name) => format!("`{name}`"),

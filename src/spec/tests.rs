@@ -563,7 +563,7 @@ fn algorithm_errors_name_the_field() {
     let e = err("algorithm = \"ppo2\"\nenvs = [\"Ant-v2\"]\narchs = [\"baseline\"]\n");
     assert!(e.contains("bad.toml") && e.contains("algorithm"), "{e}");
     assert!(
-        e.contains("unknown algorithm `ppo2`") && e.contains("ddpg, sac"),
+        e.contains("unknown algorithm `ppo2`") && e.contains("ddpg, sac, ppo"),
         "{e}"
     );
     // A DDPG field under SAC is an unknown key of SAC's config, named with its table.
@@ -578,4 +578,8 @@ fn algorithm_errors_name_the_field() {
         "algorithm = \"sac\"\nenvs = [\"Ant-v2\"]\narchs = [\"baseline\"]\n[hyperparameters]\ntau = 2.0\n",
     );
     assert!(e.contains("hyperparameters.tau"), "{e}");
+    let e = err(
+        "algorithm = \"ppo\"\nenvs = [\"Ant-v2\"]\narchs = [\"baseline\"]\n[env.\"Ant-v2\".hyperparameters]\nn_steps = 0\n",
+    );
+    assert!(e.contains("env.Ant-v2.hyperparameters.n_steps"), "{e}");
 }

@@ -69,8 +69,9 @@ pub fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, S
                 .read_manifest(&cell.hash, seed)
                 .expect("manifest")
                 .expect("present");
+            // DDPG's four networks, SAC's five, PPO's three.
             assert!(
-                m.final_params.len() >= 4,
+                m.final_params.len() >= 3,
                 "final parameter digests recorded"
             );
             out.push((

@@ -1,0 +1,17 @@
+//! Proximal Policy Optimisation, the paper's own suggestion for future work (section 7: "test
+//! our policy architectures with other state-of-the-art deep RL algorithms, such as PPO"):
+//! every actor architecture as the mean of a Gaussian policy with a state-independent
+//! log-std, trained as Stable-Baselines3 2.9 trains PPO under `VecNormalize`.
+//!
+//! The normaliser ([`normalize`]), the learner (clipped surrogate, value network, GAE:
+//! [`learner`]), the loop ([`trainer`]); the defaults are rl-zoo's ([`PpoConfig`]). Random
+//! streams, records and the runner's interface ([`crate::ddpg::Agent`]) are DDPG's.
+
+mod config;
+pub mod learner;
+pub mod normalize;
+pub mod trainer;
+
+pub use config::PpoConfig;
+pub use learner::{PpoLearner, PpoState, PpoStats, Rollout};
+pub use trainer::{PpoSnapshot, PpoTrainer};
