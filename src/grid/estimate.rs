@@ -10,11 +10,15 @@ use std::collections::BTreeMap;
 use crate::arch::Arch;
 use crate::env::Robot;
 
-/// Measured env steps per second of one run, evaluation included, 25 train steps per cycle.
+/// A rate's subject: robot, architecture and algorithm (`ddpg`, `sac`, `ppo`), whose costs
+/// differ by an order of magnitude on the same robot and actor.
+pub type RateKey = (Robot, Arch, &'static str);
+
+/// Measured env steps per second of one run, evaluation included.
 #[derive(Clone, Debug, Default)]
 pub struct Throughput {
-    measured: BTreeMap<(Robot, Arch), (f64, f64)>,
-    calibrated: BTreeMap<(Robot, Arch), f64>,
+    measured: BTreeMap<RateKey, (f64, f64)>,
+    calibrated: BTreeMap<RateKey, f64>,
 }
 
 /// Where an estimate's rate came from.
@@ -24,47 +28,52 @@ pub enum RateSource {
     Measured,
     /// From an epoch timed on this machine.
     Calibrated,
-    /// From the built-in reference table.
+    /// From the built-in reference table (DDPG's).
     Reference,
+    /// DDPG's reference rate standing in for another algorithm's: a guess.
+    Guess,
 }
 
 impl Throughput {
     /// Adds one run's observation: `steps` env steps in `wall_s` seconds.
-    pub fn observe(&mut self, robot: Robot, arch: Arch, steps: u64, wall_s: f64) {
+    pub fn observe(&mut self, key: RateKey, steps: u64, wall_s: f64) {
         if wall_s > 0.0 && steps > 0 {
-            let e = self.measured.entry((robot, arch)).or_default();
+            let e = self.measured.entry(key).or_default();
             e.0 += steps as f64;
             e.1 += wall_s;
         }
     }
 
-    /// Sets the rate timed on this machine for `robot` x `arch` (env steps per second).
-    pub fn calibrated(&mut self, robot: Robot, arch: Arch, steps_per_s: f64) {
+    /// Sets the rate timed on this machine for `key` (env steps per second).
+    pub fn calibrated(&mut self, key: RateKey, steps_per_s: f64) {
         if steps_per_s > 0.0 {
-            self.calibrated.insert((robot, arch), steps_per_s);
+            self.calibrated.insert(key, steps_per_s);
         }
     }
 
-    /// Whether the store has runs of `robot` x `arch` to measure by.
-    pub fn is_measured(&self, robot: Robot, arch: Arch) -> bool {
-        self.measured.contains_key(&(robot, arch))
+    /// Whether the store has runs of `key` to measure by.
+    pub fn is_measured(&self, key: RateKey) -> bool {
+        self.measured.contains_key(&key)
     }
 
-    /// Steps per second for a run of `robot` x `arch` at `train_steps` per cycle.
-    pub fn rate(&self, robot: Robot, arch: Arch, train_steps: usize) -> (f64, RateSource) {
-        if let Some((s, w)) = self.measured.get(&(robot, arch)) {
+    /// Steps per second for a run of `key` at `train_steps` gradient steps per 50 env steps.
+    pub fn rate(&self, key: RateKey, train_steps: usize) -> (f64, RateSource) {
+        if let Some((s, w)) = self.measured.get(&key) {
             return (s / w, RateSource::Measured);
         }
-        if let Some(r) = self.calibrated.get(&(robot, arch)) {
+        if let Some(r) = self.calibrated.get(&key) {
             return (*r, RateSource::Calibrated);
         }
-        // Reference rates at 25 train steps per cycle, baseline actor, evaluation included.
-        let base = robot.def().reference_rate;
-        // Training dominates: scale by the gradient steps per env step.
-        (
-            base * 25.0 / train_steps.max(1) as f64,
-            RateSource::Reference,
-        )
+        // Reference rates of DDPG at 25 train steps per cycle, baseline actor, evaluation
+        // included; training dominates, so scaled by the gradient steps per env step.
+        let (robot, _, algorithm) = key;
+        let rate = robot.def().reference_rate * 25.0 / train_steps.max(1) as f64;
+        let src = if algorithm == "ddpg" {
+            RateSource::Reference
+        } else {
+            RateSource::Guess
+        };
+        (rate, src)
     }
 }
 
@@ -81,18 +90,21 @@ pub struct Estimate {
     pub uses_reference: bool,
     /// True if any rate came from an epoch timed on this machine rather than this store.
     pub uses_calibrated: bool,
+    /// True if any SAC or PPO rate is DDPG's reference rate standing in.
+    pub uses_guess: bool,
 }
 
-/// Estimates `runs` (robot, arch, train_steps, remaining steps) on `jobs` workers.
-pub fn estimate(tp: &Throughput, runs: &[(Robot, Arch, usize, u64)], jobs: usize) -> Estimate {
+/// Estimates `runs` (rate key, train_steps, remaining steps) on `jobs` workers.
+pub fn estimate(tp: &Throughput, runs: &[(RateKey, usize, u64)], jobs: usize) -> Estimate {
     let mut cpu_s = 0.0f64;
     let mut longest = 0.0f64;
     let mut steps = 0;
-    let (mut uses_reference, mut uses_calibrated) = (false, false);
-    for &(robot, arch, train_steps, remaining) in runs {
-        let (rate, src) = tp.rate(robot, arch, train_steps);
+    let (mut uses_reference, mut uses_calibrated, mut uses_guess) = (false, false, false);
+    for &(key, train_steps, remaining) in runs {
+        let (rate, src) = tp.rate(key, train_steps);
         uses_reference |= src == RateSource::Reference;
         uses_calibrated |= src == RateSource::Calibrated;
+        uses_guess |= src == RateSource::Guess;
         let s = remaining as f64 / rate;
         cpu_s += s;
         longest = longest.max(s);
@@ -105,6 +117,7 @@ pub fn estimate(tp: &Throughput, runs: &[(Robot, Arch, usize, u64)], jobs: usize
         wall_hours: (cpu_s / jobs).max(longest) / 3600.0,
         uses_reference,
         uses_calibrated,
+        uses_guess,
     }
 }
 
@@ -127,10 +140,14 @@ mod tests {
     #[test]
     fn measured_rates_override_the_reference_and_wall_is_bounded_by_the_longest_run() {
         let mut tp = Throughput::default();
-        tp.observe(Robot::ANT, Arch::BASELINE, 10_000, 10.0);
-        let (r, src) = tp.rate(Robot::ANT, Arch::BASELINE, 25);
+        tp.observe((Robot::ANT, Arch::BASELINE, "ddpg"), 10_000, 10.0);
+        let (r, src) = tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25);
         assert_eq!((r, src), (1000.0, RateSource::Measured));
-        let e = estimate(&tp, &[(Robot::ANT, Arch::BASELINE, 25, 3_600_000)], 8);
+        let e = estimate(
+            &tp,
+            &[((Robot::ANT, Arch::BASELINE, "ddpg"), 25, 3_600_000)],
+            8,
+        );
         assert!((e.cpu_hours - 1.0).abs() < 1e-12);
         assert!(
             (e.wall_hours - 1.0).abs() < 1e-12,
@@ -142,20 +159,24 @@ mod tests {
     fn a_rate_timed_here_beats_the_table_and_the_store_beats_both() {
         let mut tp = Throughput::default();
         assert_eq!(
-            tp.rate(Robot::ANT, Arch::BASELINE, 25).1,
+            tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25).1,
             RateSource::Reference
         );
-        tp.calibrated(Robot::ANT, Arch::BASELINE, 450.0);
+        tp.calibrated((Robot::ANT, Arch::BASELINE, "ddpg"), 450.0);
         assert_eq!(
-            tp.rate(Robot::ANT, Arch::BASELINE, 25),
+            tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25),
             (450.0, RateSource::Calibrated)
         );
-        let e = estimate(&tp, &[(Robot::ANT, Arch::BASELINE, 25, 450 * 3600)], 1);
+        let e = estimate(
+            &tp,
+            &[((Robot::ANT, Arch::BASELINE, "ddpg"), 25, 450 * 3600)],
+            1,
+        );
         assert!(e.uses_calibrated && !e.uses_reference);
         assert!((e.cpu_hours - 1.0).abs() < 1e-12);
-        tp.observe(Robot::ANT, Arch::BASELINE, 10_000, 10.0);
+        tp.observe((Robot::ANT, Arch::BASELINE, "ddpg"), 10_000, 10.0);
         assert_eq!(
-            tp.rate(Robot::ANT, Arch::BASELINE, 25).1,
+            tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25).1,
             RateSource::Measured
         );
     }

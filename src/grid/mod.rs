@@ -9,7 +9,7 @@ mod progress;
 mod runner;
 pub mod slurm;
 
-pub use estimate::{Estimate, RateSource, Throughput, estimate, format_hours};
+pub use estimate::{Estimate, RateKey, RateSource, Throughput, estimate, format_hours};
 pub use interrupt::Interrupt;
 pub use progress::{GridProgress, RunLine};
 pub use runner::{RunError, RunOptions, RunOutcome, run_one};
@@ -188,10 +188,11 @@ impl Plan {
         let mut seen = Vec::new();
         for r in self.todo() {
             let c = &self.cells[r.cell].spec;
-            if tp.is_measured(c.env, c.arch) || seen.contains(&(c.env, c.arch)) {
+            let key = (c.env, c.arch, c.algorithm.name());
+            if tp.is_measured(key) || seen.contains(&key) {
                 continue;
             }
-            seen.push((c.env, c.arch));
+            seen.push(key);
             let rate = match rates.get(c.env, c.arch, &c.algorithm) {
                 Some(r) => Some(r),
                 None if calibrate => {
@@ -201,18 +202,23 @@ impl Plan {
                 None => None,
             };
             if let Some(rate) = rate {
-                tp.calibrated(c.env, c.arch, rate);
+                tp.calibrated(key, rate);
             }
         }
         tp
     }
 
-    /// (robot, arch, train steps, env steps left) of one run, as [`estimate`] takes them.
-    pub fn remaining(&self, r: &PlannedRun) -> (crate::env::Robot, crate::arch::Arch, usize, u64) {
+    /// (robot, arch, algorithm; train steps; env steps left) of one run, as [`estimate`]
+    /// takes them.
+    pub fn remaining(&self, r: &PlannedRun) -> (estimate::RateKey, usize, u64) {
         let cell = &self.cells[r.cell];
         let c = &cell.spec;
         let left = c.steps_of(cell.epochs.saturating_sub(r.epochs_done()));
-        (c.env, c.arch, c.algorithm.updates_per_kilostep() / 20, left)
+        (
+            (c.env, c.arch, c.algorithm.name()),
+            c.algorithm.updates_per_kilostep() / 20,
+            left,
+        )
     }
 }
 
@@ -226,7 +232,11 @@ pub fn store_throughput(store: &Store) -> Throughput {
                 && let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index)
                 && let Some(last) = recs.last()
             {
-                tp.observe(m.cell.env, m.cell.arch, last.step, last.wall_s);
+                tp.observe(
+                    (m.cell.env, m.cell.arch, m.cell.algorithm.name()),
+                    last.step,
+                    last.wall_s,
+                );
             }
         }
     }
