@@ -128,7 +128,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
     let _ = write!(
         h,
         "<header><h1>{}</h1><p class=\"muted\">{} &middot; profile {} &middot; store <code>{}</code> &middot; written {}<br>\
-         {} cells; our runs: {} of {} seeds have records{}</p></header>",
+         {} cells{}; our runs: {} of {} seeds have records{}</p></header>",
         esc(p.title),
         esc(&p
             .experiments
@@ -147,6 +147,24 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         esc(p.store),
         esc(p.generated),
         a.data.cells.len(),
+        {
+            // Only reports with other algorithms than the paper's say which (DDPG reports
+            // stay as they were).
+            let algos: std::collections::BTreeSet<&str> =
+                a.data.cells.iter().map(|c| c.algorithm).collect();
+            if algos.iter().all(|&x| x == "ddpg") {
+                String::new()
+            } else {
+                format!(
+                    ", trained with {}",
+                    algos
+                        .iter()
+                        .map(|x| x.to_uppercase())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            }
+        },
         ours_with_data,
         ours.len(),
         if compare {
