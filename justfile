@@ -69,6 +69,16 @@ reproduce PROFILE="paper": build
 verdict: build
     {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --store results/verdict-100 --compare original --out reports/verdict-100
 
+# The paper's open question (issue 20): figure 3 under PPO and SAC at the quick profile (100 epochs, 3 seeds), reports of the published results/beyond-100/ into reports/beyond-ppo/ and reports/beyond-sac/; the claims table answers "does weight sharing help?" per robot.
+beyond: build
+    {{bin}} report experiments/beyond/figure3-ppo.toml --profile quick --store results/beyond-100 --out reports/beyond-ppo
+    {{bin}} report experiments/beyond/figure3-sac.toml --profile quick --store results/beyond-100 --out reports/beyond-sac
+
+# One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`): run it into runs/, then add its done runs to results/beyond-100/.
+beyond-run ALGO ONLY: build
+    {{bin}} grid run experiments/beyond/figure3-{{ALGO}}.toml --profile quick --only {{ONLY}}
+    {{bin}} store pack runs results/beyond-100 --only {{ONLY}}
+
 # Does Ant's difference follow MuJoCo's version? Reports of results/mujoco150-100/ (experiments/physics/: Ant with MuJoCo 1.50's contact margins and capsule inertias, and its MuJoCo 3.17 control, 20 seeds each) against the shipped original runs, and the two compared.
 verdict-physics: build setup-venv
     {{bin}} report experiments/physics/ant-mujoco150.toml --profile seeds20 --store results/mujoco150-100 --compare original --out reports/ant-mujoco150-100
@@ -105,7 +115,7 @@ sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000
 
 # Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `sb3-reference ENVS=...` first.
 sb3-compare ALGO="sac" STORE="runs": build setup-sb3
-    {{bin}} grid run experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}}
+    test -f {{STORE}}/PACKED.json || {{bin}} grid run experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}}
     just sb3-reference experiments/beyond/{{ALGO}}-reference.toml
     {{deps}}/sb3-venv/bin/python scripts/sb3_compare.py --wsrl {{bin}} --spec experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}} --sb3 results/sb3-reference/{{ALGO}} --out reports/sb3-{{ALGO}}
 
