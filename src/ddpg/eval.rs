@@ -33,14 +33,30 @@ pub fn evaluate(
     episodes: usize,
     policy: &mut Policy,
 ) -> EvalResult {
+    run_episodes(env, rng, episodes, |obs, action| {
+        policy.act(actor, params, normalizer, obs);
+        action.copy_from_slice(policy.env_action());
+    })
+}
+
+/// Runs `episodes` episodes on `env`, each from a fresh reset until termination or the time
+/// limit, `act` writing the env action for each observation: every algorithm's evaluation
+/// (DDPG's actor, SAC's tanh of the mean, PPO's clipped mean).
+pub fn run_episodes(
+    env: &mut dyn Env,
+    rng: &mut EnvRng,
+    episodes: usize,
+    mut act: impl FnMut(&[f64], &mut [f64]),
+) -> EvalResult {
     let mut obs = vec![0.0f64; env.obs_dim()];
+    let mut action = vec![0.0f64; env.act_dim()];
     let mut out = EvalResult::default();
     for _ in 0..episodes {
         env.reset(rng, &mut obs);
         let (mut ret, mut len) = (0.0, 0u32);
         loop {
-            policy.act(actor, params, normalizer, &obs);
-            let step = env.step(policy.env_action(), &mut obs);
+            act(&obs, &mut action);
+            let step = env.step(&action, &mut obs);
             ret += step.reward;
             len += 1;
             if step.terminated || step.truncated {

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::PpoConfig;
 use super::learner::{PpoLearner, PpoState, PpoStats, Rollout, gae};
 use super::normalize::VecNormalize;
+use crate::ddpg::eval::run_episodes;
 use crate::ddpg::memory::Batch;
 use crate::ddpg::rng::{self, Purpose, StreamPos};
 use crate::ddpg::{Agent, EpochRecord, RunSetup, TrainError};
@@ -350,30 +351,20 @@ impl PpoTrainer {
 
     /// Deterministic episodes (the mean, clipped) with the training statistics, not updated.
     fn evaluate(&mut self, episodes: usize) -> (Vec<f64>, Vec<u32>) {
-        let mut obs = vec![0.0f64; self.eval_env.obs_dim()];
-        let (mut returns, mut lengths) = (Vec::new(), Vec::new());
-        for _ in 0..episodes {
-            self.eval_env.reset(&mut self.eval_env_rng, &mut obs);
-            let (mut ret, mut len) = (0.0, 0u32);
-            loop {
-                let b = &mut self.bufs;
-                self.normalizer.normalize_obs(&obs, &mut b.norm);
-                let l = &self.learner;
+        let (l, b, norm) = (&self.learner, &mut self.bufs, &self.normalizer);
+        let r = run_episodes(
+            self.eval_env.as_mut(),
+            &mut self.eval_env_rng,
+            episodes,
+            |obs, action| {
+                norm.normalize_obs(obs, &mut b.norm);
                 let mean = l.actor.forward(&l.state.actor, &b.norm, 1, &mut b.actor_ws);
-                for (e, &m) in b.env_action.iter_mut().zip(mean) {
+                for (e, &m) in action.iter_mut().zip(mean) {
                     *e = f64::from(m).clamp(-b.high, b.high);
                 }
-                let step = self.eval_env.step(&b.env_action, &mut obs);
-                ret += step.reward;
-                len += 1;
-                if step.terminated || step.truncated {
-                    break;
-                }
-            }
-            returns.push(ret);
-            lengths.push(len);
-        }
-        (returns, lengths)
+            },
+        );
+        (r.returns, r.lengths)
     }
 }
 

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::SacConfig;
 use super::learner::{SacLearner, SacState, SacStats};
+use crate::ddpg::eval::run_episodes;
 use crate::ddpg::memory::{Batch, ReplayMemory};
 use crate::ddpg::rng::{self, Purpose, StreamPos};
 use crate::ddpg::{Agent, EpochRecord, RunSetup, TrainError};
@@ -365,25 +366,17 @@ impl SacTrainer {
 
     /// Deterministic episodes (the mean's tanh) of the current actor on the evaluation env.
     fn evaluate(&mut self, episodes: usize) -> (Vec<f64>, Vec<u32>) {
-        let mut obs = vec![0.0f64; self.eval_env.obs_dim()];
-        let (mut returns, mut lengths) = (Vec::new(), Vec::new());
-        let l = &self.learner;
-        for _ in 0..episodes {
-            self.eval_env.reset(&mut self.eval_env_rng, &mut obs);
-            let (mut ret, mut len) = (0.0, 0u32);
-            loop {
-                self.act.act(&l.actor, &l.state.actor, &obs, None);
-                let step = self.eval_env.step(&self.act.env_action, &mut obs);
-                ret += step.reward;
-                len += 1;
-                if step.terminated || step.truncated {
-                    break;
-                }
-            }
-            returns.push(ret);
-            lengths.push(len);
-        }
-        (returns, lengths)
+        let (l, b) = (&self.learner, &mut self.act);
+        let r = run_episodes(
+            self.eval_env.as_mut(),
+            &mut self.eval_env_rng,
+            episodes,
+            |obs, action| {
+                b.act(&l.actor, &l.state.actor, obs, None);
+                action.copy_from_slice(&b.env_action);
+            },
+        );
+        (r.returns, r.lengths)
     }
 }
 
