@@ -268,6 +268,87 @@ fn page_structure_on_a_store_written_through_the_store_api() {
         assert!(v.get(key).is_some(), "report.json has `{key}`");
     }
     assert_eq!(v["audit"].as_array().unwrap().len(), 20);
+    // A DDPG report asks no open question and its report.json has no such key.
+    assert!(a.questions.is_empty() && v.get("questions").is_none());
+}
+
+/// PPO on two robots: Walker2d with 3 complete seeds per cell, HalfCheetah with 6, where
+/// two shared architectures learn to 1400 against the baseline's 1000 and
+/// commander1-controller2 only to 600.
+const PPO_SPEC: &str = r#"
+name = "fake-ppo"
+algorithm = "ppo"
+envs = ["Walker2d-v2", "HalfCheetah-v2"]
+archs = ["baseline", "commander2-controller1", "commander1-controller2", "commander2-controller2"]
+epochs = 100
+seeds = "0..6"
+"#;
+
+#[test]
+fn under_ppo_the_report_asks_whether_sharing_helps_and_says_when_seeds_are_too_few() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = resolve_str(PPO_SPEC, Path::new("fake-ppo.toml"), None).unwrap();
+    let store = Store::open(dir.path().join("runs")).unwrap();
+    for cell in &exp.cells {
+        let target = match cell.spec.arch {
+            Arch::BASELINE => 1000.0,
+            Arch::COMMANDER1_CONTROLLER2 => 600.0,
+            _ => 1400.0,
+        };
+        for &seed in &cell.seeds {
+            if cell.spec.env == Robot::WALKER2D && seed >= 3 {
+                continue;
+            }
+            let records = curve(cell.epochs, target + 50.0 * f64::from(seed), seed, None);
+            let h = store
+                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+                .expect("begin");
+            h.finish(&records).expect("finish");
+        }
+    }
+    let exps = vec![exp];
+    let a = analyse(&exps, &store, false);
+    // The paper's claims are DDPG's: none is asked of PPO runs.
+    assert!(a.claims.is_empty());
+    let q = |env: Robot| {
+        a.questions
+            .iter()
+            .find(|q| q.claim.env == env)
+            .unwrap_or_else(|| panic!("a question for {env:?}"))
+    };
+    assert_eq!(a.questions.len(), 2, "one per robot of the report");
+    let walker = q(Robot::WALKER2D);
+    assert_eq!(walker.algorithm, "ppo");
+    assert_eq!(walker.ours.status, analysis::ClaimStatus::NotTestable);
+    assert!(
+        walker
+            .ours
+            .detail
+            .contains("smallest permutation p is 0.100"),
+        "{}",
+        walker.ours.detail
+    );
+    assert_eq!(walker.ours.parts.len(), 3, "the effects are still shown");
+    let cheetah = q(Robot::HALF_CHEETAH);
+    assert_eq!(cheetah.ours.status, analysis::ClaimStatus::Holds);
+    assert!(
+        cheetah
+            .ours
+            .detail
+            .starts_with("2 of 3 beat baseline and 1 fall behind it"),
+        "{}",
+        cheetah.ours.detail
+    );
+    let headline = cheetah.ours.headline().unwrap();
+    assert!(headline.effect.point > 0.0 && headline.p_holm < 0.05);
+
+    let r = report::render(&a, &infos(&exps), store.root(), "2026-01-01T00:00:00.000Z").unwrap();
+    let sharing = section(&r.html, "sharing");
+    assert!(sharing.contains("Does weight sharing help under PPO?"));
+    assert_eq!(sharing.matches("<tr><td class=\"l claim\">").count(), 2);
+    let v: serde_json::Value = serde_json::from_str(&r.json).unwrap();
+    assert_eq!(v["questions"].as_array().unwrap().len(), 2);
+    assert_eq!(v["questions"][0]["algorithm"], "ppo");
 }
 
 #[test]

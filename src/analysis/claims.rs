@@ -4,7 +4,12 @@
 //! A claim is data ([`CLAIMS`]): which cells it compares and which [`Test`] decides it. A claim
 //! about the paper's budget evaluated on a shorter window is "not testable at this budget" when
 //! the original runs themselves do not show it at that window: the effect had not developed
-//! by then in the study either, so no run of that length can confirm or refute it.
+//! by then in the study either, so no run of that length can confirm or refute it. One whose
+//! seeds are too few for any difference to reach p < 0.05 is not testable either.
+//!
+//! The paper's claims are about DDPG. Under another algorithm the report asks the paper's
+//! open question instead ([`QUESTIONS`], [`questions`]): on each robot, does weight sharing
+//! help?
 
 use serde::Serialize;
 
@@ -31,6 +36,8 @@ pub enum Test {
     AllBeat,
     /// No listed architecture beats the reference: none has difference > 0 with Holm p < 0.05.
     NoneBeat,
+    /// Some listed architecture beats the reference: difference > 0 and Holm p < 0.05.
+    AnyBeat,
     /// No listed architecture differs from the reference: Holm p >= 0.05 for each.
     NoneDiffer,
     /// The first architecture's seeds split into failing (< [`FAILING_BELOW`]) and succeeding
@@ -142,6 +149,54 @@ pub const CLAIMS: &[ClaimDef] = &[
     },
 ];
 
+/// Every shared architecture of figure 3, the question's comparisons.
+const SHARED: &[Arch] = &[
+    Arch::COMMANDER2_CONTROLLER1,
+    Arch::COMMANDER1_CONTROLLER2,
+    Arch::COMMANDER2_CONTROLLER2,
+];
+
+/// The paper's open question (its section 7) per robot, asked of every algorithm but DDPG:
+/// does any shared architecture beat the baseline? Its horizon is figure 3's budget.
+pub const QUESTIONS: &[ClaimDef] = &[
+    ClaimDef {
+        id: "walker2d-sharing-helps",
+        statement: "Walker2d: weight sharing helps (a shared architecture beats the baseline)",
+        env: Robot::WALKER2D,
+        archs: SHARED,
+        reference: Arch::BASELINE,
+        test: Test::AnyBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "halfcheetah-sharing-helps",
+        statement: "HalfCheetah: weight sharing helps (a shared architecture beats the baseline)",
+        env: Robot::HALF_CHEETAH,
+        archs: SHARED,
+        reference: Arch::BASELINE,
+        test: Test::AnyBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "ant-sharing-helps",
+        statement: "Ant: weight sharing helps (a shared architecture beats the baseline)",
+        env: Robot::ANT,
+        archs: SHARED,
+        reference: Arch::BASELINE,
+        test: Test::AnyBeat,
+        horizon_epochs: 1000,
+    },
+    ClaimDef {
+        id: "humanoid-sharing-helps",
+        statement: "Humanoid: weight sharing helps (a shared architecture beats the baseline)",
+        env: Robot::HUMANOID,
+        archs: SHARED,
+        reference: Arch::BASELINE,
+        test: Test::AnyBeat,
+        horizon_epochs: 3000,
+    },
+];
+
 /// Where a claim stands on one data set.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -207,6 +262,10 @@ impl ClaimSide {
 pub struct ClaimResult {
     /// The claim.
     pub claim: ClaimDef,
+    /// The algorithm of the runs it was tested on (left out of report.json for DDPG's, whose
+    /// reports predate the choice).
+    #[serde(skip_serializing_if = "is_ddpg")]
+    pub algorithm: &'static str,
     /// Epochs of the window it was evaluated on (the cells' verdict window).
     pub window: super::verdict::Window,
     /// On the original runs (absent without `--compare original`).
@@ -217,8 +276,19 @@ pub struct ClaimResult {
     pub agree: Option<bool>,
 }
 
-fn cell_of(data: &Dataset, env: Robot, arch: Arch) -> Option<&ReportCell> {
-    data.cells.iter().find(|c| c.env == env && c.arch == arch)
+fn is_ddpg(name: &&str) -> bool {
+    *name == "ddpg"
+}
+
+fn cell_of<'a>(
+    data: &'a Dataset,
+    env: Robot,
+    arch: Arch,
+    algorithm: &str,
+) -> Option<&'a ReportCell> {
+    data.cells
+        .iter()
+        .find(|c| c.env == env && c.arch == arch && c.algorithm == algorithm)
 }
 
 /// The cell with `arch` and every other setting of `like` (the same rule as the baseline
@@ -277,8 +347,9 @@ fn evaluate_side(
     stats_by_cell: &WindowStatistics,
     evals: &EvalSeries,
     source: Source,
+    algorithm: &str,
 ) -> ClaimSide {
-    let Some(reference) = cell_of(data, def.env, def.reference) else {
+    let Some(reference) = cell_of(data, def.env, def.reference, algorithm) else {
         return not_testable(
             source,
             format!(
@@ -416,6 +487,31 @@ fn evaluate_side(
         p.p_holm = a;
     }
     let beats = |p: &ClaimPart| p.effect.point > 0.0 && p.p_holm < ALPHA;
+    let behind = |p: &ClaimPart| p.effect.point < 0.0 && p.p_holm < ALPHA;
+    // Too few seeds for any comparison to reach p < 0.05: "none beat" would be vacuous and
+    // "some beat" impossible, so say that instead.
+    let floor = parts
+        .iter()
+        .map(|p| stats::smallest_permutation_p(p.n_x, p.n_y))
+        .fold(f64::INFINITY, f64::min);
+    let holm_floor = (floor * parts.len() as f64).min(1.0);
+    if holm_floor >= ALPHA {
+        parts.sort_by(|a, b| a.p.total_cmp(&b.p));
+        let seeds = parts.first().map_or((0, 0), |p| (p.n_x, p.n_y));
+        return ClaimSide {
+            source,
+            status: ClaimStatus::NotTestable,
+            detail: format!(
+                "with {} and {} seeds the smallest permutation p is {floor:.3} ({holm_floor:.3} \
+                 after Holm over {}): no difference can reach p < 0.05, so these seeds cannot \
+                 decide it (the effects are shown)",
+                seeds.0,
+                seeds.1,
+                parts.len()
+            ),
+            parts,
+        };
+    }
     let (status, detail) = match def.test {
         Test::AllBeat => {
             let n = parts.iter().filter(|p| beats(p)).count();
@@ -447,6 +543,22 @@ fn evaluate_side(
                 ),
             )
         }
+        Test::AnyBeat => {
+            let n = parts.iter().filter(|p| beats(p)).count();
+            let worse = parts.iter().filter(|p| behind(p)).count();
+            (
+                if n > 0 {
+                    ClaimStatus::Holds
+                } else {
+                    ClaimStatus::DoesNotHold
+                },
+                format!(
+                    "{n} of {} beat {} and {worse} fall behind it (Holm p < 0.05)",
+                    parts.len(),
+                    def.reference.id()
+                ),
+            )
+        }
         Test::NoneDiffer => {
             let n = parts.iter().filter(|p| p.p_holm < ALPHA).count();
             (
@@ -466,6 +578,10 @@ fn evaluate_side(
     };
     // The weakest comparison first: the one the status turns on.
     parts.sort_by(|a, b| b.p_holm.total_cmp(&a.p_holm));
+    if def.test == Test::AnyBeat {
+        // The strongest first: the one a "yes" turns on.
+        parts.sort_by(|a, b| beats(b).cmp(&beats(a)).then(a.p_holm.total_cmp(&b.p_holm)));
+    }
     if def.test == Test::AllBeat {
         parts.sort_by(|a, b| beats(a).cmp(&beats(b)).then(b.p_holm.total_cmp(&a.p_holm)));
     }
@@ -477,7 +593,40 @@ fn evaluate_side(
     }
 }
 
-/// Every claim whose robot the report has, on ours and (when loaded) on the original runs.
+/// The open question on every robot the report has runs of another algorithm than DDPG for,
+/// per algorithm, on ours (the original runs are DDPG's: nothing to set beside them).
+pub fn questions(
+    data: &Dataset,
+    stats_by_cell: &WindowStatistics,
+    evals: &EvalSeries,
+) -> Vec<ClaimResult> {
+    let algorithms: std::collections::BTreeSet<&'static str> = data
+        .cells
+        .iter()
+        .map(|c| c.algorithm)
+        .filter(|a| *a != "ddpg")
+        .collect();
+    let mut out = Vec::new();
+    for algorithm in algorithms {
+        for def in QUESTIONS {
+            let Some(reference) = cell_of(data, def.env, def.reference, algorithm) else {
+                continue;
+            };
+            out.push(ClaimResult {
+                claim: *def,
+                algorithm,
+                window: super::verdict::Window::of_cell(reference.epochs),
+                original: None,
+                ours: evaluate_side(def, data, stats_by_cell, evals, Source::Ours, algorithm),
+                agree: None,
+            });
+        }
+    }
+    out
+}
+
+/// Every claim whose robot the report has DDPG runs of, on ours and (when loaded) on the
+/// original runs.
 pub fn claims(
     data: &Dataset,
     stats_by_cell: &WindowStatistics,
@@ -485,14 +634,14 @@ pub fn claims(
 ) -> Vec<ClaimResult> {
     let mut out = Vec::new();
     for def in CLAIMS {
-        let Some(reference) = cell_of(data, def.env, def.reference) else {
+        let Some(reference) = cell_of(data, def.env, def.reference, "ddpg") else {
             continue;
         };
         let window = super::verdict::Window::of_cell(reference.epochs);
-        let mut ours = evaluate_side(def, data, stats_by_cell, evals, Source::Ours);
+        let mut ours = evaluate_side(def, data, stats_by_cell, evals, Source::Ours, "ddpg");
         let mut original = data
             .compare_original
-            .then(|| evaluate_side(def, data, stats_by_cell, evals, Source::Original));
+            .then(|| evaluate_side(def, data, stats_by_cell, evals, Source::Original, "ddpg"));
         // Shorter than the paper's budget, and the original does not show it there either:
         // the effect had not developed by this budget in the study itself.
         if reference.epochs < def.horizon_epochs
@@ -524,6 +673,7 @@ pub fn claims(
         };
         out.push(ClaimResult {
             claim: *def,
+            algorithm: "ddpg",
             window,
             original,
             ours,

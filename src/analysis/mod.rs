@@ -48,6 +48,8 @@ pub struct Analysis {
     pub verdicts: Vec<CellVerdict>,
     /// The paper's claims on the original runs and on ours.
     pub claims: Vec<ClaimResult>,
+    /// Under PPO and SAC: does weight sharing help on each robot? (The paper's open question.)
+    pub questions: Vec<ClaimResult>,
     /// Per cell: where, in the run, ours and the original part (empty without the original).
     pub traces: Vec<CellTrace>,
 }
@@ -118,6 +120,7 @@ pub fn analyse(data: Dataset) -> Result<Analysis, PolarsError> {
     let window_stats = verdict::window_statistics(&data, &evals);
     let verdicts = verdict::verdicts(&data, &window_stats);
     let claims = claims::claims(&data, &window_stats, &evals);
+    let questions = claims::questions(&data, &window_stats, &evals);
     let traces = trace::traces(&data)?;
     Ok(Analysis {
         data,
@@ -129,6 +132,7 @@ pub fn analyse(data: Dataset) -> Result<Analysis, PolarsError> {
         audit,
         verdicts,
         claims,
+        questions,
         traces,
     })
 }

@@ -260,6 +260,19 @@ pub fn permutation_test(x: &[f64], y: &[f64]) -> TwoSample {
     }
 }
 
+/// The smallest p [`permutation_test`] can return for samples of `n_x` and `n_y` values (no
+/// ties): with few seeds no difference, however large, reaches a small p, and a test that
+/// cannot reject should say so rather than read as "no effect". Exact splits: the observed one
+/// (and, for equal sizes, its mirror) out of all; Monte Carlo: one hit in the resamples.
+pub fn smallest_permutation_p(n_x: usize, n_y: usize) -> f64 {
+    let splits = binomial(n_x + n_y, n_x);
+    if splits <= EXACT_PERMUTATION_LIMIT {
+        (if n_x == n_y { 2.0 } else { 1.0 }) / splits
+    } else {
+        1.0 / BOOTSTRAP_RESAMPLES as f64
+    }
+}
+
 fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
@@ -302,6 +315,23 @@ pub fn max_rolling_mean(x: &[f64], window: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn smallest_permutation_p_is_what_separated_samples_get() {
+        // Three seeds each, every one of x above every one of y: 2 of the 20 splits are as
+        // extreme, so p = 0.1 and no 3-seed comparison can reach 0.05.
+        let (x, y) = ([10.0, 11.0, 12.5], [0.0, 1.0, 2.0]);
+        assert_eq!(permutation_test(&x, &y).p, smallest_permutation_p(3, 3));
+        assert!((smallest_permutation_p(3, 3) - 0.1).abs() < 1e-12);
+        // Unequal sizes: no p below the bound, and an extreme x reaches it.
+        let (x, y) = ([100.0, 101.0], [0.0, 1.0, 2.0, 3.0]);
+        assert_eq!(permutation_test(&x, &y).p, smallest_permutation_p(2, 4));
+        // Past the exact limit: one hit in the resamples.
+        assert_eq!(
+            smallest_permutation_p(12, 12),
+            1.0 / BOOTSTRAP_RESAMPLES as f64
+        );
+    }
 
     #[test]
     fn percentile_interpolates_linearly() {

@@ -131,6 +131,9 @@ pub struct ReportJson<'a> {
     pub verdicts: &'a [CellVerdict],
     /// The paper's claims on the original runs and on ours.
     pub claims: &'a [ClaimResult],
+    /// Under another algorithm than DDPG: does weight sharing help on each robot?
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    pub questions: &'a [ClaimResult],
     /// Per cell and phase of the run: ours against the original on eval return, rollout
     /// return and parameter-noise sigma (absent without the original runs).
     #[serde(skip_serializing_if = "<[_]>::is_empty")]

@@ -139,6 +139,7 @@ pub fn render(
         audit: &a.audit,
         verdicts: &a.verdicts,
         claims: &a.claims,
+        questions: &a.questions,
         traces: &a.traces,
         provenance,
     };

@@ -187,6 +187,9 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
     } else {
         "<nav><ul>"
     });
+    if !a.questions.is_empty() {
+        h.push_str("<li><a href=\"#sharing\">Does sharing help?</a></li>");
+    }
     h.push_str(
         "<li><a href=\"#figure-3\">Figure 3</a></li><li><a href=\"#figure-4\">Figure 4</a></li>\
          <li><a href=\"#figure-5\">Figure 5</a></li><li><a href=\"#final\">Final performance</a></li>\
@@ -197,6 +200,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         let _ = write!(h, "<div class=\"note\">{}</div>", esc(n));
     }
     h.push_str(&super::verdict::section(a));
+    h.push_str(&super::verdict::questions_section(a));
     h.push_str(&super::trace::section(a));
     for f in p.figures {
         h.push_str(&figure_html(f, compare));

@@ -161,6 +161,51 @@ pub fn claims_table(claims: &[ClaimResult]) -> String {
     h
 }
 
+/// The algorithms the questions were asked under, upper-case (`PPO`, `PPO and SAC`).
+fn question_algorithms(a: &Analysis) -> String {
+    let mut names: Vec<String> = a
+        .questions
+        .iter()
+        .map(|q| q.algorithm.to_uppercase())
+        .collect();
+    names.dedup();
+    names.join(" and ")
+}
+
+/// The paper's open question at the top of the page of a PPO or SAC report (empty for DDPG):
+/// per robot, each shared architecture against the baseline, our runs only (the original
+/// runs are DDPG's).
+pub fn questions_section(a: &Analysis) -> String {
+    if a.questions.is_empty() {
+        return String::new();
+    }
+    let mut h = format!(
+        "<section id=\"sharing\"><h2>Does weight sharing help under {}?</h2><p class=\"muted\">\
+         The paper's open question (its section 7), per robot: each shared architecture of \
+         figure 3 against the baseline over the verdict window, the difference of means with its \
+         95% bootstrap interval (the comparison the answer turns on first), the permutation p \
+         (Holm-adjusted over the three in brackets). \"Holds\" means some shared architecture \
+         beats the baseline at Holm p &lt; 0.05; with too few seeds for any p to get there the \
+         question is not testable.</p><div class=\"scroll\">\
+         <table class=\"claims\"><thead><tr><th class=\"l\">question</th><th>algorithm</th>\
+         <th>window</th><th>effect [95% interval]</th><th>p (Holm)</th><th class=\"l\">answer</th>\
+         </tr></thead><tbody>",
+        question_algorithms(a)
+    );
+    for q in &a.questions {
+        let _ = write!(
+            h,
+            "<tr><td class=\"l claim\">{}</td><td>{}</td><td>{}</td>{}</tr>",
+            esc(q.claim.statement),
+            esc(&q.algorithm.to_uppercase()),
+            esc(&q.window.label()),
+            side_cells(Some(&q.ours))
+        );
+    }
+    h.push_str("</tbody></table></div></section>");
+    h
+}
+
 /// The section at the top of the page (empty without the original runs).
 pub fn section(a: &Analysis) -> String {
     if !a.data.compare_original {
@@ -198,7 +243,7 @@ pub fn section(a: &Analysis) -> String {
 /// The verdict and claims as plain text, for `wsrl report` on the terminal.
 pub fn text(a: &Analysis) -> String {
     let mut t = String::new();
-    if a.verdicts.is_empty() && a.claims.is_empty() {
+    if a.verdicts.is_empty() && a.claims.is_empty() && a.questions.is_empty() {
         return t;
     }
     if !a.verdicts.is_empty() {
@@ -285,5 +330,41 @@ pub fn text(a: &Analysis) -> String {
             );
         }
     }
+    if !a.questions.is_empty() {
+        let _ = writeln!(
+            t,
+            "\ndoes weight sharing help under {}?",
+            question_algorithms(a)
+        );
+        for q in &a.questions {
+            let _ = writeln!(
+                t,
+                "  {} [{}] ({}): {}\n    {}",
+                q.claim.statement,
+                q.algorithm.to_uppercase(),
+                q.window.label(),
+                claim_line(&q.ours),
+                q.ours.detail
+            );
+        }
+    }
     t
+}
+
+/// A side's status with the comparison it turns on, on one line.
+fn claim_line(s: &ClaimSide) -> String {
+    match s.headline() {
+        Some(p) if p.p.is_finite() => format!(
+            "{} ({}: {:+.0} [{:.0}, {:.0}], p {:.3}, Holm {:.3})",
+            s.status.label(),
+            p.label,
+            p.effect.point,
+            p.effect.lo,
+            p.effect.hi,
+            p.p,
+            p.p_holm
+        ),
+        Some(p) => format!("{} ({:.0})", s.status.label(), p.effect.point),
+        None => s.status.label().to_string(),
+    }
 }
