@@ -349,6 +349,10 @@ fn under_ppo_the_report_asks_whether_sharing_helps_and_says_when_seeds_are_too_f
     let v: serde_json::Value = serde_json::from_str(&r.json).unwrap();
     assert_eq!(v["questions"].as_array().unwrap().len(), 2);
     assert_eq!(v["questions"][0]["algorithm"], "ppo");
+    // The protocol says how PPO trains between evaluations, not DDPG's cycles.
+    let evaluation = v["protocol"]["evaluation"].as_str().unwrap();
+    assert!(evaluation.contains("PPO: an update after every n_steps steps"));
+    assert!(!evaluation.contains("20 cycles"));
 }
 
 #[test]

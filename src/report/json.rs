@@ -142,17 +142,53 @@ pub struct ReportJson<'a> {
     pub provenance: Provenance,
 }
 
-/// The protocol text (shared with the page).
-pub fn protocol() -> Protocol {
+/// DDPG's evaluation protocol, the paper's (DDPG reports' text, unchanged since they began).
+const DDPG_EVALUATION: &str = "After every epoch (20 cycles of 50 training steps = 1000 \
+     environment steps, each cycle followed by its gradient steps) training pauses and the \
+     current actor, without exploration noise, runs 5 complete episodes in a separate \
+     evaluation environment (seeded once with the run's seed, then only reset). An episode ends \
+     at the task's termination or after 1000 steps. The eval return is the total reward of the \
+     5 episodes divided by 5. Evaluation steps are not counted as simulation steps and never \
+     enter the replay memory.";
+/// How a DDPG epoch trains, in a report that has other algorithms too.
+const DDPG_EPOCH: &str = "DDPG: 20 cycles of 50 steps, each followed by its gradient steps; \
+     noise-free = without parameter noise";
+/// How a SAC epoch trains.
+const SAC_EPOCH: &str = "SAC: one gradient step after every environment step once \
+     learning_starts steps of uniform actions are in the replay memory; noise-free = the tanh \
+     of the Gaussian's mean";
+/// How a PPO epoch trains.
+const PPO_EPOCH: &str = "PPO: an update after every n_steps steps, so an epoch's end can fall \
+     inside a rollout; noise-free = the Gaussian's mean, clipped to the action bound, on \
+     observations normalised with the training statistics (not updated)";
+
+/// The protocol text (shared with the page), for the algorithms of the report's cells.
+pub fn protocol(algorithms: &[&str]) -> Protocol {
+    let ddpg_only = algorithms.iter().all(|a| *a == "ddpg");
+    let evaluation = if ddpg_only {
+        DDPG_EVALUATION.to_string()
+    } else {
+        // Reports of SAC or PPO runs say how each algorithm trains between evaluations.
+        let how: Vec<&str> = algorithms
+            .iter()
+            .map(|a| match *a {
+                "sac" => SAC_EPOCH,
+                "ppo" => PPO_EPOCH,
+                _ => DDPG_EPOCH,
+            })
+            .collect();
+        format!(
+            "After every epoch of 1000 environment steps ({}) training pauses and the current \
+             actor, without exploration noise, runs 5 complete episodes in a separate evaluation \
+             environment (seeded once with the run's seed, then only reset). An episode ends at \
+             the task's termination or after 1000 steps. The eval return is the total reward of \
+             the 5 episodes divided by 5. Evaluation steps are not counted as simulation steps \
+             and are never trained on.",
+            how.join("; ")
+        )
+    };
     Protocol {
-        evaluation: "After every epoch (20 cycles of 50 training steps = 1000 environment steps, \
-                     each cycle followed by its gradient steps) training pauses and the current \
-                     actor, without exploration noise, runs 5 complete episodes in a separate \
-                     evaluation environment (seeded once with the run's seed, then only reset). \
-                     An episode ends at the task's termination or after 1000 steps. The eval \
-                     return is the total reward of the 5 episodes divided by 5. Evaluation steps \
-                     are not counted as simulation steps and never enter the replay memory."
-            .into(),
+        evaluation,
         final_performance: "Per seed: the mean eval return over its last 100 epochs (over all \
                             of them when a run has fewer; the table's \"last\" column says how \
                             many). Only complete seeds (every epoch of the cell; not diverged) \

@@ -94,7 +94,15 @@ pub fn render(
         figures::figure5(a, &evals),
     ];
     let notes = notes(a);
-    let protocol = json::protocol();
+    let algorithms: Vec<&str> = a
+        .data
+        .cells
+        .iter()
+        .map(|c| c.algorithm)
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let protocol = json::protocol(&algorithms);
     let provenance = json::provenance(a);
     let title = format!(
         "wsrl report: {}",
