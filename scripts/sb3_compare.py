@@ -43,9 +43,13 @@ def our_cells(wsrl, spec, profile):
 
 
 def our_curves(store, short_hash):
-    """seed index -> (steps, eval returns) of every run of the cell in the store."""
+    """seed index -> (steps, eval returns) of every done run of the cell in the store (a
+    partial or failed run would cut every curve to its length)."""
     runs = {}
     for path in sorted(glob.glob(os.path.join(store, short_hash, "seed-*", "records.parquet"))):
+        with open(os.path.join(os.path.dirname(path), "manifest.json")) as f:
+            if json.load(f).get("status") != "done":
+                continue
         seed = int(path.split(os.sep)[-2].split("-")[1])
         d = pd.read_parquet(path, columns=["step", "eval_return"])
         runs[seed] = (d["step"].to_numpy(), d["eval_return"].to_numpy())
