@@ -13,7 +13,7 @@
 
 use serde::Serialize;
 
-use super::load::{Dataset, EvalSeries, ReportCell, Source};
+use super::load::{Dataset, EvalSeries, ReportCell, Source, is_ddpg};
 use super::stats::{self, Interval};
 use super::verdict::{ALPHA, WindowStatistics};
 use crate::arch::Arch;
@@ -274,10 +274,6 @@ pub struct ClaimResult {
     pub ours: ClaimSide,
     /// Whether the two sides say the same (None when either is not testable).
     pub agree: Option<bool>,
-}
-
-fn is_ddpg(name: &&str) -> bool {
-    *name == "ddpg"
 }
 
 fn cell_of<'a>(
@@ -600,14 +596,8 @@ pub fn questions(
     stats_by_cell: &WindowStatistics,
     evals: &EvalSeries,
 ) -> Vec<ClaimResult> {
-    let algorithms: std::collections::BTreeSet<&'static str> = data
-        .cells
-        .iter()
-        .map(|c| c.algorithm)
-        .filter(|a| *a != "ddpg")
-        .collect();
     let mut out = Vec::new();
-    for algorithm in algorithms {
+    for algorithm in data.algorithms().into_iter().filter(|a| *a != "ddpg") {
         for def in QUESTIONS {
             let Some(reference) = cell_of(data, def.env, def.reference, algorithm) else {
                 continue;

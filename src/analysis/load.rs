@@ -503,6 +503,12 @@ pub fn load(
 }
 
 impl Dataset {
+    /// The algorithms the cells were trained with (`ddpg`, `ppo`, `sac`), each once, sorted:
+    /// what the page's header, the protocol and the open question depend on.
+    pub fn algorithms(&self) -> std::collections::BTreeSet<&'static str> {
+        self.cells.iter().map(|c| c.algorithm).collect()
+    }
+
     /// The cell named `cell`.
     pub fn cell(&self, cell: &str) -> Option<&ReportCell> {
         self.cells.iter().find(|c| c.cell == cell)
@@ -547,6 +553,8 @@ impl Dataset {
     }
 }
 
-fn is_ddpg(name: &&str) -> bool {
+/// Whether a serialised algorithm name is DDPG's (left out of JSON: DDPG documents predate the
+/// choice).
+pub(crate) fn is_ddpg(name: &&str) -> bool {
     *name == "ddpg"
 }

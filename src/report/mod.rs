@@ -94,14 +94,7 @@ pub fn render(
         figures::figure5(a, &evals),
     ];
     let notes = notes(a);
-    let algorithms: Vec<&str> = a
-        .data
-        .cells
-        .iter()
-        .map(|c| c.algorithm)
-        .collect::<std::collections::BTreeSet<_>>()
-        .into_iter()
-        .collect();
+    let algorithms: Vec<&str> = a.data.algorithms().into_iter().collect();
     let protocol = json::protocol(&algorithms);
     let provenance = json::provenance(a);
     let title = format!(

@@ -150,8 +150,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         {
             // Only reports with other algorithms than the paper's say which (DDPG reports
             // stay as they were).
-            let algos: std::collections::BTreeSet<&str> =
-                a.data.cells.iter().map(|c| c.algorithm).collect();
+            let algos = a.data.algorithms();
             if algos.iter().all(|&x| x == "ddpg") {
                 String::new()
             } else {
