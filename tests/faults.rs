@@ -1,8 +1,8 @@
 //! Faults at scale through the real binary: two and three grid processes on one store share
 //! the work and all exit 0 (no run done twice, the store equals one process's); 20 `kill -9`
 //! at random moments each leave records that are a prefix of the uninterrupted run's, and the
-//! grid resumes to the same bits; a full disk keeps the records computed before the checkpoint
-//! that failed.
+//! grid resumes to the same bits, also after a kill between the last checkpoint and the
+//! finish; a full disk keeps the records computed before the checkpoint that failed.
 
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -280,6 +280,50 @@ archs = ["baseline"]
 epochs = 6
 seeds = [0]
 "#;
+
+#[test]
+fn a_kill_between_the_last_checkpoint_and_the_finish_is_resumed_to_the_same_bits() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "six", SIX);
+    let clean_dir = tmp.path().join("clean");
+    assert!(grid(&s, &clean_dir, &[]).status.success());
+
+    // What a SIGKILL leaves in that window (one of the random kills above once hit it): all
+    // records and the last epoch's checkpoint on disk, the manifest still "running" without
+    // final parameters, the holder dead. Made here from a finished run, deterministically.
+    let store = tmp.path().join("killed");
+    assert!(grid(&s, &store, &[]).status.success());
+    let exp = resolve_file(&s, None).expect("spec resolves");
+    let cell = &exp.cells[0];
+    let st = Store::open(&store).expect("store");
+    let mut m = st
+        .read_manifest(&cell.hash, 0)
+        .expect("manifest")
+        .expect("present");
+    assert_eq!(m.checkpoint_epoch, Some(6), "the final checkpoint is kept");
+    m.status = wsrl::store::RunStatus::Running;
+    m.final_params.clear();
+    let path = st.run_dir(&cell.hash, 0).join(wsrl::store::MANIFEST_FILE);
+    std::fs::write(&path, serde_json::to_vec_pretty(&m).expect("json")).expect("write");
+
+    let status = Command::new(BIN)
+        .args(["grid", "status"])
+        .arg(&s)
+        .arg("--store")
+        .arg(&store)
+        .output()
+        .expect("status runs");
+    let out = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        out.contains("seed  0: partial at epoch 6 of 6 (interrupted)"),
+        "not done before it finishes:\n{out}"
+    );
+    let resumed = grid(&s, &store, &[]);
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{err}");
+    assert_eq!(summary_counts(&err).0, 1, "the run is finished:\n{err}");
+    assert_eq!(results(&s, &clean_dir), results(&s, &store));
+}
 
 #[test]
 fn a_full_disk_keeps_the_records_computed_before_the_failed_checkpoint() {

@@ -236,6 +236,18 @@ pub struct Manifest {
     pub final_params: std::collections::BTreeMap<String, String>,
 }
 
+impl Manifest {
+    /// Whether the run's first `epochs` records are final: it is done with at least that many,
+    /// or a session aiming further has passed them (a prefix). A session killed after its
+    /// goal's last checkpoint but before it finished (final parameters not yet recorded) is
+    /// not done at that goal: resuming it from that checkpoint finishes it.
+    pub fn is_done_at(&self, epochs: u32) -> bool {
+        epochs > 0
+            && self.epochs_done >= epochs
+            && (self.status == RunStatus::Done || epochs < self.epochs_goal)
+    }
+}
+
 /// BLAKE3 hex digest of an f32 vector's little-endian bytes.
 pub fn param_digest(params: &[f32]) -> String {
     let mut h = blake3::Hasher::new();

@@ -320,7 +320,7 @@ impl Store {
                         ),
                     });
                 }
-                if m.epochs_done >= epochs {
+                if m.is_done_at(epochs) {
                     return Err(StoreError::AlreadyDone {
                         path: dir,
                         epochs: m.epochs_done,
@@ -585,8 +585,9 @@ fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
         _ => 0,
     };
     // Its records are final whatever it is doing now: a run that has `of` epochs is done for
-    // a reader that asks for `of` (a prefix of a longer or still running run).
-    if m.epochs_done >= of && of > 0 {
+    // a reader that asks for `of` (a prefix of a longer or still running run), unless `of` is
+    // the goal of a session that has not finished.
+    if m.is_done_at(of) {
         return (RunState::Done { epochs: of }, Some(m));
     }
     let state = match &m.status {

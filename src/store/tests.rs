@@ -241,6 +241,54 @@ fn a_done_run_extends_from_its_final_checkpoint() {
 }
 
 #[test]
+fn a_kill_after_the_last_checkpoint_but_before_finishing_leaves_the_run_to_finish() {
+    let d = tempfile::tempdir().unwrap();
+    let store = Store::open(d.path().join("runs")).unwrap();
+    let c = cell();
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
+    run_epochs(&mut h, 1, 6);
+    std::mem::forget(h); // SIGKILL: no finish, the lock stays behind naming a dead session
+    let lock = store.run_dir(&c.hash(), 0).join(lock::LOCK_FILE);
+    let mut l = lock::read_lock(&lock).unwrap().unwrap();
+    l.pid = i32::MAX as u32; // above any pid_max: no such process
+    fs::write(&lock, serde_json::to_vec(&l).unwrap()).unwrap();
+    // All six records are on disk, but the final parameters are not: not done at 6 ...
+    let m = store.read_manifest(&c.hash(), 0).unwrap().unwrap();
+    assert_eq!((m.epochs_done, m.status.clone()), (6, RunStatus::Running));
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 6),
+        RunState::Partial {
+            epoch: 6,
+            resumes_from: 6,
+            of: 6,
+            interrupted: true,
+            extends: false
+        }
+    );
+    // ... though its first five are final for a reader asking for five.
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 5),
+        RunState::Done { epochs: 5 }
+    );
+    // A resume loads the last checkpoint, trains nothing more and finishes.
+    let mut h = store.begin_run(&c, 0, 6, "x").unwrap();
+    let l = h
+        .load_latest_checkpoint::<State>()
+        .unwrap()
+        .checkpoint
+        .unwrap();
+    assert_eq!(l.epoch, 6);
+    let params = [("actor".to_string(), "d".to_string())].into();
+    h.finish_with_params(&l.records, params).unwrap();
+    assert_eq!(
+        store.run_state(&c.hash(), 0, 6),
+        RunState::Done { epochs: 6 }
+    );
+    let m = store.read_manifest(&c.hash(), 0).unwrap().unwrap();
+    assert_eq!(m.final_params.len(), 1);
+}
+
+#[test]
 fn an_extension_without_a_checkpoint_keeps_the_records_and_checks_their_recomputation() {
     let d = tempfile::tempdir().unwrap();
     let store = Store::open(d.path().join("runs")).unwrap();
