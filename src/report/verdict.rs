@@ -307,18 +307,7 @@ pub fn text(a: &Analysis) -> String {
         for c in &a.claims {
             let side = |s: Option<&ClaimSide>| match s {
                 None => "not loaded".to_string(),
-                Some(s) => match s.headline() {
-                    Some(p) if p.p.is_finite() => format!(
-                        "{} ({:+.0} [{:.0}, {:.0}], p {:.3})",
-                        s.status.label(),
-                        p.effect.point,
-                        p.effect.lo,
-                        p.effect.hi,
-                        p.p_holm
-                    ),
-                    Some(p) => format!("{} ({:.0})", s.status.label(), p.effect.point),
-                    None => s.status.label().to_string(),
-                },
+                Some(s) => claim_line(s, false),
             };
             let _ = writeln!(
                 t,
@@ -343,7 +332,7 @@ pub fn text(a: &Analysis) -> String {
                 q.claim.statement,
                 q.algorithm.to_uppercase(),
                 q.window.label(),
-                claim_line(&q.ours),
+                claim_line(&q.ours, true),
                 q.ours.detail
             );
         }
@@ -351,19 +340,28 @@ pub fn text(a: &Analysis) -> String {
     t
 }
 
-/// A side's status with the comparison it turns on, on one line.
-fn claim_line(s: &ClaimSide) -> String {
+/// A side's status with the comparison it turns on, on one line: its effect, interval and
+/// Holm-adjusted p; `named` adds which comparison it is and its raw p (the open question's
+/// line, where the headline comparison is one of three).
+fn claim_line(s: &ClaimSide, named: bool) -> String {
     match s.headline() {
-        Some(p) if p.p.is_finite() => format!(
-            "{} ({}: {:+.0} [{:.0}, {:.0}], p {:.3}, Holm {:.3})",
-            s.status.label(),
-            p.label,
-            p.effect.point,
-            p.effect.lo,
-            p.effect.hi,
-            p.p,
-            p.p_holm
-        ),
+        Some(p) if p.p.is_finite() => {
+            let effect = format!(
+                "{:+.0} [{:.0}, {:.0}]",
+                p.effect.point, p.effect.lo, p.effect.hi
+            );
+            if named {
+                format!(
+                    "{} ({}: {effect}, p {:.3}, Holm {:.3})",
+                    s.status.label(),
+                    p.label,
+                    p.p,
+                    p.p_holm
+                )
+            } else {
+                format!("{} ({effect}, p {:.3})", s.status.label(), p.p_holm)
+            }
+        }
         Some(p) => format!("{} ({:.0})", s.status.label(), p.effect.point),
         None => s.status.label().to_string(),
     }
