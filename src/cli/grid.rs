@@ -35,7 +35,7 @@ pub struct Target {
     /// Profile (paper, quick, smoke, or one the file defines); default: the file's.
     #[arg(long)]
     pub profile: Option<String>,
-    /// Keep only runs matching KEY=VALUE (env, arch, seed, cell); repeatable.
+    /// Keep only runs matching KEY=VALUE (env, arch, seed, cell; a seed may be a range: seed=3..10); repeatable, all must match.
     #[arg(long = "only", value_name = "KEY=VALUE")]
     pub only: Vec<Only>,
     /// Store root (default: $WSRL_STORE or runs/).

@@ -45,7 +45,7 @@ pub struct PackArgs {
     pub store: PathBuf,
     /// The packed folder: new, empty, or made by an earlier `wsrl store pack`.
     pub dir: PathBuf,
-    /// Keep only runs matching KEY=VALUE (env, arch, seed, cell); repeatable.
+    /// Keep only runs matching KEY=VALUE (env, arch, seed, cell; a seed may be a range: seed=3..10); repeatable, all must match.
     #[arg(long = "only", value_name = "KEY=VALUE")]
     pub only: Vec<RunFilter>,
     /// Overwrite runs already in DIR whose records differ from the store's (default: refuse,

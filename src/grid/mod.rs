@@ -59,11 +59,14 @@ pub struct Plan {
     pub runs: Vec<PlannedRun>,
 }
 
-/// A filter from `--only KEY=VALUE` (keys: env, arch, seed, cell).
+/// A filter from `--only KEY=VALUE` (keys: env, arch, seed, cell); a seed may be a range
+/// (`seed=3..10`, as in a spec), to run a cell's seeds in parts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Only {
     key: String,
     value: String,
+    /// The seed indices a `seed=` filter keeps.
+    seeds: Vec<u32>,
 }
 
 impl std::str::FromStr for Only {
@@ -78,10 +81,17 @@ impl std::str::FromStr for Only {
                 "--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"
             ));
         }
-        Ok(Only {
-            key,
-            value: v.trim().to_string(),
-        })
+        let value = v.trim().to_string();
+        let seeds = match key.as_str() {
+            "seed" if value.contains("..") => {
+                crate::spec::parse_range(&value).map_err(|e| format!("--only {s}: {e}"))?
+            }
+            "seed" => vec![value.parse().map_err(|_| {
+                format!("--only {s}: a seed is an index (3) or a range (3..10, 3..=9)")
+            })?],
+            _ => Vec::new(),
+        };
+        Ok(Only { key, value, seeds })
     }
 }
 
@@ -90,7 +100,7 @@ impl Only {
         match self.key.as_str() {
             "env" => crate::env::Robot::from_id(&self.value) == Some(cell.spec.env),
             "arch" => crate::arch::Arch::from_id(&self.value) == Some(cell.spec.arch),
-            "seed" => self.value.parse() == Ok(seed),
+            "seed" => self.seeds.contains(&seed),
             _ => cell
                 .hash
                 .to_hex()
@@ -437,4 +447,31 @@ pub fn run_plan(
         .map(|(_, _, who)| who)
         .collect();
     Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_seed_filter_takes_an_index_or_a_range() {
+        let exp = crate::spec::resolve_str(
+            "envs = [\"Walker2d-v2\"]\narchs = [\"baseline\"]\nepochs = 2\nseeds = \"0..10\"\n",
+            std::path::Path::new("t.toml"),
+            None,
+        )
+        .unwrap();
+        let cell = &exp.cells[0];
+        let kept = |filter: &str| -> Vec<u32> {
+            let o: Only = filter.parse().unwrap();
+            (0..10).filter(|&s| o.matches(cell, s)).collect()
+        };
+        assert_eq!(kept("seed=7"), [7]);
+        assert_eq!(kept("seed=3..6"), [3, 4, 5]);
+        assert_eq!(kept("seed = 8..=9"), [8, 9]);
+        for bad in ["seed=x", "seed=3..x", "seed=-1"] {
+            let e = bad.parse::<Only>().unwrap_err();
+            assert!(e.starts_with(&format!("--only {bad}: ")), "{e}");
+        }
+    }
 }

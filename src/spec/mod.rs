@@ -28,6 +28,7 @@ pub mod algorithm;
 pub mod error;
 pub mod hash;
 mod raw;
+pub(crate) use raw::parse_range;
 pub mod resolve;
 
 pub use algorithm::{ALGORITHMS, Algorithm};
