@@ -50,8 +50,12 @@ class Evaluate(BaseCallback):
                 ret += float(r)
                 done = term or trunc
             returns.append(ret)
+        wall = time.perf_counter() - self.started
         self.rows.append((self.num_timesteps // self.every, self.num_timesteps,
-                          float(np.mean(returns)), time.perf_counter() - self.started))
+                          float(np.mean(returns)), wall))
+        if len(self.rows) % 10 == 0:  # a run takes up to an hour: say where it is
+            print(f"step {self.num_timesteps}: eval return {np.mean(returns):.0f}, "
+                  f"{self.num_timesteps / wall:.1f} steps/s", file=sys.stderr, flush=True)
         return True
 
 
