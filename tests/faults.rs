@@ -315,7 +315,7 @@ fn a_kill_between_the_last_checkpoint_and_the_finish_is_resumed_to_the_same_bits
         .expect("status runs");
     let out = String::from_utf8_lossy(&status.stdout);
     assert!(
-        out.contains("seed  0: partial at epoch 6 of 6 (interrupted)"),
+        out.contains("seed  0: partial at epoch 6 of 6 (interrupted), not finished: the next grid run finishes it"),
         "not done before it finishes:\n{out}"
     );
     let resumed = grid(&s, &store, &[]);

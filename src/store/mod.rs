@@ -171,6 +171,10 @@ impl fmt::Display for RunState {
                 if *interrupted {
                     f.write_str(" (interrupted)")?;
                 }
+                if epoch >= of {
+                    // Killed between its last checkpoint and recording its final parameters.
+                    f.write_str(", not finished: the next grid run finishes it")?;
+                }
                 Ok(())
             }
             RunState::Done { epochs } => write!(f, "done ({epochs} epochs)"),
