@@ -74,9 +74,9 @@ beyond: build
     {{bin}} report experiments/beyond/figure3-ppo.toml --profile quick --store results/beyond-100 --out reports/beyond-ppo
     {{bin}} report experiments/beyond/figure3-sac.toml --profile quick --store results/beyond-100 --out reports/beyond-sac
 
-# One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`): run it into runs/, then add its done runs to results/beyond-100/.
-beyond-run ALGO ONLY: build
-    {{bin}} grid run experiments/beyond/figure3-{{ALGO}}.toml --profile quick --only {{ONLY}}
+# One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`, or `just beyond-run ppo seed=3..10 verdict` for the 10-seed profile's other seeds): run it into runs/, then add its done runs to results/beyond-100/.
+beyond-run ALGO ONLY PROFILE="quick": build
+    {{bin}} grid run experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} --only {{ONLY}}
     {{bin}} store pack runs results/beyond-100 --only {{ONLY}}
 
 # Does Ant's difference follow MuJoCo's version? Reports of results/mujoco150-100/ (experiments/physics/: Ant with MuJoCo 1.50's contact margins and capsule inertias, and its MuJoCo 3.17 control, 20 seeds each) against the shipped original runs, and the two compared.
