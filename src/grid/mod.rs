@@ -59,55 +59,8 @@ pub struct Plan {
     pub runs: Vec<PlannedRun>,
 }
 
-/// A filter from `--only KEY=VALUE` (keys: env, arch, seed, cell); a seed may be a range
-/// (`seed=3..10`, as in a spec), to run a cell's seeds in parts.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Only {
-    key: String,
-    value: String,
-    /// The seed indices a `seed=` filter keeps.
-    seeds: Vec<u32>,
-}
-
-impl std::str::FromStr for Only {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (k, v) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--only {s}: expected KEY=VALUE"))?;
-        let key = k.trim().to_ascii_lowercase();
-        if !["env", "arch", "seed", "cell"].contains(&key.as_str()) {
-            return Err(format!(
-                "--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"
-            ));
-        }
-        let value = v.trim().to_string();
-        let seeds = match key.as_str() {
-            "seed" if value.contains("..") => {
-                crate::spec::parse_range(&value).map_err(|e| format!("--only {s}: {e}"))?
-            }
-            "seed" => vec![value.parse().map_err(|_| {
-                format!("--only {s}: a seed is an index (3) or a range (3..10, 3..=9)")
-            })?],
-            _ => Vec::new(),
-        };
-        Ok(Only { key, value, seeds })
-    }
-}
-
-impl Only {
-    fn matches(&self, cell: &Cell, seed: u32) -> bool {
-        match self.key.as_str() {
-            "env" => crate::env::Robot::from_id(&self.value) == Some(cell.spec.env),
-            "arch" => crate::arch::Arch::from_id(&self.value) == Some(cell.spec.arch),
-            "seed" => self.seeds.contains(&seed),
-            _ => cell
-                .hash
-                .to_hex()
-                .starts_with(&self.value.to_ascii_lowercase()),
-        }
-    }
-}
+/// A filter from `--only KEY=VALUE`: the same as `wsrl store pack`'s.
+pub type Only = crate::store::RunFilter;
 
 /// Expands `experiments` into runs, keeps those every `only` filter accepts, and reads each
 /// run's state from `store`. A cell present in two files is planned once, to the larger of
@@ -134,7 +87,10 @@ pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
                 {
                     continue;
                 }
-                if only.iter().all(|o| o.matches(cell, seed)) {
+                if only
+                    .iter()
+                    .all(|o| o.matches_run(cell.spec.env, cell.spec.arch, &cell.hash, seed))
+                {
                     runs.push(PlannedRun {
                         cell: idx,
                         seed_index: seed,
@@ -464,7 +420,9 @@ mod tests {
         let cell = &exp.cells[0];
         let kept = |filter: &str| -> Vec<u32> {
             let o: Only = filter.parse().unwrap();
-            (0..10).filter(|&s| o.matches(cell, s)).collect()
+            (0..10)
+                .filter(|&s| o.matches_run(cell.spec.env, cell.spec.arch, &cell.hash, s))
+                .collect()
         };
         assert_eq!(kept("seed=7"), [7]);
         assert_eq!(kept("seed=3..6"), [3, 4, 5]);

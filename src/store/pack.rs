@@ -131,12 +131,15 @@ pub struct PackEntry {
     pub external: Vec<String>,
 }
 
-/// `--only KEY=VALUE`: keep runs whose `env`, `arch`, `seed` (index) or `cell` (hash prefix)
-/// is VALUE (the keys of `wsrl grid run --only`).
+/// `--only KEY=VALUE` of `wsrl grid run` and `wsrl store pack`: keep runs whose `env`, `arch`,
+/// `seed` (an index, or a range as in a spec: `3..10`, `3..=9`) or `cell` (hash prefix) is
+/// VALUE.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RunFilter {
     key: FilterKey,
     value: String,
+    /// The seed indices a `seed=` filter keeps.
+    seeds: Vec<u32>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -165,16 +168,23 @@ impl FromStr for RunFilter {
             }
         };
         let value = v.trim().to_string();
+        let seeds = match key {
+            FilterKey::Seed if value.contains("..") => {
+                crate::spec::parse_range(&value).map_err(|e| format!("--only {s}: {e}"))?
+            }
+            FilterKey::Seed => value.parse::<u32>().into_iter().collect(),
+            _ => Vec::new(),
+        };
         let known = match key {
             FilterKey::Env => crate::env::Robot::from_id(&value).is_some(),
             FilterKey::Arch => crate::arch::Arch::from_id(&value).is_some(),
-            FilterKey::Seed => value.parse::<u32>().is_ok(),
+            FilterKey::Seed => !seeds.is_empty() || value.contains(".."),
             FilterKey::Cell => !value.is_empty() && value.bytes().all(|b| b.is_ascii_hexdigit()),
         };
         if !known {
             return Err(format!("--only {s}: '{value}' is not a valid {k}"));
         }
-        Ok(RunFilter { key, value })
+        Ok(RunFilter { key, value, seeds })
     }
 }
 
@@ -193,14 +203,22 @@ impl std::fmt::Display for RunFilter {
 impl RunFilter {
     /// Whether the run of `m` passes.
     pub fn matches(&self, m: &Manifest) -> bool {
+        self.matches_run(m.cell.env, m.cell.arch, &m.cell_hash, m.seed_index)
+    }
+
+    /// Whether seed `seed_index` of the cell `hash` (robot `env`, actor `arch`) passes.
+    pub fn matches_run(
+        &self,
+        env: crate::env::Robot,
+        arch: crate::arch::Arch,
+        hash: &crate::spec::CellHash,
+        seed_index: u32,
+    ) -> bool {
         match self.key {
-            FilterKey::Env => crate::env::Robot::from_id(&self.value) == Some(m.cell.env),
-            FilterKey::Arch => crate::arch::Arch::from_id(&self.value) == Some(m.cell.arch),
-            FilterKey::Seed => self.value.parse() == Ok(m.seed_index),
-            FilterKey::Cell => m
-                .cell_hash
-                .to_hex()
-                .starts_with(&self.value.to_ascii_lowercase()),
+            FilterKey::Env => crate::env::Robot::from_id(&self.value) == Some(env),
+            FilterKey::Arch => crate::arch::Arch::from_id(&self.value) == Some(arch),
+            FilterKey::Seed => self.seeds.contains(&seed_index),
+            FilterKey::Cell => hash.to_hex().starts_with(&self.value.to_ascii_lowercase()),
         }
     }
 }
