@@ -177,7 +177,9 @@ impl FromStr for RunFilter {
         };
         let known = match key {
             FilterKey::Env => crate::env::Robot::from_id(&value).is_some(),
-            FilterKey::Arch => crate::arch::Arch::from_id(&value).is_some(),
+            // A layout a spec declares is known only once that spec is read (after the
+            // command line): any name, matched when the runs are.
+            FilterKey::Arch => !value.is_empty(),
             FilterKey::Seed => !seeds.is_empty() || value.contains(".."),
             FilterKey::Cell => !value.is_empty() && value.bytes().all(|b| b.is_ascii_hexdigit()),
         };
