@@ -4,7 +4,7 @@
 //! grid resumes to the same bits, also after a kill between the last checkpoint and the
 //! finish; a full disk keeps the records computed before the checkpoint that failed.
 
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use wsrl::spec::resolve_file;
@@ -12,7 +12,8 @@ use wsrl::store::Store;
 
 mod common;
 use common::grid_cli::{
-    BIN, grid, grid_command, random_delay, results, spawn_grid, spec, wait_for_checkpoint, walk,
+    grid, grid_command, grid_status, random_delay, results, spawn_grid, spec, wait_for_checkpoint,
+    walk,
 };
 
 /// 8 short runs: two robots, two architectures, two seeds.
@@ -306,14 +307,7 @@ fn a_kill_between_the_last_checkpoint_and_the_finish_is_resumed_to_the_same_bits
     let path = st.run_dir(&cell.hash, 0).join(wsrl::store::MANIFEST_FILE);
     std::fs::write(&path, serde_json::to_vec_pretty(&m).expect("json")).expect("write");
 
-    let status = Command::new(BIN)
-        .args(["grid", "status"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&store)
-        .output()
-        .expect("status runs");
-    let out = String::from_utf8_lossy(&status.stdout);
+    let out = grid_status(&s, &store);
     assert!(
         out.contains("seed  0: partial at epoch 6 of 6 (interrupted), not finished: the next grid run finishes it"),
         "not done before it finishes:\n{out}"
@@ -352,14 +346,7 @@ fn a_full_disk_keeps_the_records_computed_before_the_failed_checkpoint() {
         4,
         "the 4 epochs computed before the failed checkpoint are on disk"
     );
-    let status = Command::new(BIN)
-        .args(["grid", "status"])
-        .arg(&s)
-        .arg("--store")
-        .arg(&store)
-        .output()
-        .expect("status runs");
-    let out = String::from_utf8_lossy(&status.stdout);
+    let out = grid_status(&s, &store);
     assert!(
         out.contains(
             "partial at epoch 4 of 6 (records kept; resumes from its checkpoint at epoch 0)"

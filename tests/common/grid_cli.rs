@@ -45,6 +45,18 @@ pub fn spawn_grid(spec: &Path, store: &Path, extra: &[&str], stderr: Stdio) -> s
         .expect("spawn")
 }
 
+/// What `wsrl grid status` of `spec` on `store` prints.
+pub fn grid_status(spec: &Path, store: &Path) -> String {
+    let out = Command::new(BIN)
+        .args(["grid", "status"])
+        .arg(spec)
+        .arg("--store")
+        .arg(store)
+        .output()
+        .expect("status runs");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// Every run of `spec` in `store`: (env, arch, seed) -> (records without wall time, digests).
 pub fn results(spec: &Path, store: &Path) -> Vec<(String, String, u32, String, String)> {
     let exp = resolve_file(spec, None).expect("spec resolves");
