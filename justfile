@@ -77,7 +77,7 @@ beyond: build
 # One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`, or `just beyond-run ppo seed=3..10 verdict` for the 10-seed profile's other seeds): run it into runs/, then add its done runs to results/beyond-100/.
 beyond-run ALGO ONLY PROFILE="quick": build
     {{bin}} grid run experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} --only {{ONLY}}
-    {{bin}} store pack runs results/beyond-100 --only {{ONLY}}
+    {{bin}} store pack runs results/beyond-100 --spec experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} --only {{ONLY}}
 
 # Does Ant's difference follow MuJoCo's version? Reports of results/mujoco150-100/ (experiments/physics/: Ant with MuJoCo 1.50's contact margins and capsule inertias, and its MuJoCo 3.17 control, 20 seeds each) against the shipped original runs, and the two compared.
 verdict-physics: build setup-venv
@@ -88,7 +88,7 @@ verdict-physics: build setup-venv
 # One part of the verdict grid (e.g. `just verdict-run env=Ant-v2`): run it into runs/, then add its done runs to results/verdict-100/.
 verdict-run ONLY: build
     {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --only {{ONLY}}
-    {{bin}} store pack runs results/verdict-100 --only {{ONLY}}
+    {{bin}} store pack runs results/verdict-100 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile verdict --only {{ONLY}}
 
 # Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
 reference CSV="../shared/reference/original-runs.csv": build

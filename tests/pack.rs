@@ -16,7 +16,7 @@ use wsrl::env::Robot;
 use wsrl::spec::{Experiment, resolve_str};
 use wsrl::store::{
     CodeVersion, ExternalEpoch, ExternalRun, ExternalSource, PACKED_FILE, PackOptions, RunState,
-    Store, StoreError, pack, unpack,
+    SpecRuns, Store, StoreError, pack, unpack,
 };
 
 const BIN: &str = env!("CARGO_BIN_EXE_wsrl");
@@ -393,6 +393,66 @@ fn packing_again_adds_new_runs_and_leaves_the_others_byte_for_byte() {
     assert_eq!(r.added, [format!("{}/seed-8", cheetah.hash.short())]);
     assert_eq!(r.filtered, 1);
     assert_eq!(r.runs, 12);
+}
+
+#[test]
+fn a_spec_filter_packs_that_experiments_runs_and_no_other_experiments() {
+    let (tmp, _, store) = fixture();
+    // A run of another experiment in the same store, on the same robot.
+    let other = resolve_str(
+        &SPEC.replace("packfake", "other").replace(
+            r#"archs = ["baseline", "commander2-controller2"]"#,
+            r#"archs = ["commander2-controller1"]"#,
+        ),
+        Path::new("other.toml"),
+        None,
+    )
+    .unwrap();
+    let c = &other.cells[0];
+    let h = store.begin_run(&c.spec, 0, c.epochs, "3.17.0").unwrap();
+    h.finish(&curve(100, 0, 0)).unwrap();
+
+    // The Walker2d part of packfake, seeds 0 and 1: the env filter alone would take the
+    // other experiment's Walker2d run too.
+    let part = resolve_str(
+        &SPEC
+            .replace(
+                r#"envs = ["Walker2d-v2", "HalfCheetah-v2"]"#,
+                r#"envs = ["Walker2d-v2"]"#,
+            )
+            .replace(r#"seeds = "0..3""#, r#"seeds = "0..2""#),
+        Path::new("packfake-walker.toml"),
+        None,
+    )
+    .unwrap();
+    let out = tmp.path().join("packed");
+    let opts = PackOptions {
+        spec_runs: Some(SpecRuns::of(std::slice::from_ref(&part))),
+        only: vec!["env=Walker2d-v2".parse().unwrap()],
+        ..Default::default()
+    };
+    let r = pack(&store, &out, &opts).expect("pack");
+    let mut want: Vec<String> = part
+        .cells
+        .iter()
+        .flat_map(|c| [0, 1].map(|s| format!("{}/seed-{s}", c.hash.short())))
+        .collect();
+    want.sort();
+    let mut added = r.added.clone();
+    added.sort();
+    assert_eq!(added, want);
+    // 10 done runs of packfake and 1 of the other experiment; 4 packed.
+    assert_eq!(r.filtered, 7);
+    assert!(r.left_out.is_empty(), "{:?}", r.left_out);
+    let marker: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join(PACKED_FILE)).unwrap()).unwrap();
+    assert_eq!(
+        marker["history"][0]["only"],
+        serde_json::json!([
+            format!("spec=packfake-walker.toml@{}", part.profile),
+            "env=Walker2d-v2"
+        ])
+    );
 }
 
 #[test]
@@ -791,4 +851,27 @@ fn the_cli_packs_a_real_grid_that_every_reader_reads() {
     );
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("2 runs: 2 done, 0 partial"), "{err}");
+
+    // --spec packs the runs that experiment plans: seed 1 of the two.
+    let one = tmp.path().join("seed1.toml");
+    std::fs::write(&one, REAL_SPEC.replace("[0, 1]", "[1]")).unwrap();
+    let part = tmp.path().join("results/seed1");
+    let (code, text, err) = wsrl(
+        &["store", "pack", "{}", "{}", "--spec", "{}"],
+        &[&runs, &part, &one],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(text.contains("1 runs in 1 cells"), "{text}");
+    assert!(part.join(spec_cell(&part)).join("seed-1").is_dir());
+    // A spec that does not resolve: exit 2, the file named, nothing written.
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, REAL_SPEC.replace("epochs = 2", "epochs = \"two\"")).unwrap();
+    let nowhere = tmp.path().join("results/bad");
+    let (code, _, err) = wsrl(
+        &["store", "pack", "{}", "{}", "--spec", "{}"],
+        &[&runs, &nowhere, &bad],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("bad.toml"), "{err}");
+    assert!(!nowhere.exists());
 }

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use super::CliError;
-use crate::store::{self, PackOptions, PackReport, RunFilter, Store, StoreError};
+use crate::store::{self, PackOptions, PackReport, RunFilter, SpecRuns, Store, StoreError};
 
 /// `wsrl store ...`
 #[derive(Debug, Subcommand)]
@@ -48,6 +48,13 @@ pub struct PackArgs {
     /// Keep only runs matching KEY=VALUE (env, arch, seed, cell; a seed may be a range: seed=3..10); repeatable, all must match.
     #[arg(long = "only", value_name = "KEY=VALUE")]
     pub only: Vec<RunFilter>,
+    /// Keep only the runs this experiment plans (its cells and seeds at `--profile`), so a
+    /// store shared by several experiments packs one of them; repeatable (any may plan it).
+    #[arg(long = "spec", value_name = "FILE")]
+    pub specs: Vec<PathBuf>,
+    /// The profile of the `--spec` files (default: each file's).
+    #[arg(long, requires = "specs")]
+    pub profile: Option<String>,
     /// Overwrite runs already in DIR whose records differ from the store's (default: refuse,
     /// and change nothing).
     #[arg(long)]
@@ -128,7 +135,7 @@ fn print_report(verb: &str, r: &PackReport) {
         }
     }
     if r.filtered > 0 {
-        println!("filtered out by --only: {} done runs", r.filtered);
+        println!("filtered out by --spec or --only: {} done runs", r.filtered);
     }
     if !r.external_written.is_empty() || !r.external_unchanged.is_empty() {
         println!(
@@ -159,8 +166,21 @@ pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
     match cmd {
         StoreCmd::Pack(args) => {
             let src = Store::open(&args.store).map_err(store_error)?;
+            let spec_runs = if args.specs.is_empty() {
+                None
+            } else {
+                let mut exps = Vec::new();
+                for f in &args.specs {
+                    exps.push(
+                        crate::spec::resolve_file(f, args.profile.as_deref())
+                            .map_err(CliError::bad_input)?,
+                    );
+                }
+                Some(SpecRuns::of(&exps))
+            };
             let opts = PackOptions {
                 only: args.only.clone(),
+                spec_runs,
                 replace: args.replace,
                 external: args.external,
             };

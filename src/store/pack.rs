@@ -57,13 +57,13 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
 use super::atomic::{self, TMP_SUFFIX};
 use super::error::{StoreError, io};
 use super::external::{EXTERNAL_RECORDS_FILE, EXTERNAL_SOURCE_FILE, source_dir};
+use super::filter::{RunFilter, SpecRuns};
 use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::lock::RunLock;
 use super::manifest::{CodeVersion, Manifest, RunStatus, now_rfc3339};
@@ -114,7 +114,7 @@ pub struct PackEntry {
     pub from: String,
     /// The code that packed it.
     pub code: CodeVersion,
-    /// The `--only` filters, as given.
+    /// The `--spec` (as `spec=<file>@<profile>`) and `--only` filters, as given.
     pub only: Vec<String>,
     /// Runs added.
     pub added: usize,
@@ -131,105 +131,13 @@ pub struct PackEntry {
     pub external: Vec<String>,
 }
 
-/// `--only KEY=VALUE` of `wsrl grid run` and `wsrl store pack`: keep runs whose `env`, `arch`,
-/// `seed` (an index, or a range as in a spec: `3..10`, `3..=9`) or `cell` (hash prefix) is
-/// VALUE.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct RunFilter {
-    key: FilterKey,
-    value: String,
-    /// The seed indices a `seed=` filter keeps.
-    seeds: Vec<u32>,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum FilterKey {
-    Env,
-    Arch,
-    Seed,
-    Cell,
-}
-
-impl FromStr for RunFilter {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (k, v) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--only {s}: expected KEY=VALUE"))?;
-        let key = match k.trim().to_ascii_lowercase().as_str() {
-            "env" => FilterKey::Env,
-            "arch" => FilterKey::Arch,
-            "seed" => FilterKey::Seed,
-            "cell" => FilterKey::Cell,
-            _ => {
-                return Err(format!(
-                    "--only {s}: unknown key '{k}' (known: env, arch, seed, cell)"
-                ));
-            }
-        };
-        let value = v.trim().to_string();
-        let seeds = match key {
-            FilterKey::Seed if value.contains("..") => {
-                crate::spec::parse_range(&value).map_err(|e| format!("--only {s}: {e}"))?
-            }
-            FilterKey::Seed => value.parse::<u32>().into_iter().collect(),
-            _ => Vec::new(),
-        };
-        let known = match key {
-            FilterKey::Env => crate::env::Robot::from_id(&value).is_some(),
-            // A layout a spec declares is known only once that spec is read (after the
-            // command line): any name, matched when the runs are.
-            FilterKey::Arch => !value.is_empty(),
-            FilterKey::Seed => !seeds.is_empty() || value.contains(".."),
-            FilterKey::Cell => !value.is_empty() && value.bytes().all(|b| b.is_ascii_hexdigit()),
-        };
-        if !known {
-            return Err(format!("--only {s}: '{value}' is not a valid {k}"));
-        }
-        Ok(RunFilter { key, value, seeds })
-    }
-}
-
-impl std::fmt::Display for RunFilter {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let k = match self.key {
-            FilterKey::Env => "env",
-            FilterKey::Arch => "arch",
-            FilterKey::Seed => "seed",
-            FilterKey::Cell => "cell",
-        };
-        write!(f, "{k}={}", self.value)
-    }
-}
-
-impl RunFilter {
-    /// Whether the run of `m` passes.
-    pub fn matches(&self, m: &Manifest) -> bool {
-        self.matches_run(m.cell.env, m.cell.arch, &m.cell_hash, m.seed_index)
-    }
-
-    /// Whether seed `seed_index` of the cell `hash` (robot `env`, actor `arch`) passes.
-    pub fn matches_run(
-        &self,
-        env: crate::env::Robot,
-        arch: crate::arch::Arch,
-        hash: &crate::spec::CellHash,
-        seed_index: u32,
-    ) -> bool {
-        match self.key {
-            FilterKey::Env => crate::env::Robot::from_id(&self.value) == Some(env),
-            FilterKey::Arch => crate::arch::Arch::from_id(&self.value) == Some(arch),
-            FilterKey::Seed => self.seeds.contains(&seed_index),
-            FilterKey::Cell => hash.to_hex().starts_with(&self.value.to_ascii_lowercase()),
-        }
-    }
-}
-
 /// How to pack.
 #[derive(Clone, Debug, Default)]
 pub struct PackOptions {
     /// Keep only runs every filter accepts (none: every done run).
     pub only: Vec<RunFilter>,
+    /// Keep only the runs these experiments plan (none: runs of any experiment).
+    pub spec_runs: Option<SpecRuns>,
     /// Overwrite runs (and external sources) already in the folder whose records differ,
     /// instead of refusing.
     pub replace: bool,
@@ -265,7 +173,7 @@ pub struct PackReport {
     pub unchanged: Vec<String>,
     /// Runs of the source not packed (not done, or unreadable).
     pub left_out: Vec<LeftOut>,
-    /// Done runs the `--only` filters kept out.
+    /// Done runs the `--spec` and `--only` filters kept out.
     pub filtered: usize,
     /// External sources added or replaced.
     pub external_written: Vec<String>,
@@ -486,10 +394,12 @@ fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, Str
     })
 }
 
-/// The done runs of `src` that pass `only`, the runs left out, and how many were filtered.
+/// The done runs of `src` that pass `only` (and are `spec_runs`, if given), the runs left
+/// out, and how many were filtered.
 pub(super) fn collect_runs(
     src: &Store,
     only: &[RunFilter],
+    spec_runs: Option<&SpecRuns>,
 ) -> Result<(Vec<SourceRun>, Vec<LeftOut>, usize), StoreError> {
     let mut runs = Vec::new();
     let mut left_out = Vec::new();
@@ -503,7 +413,7 @@ pub(super) fn collect_runs(
             });
             continue;
         };
-        if !only.iter().all(|f| f.matches(m)) {
+        if !only.iter().all(|f| f.matches(m)) || spec_runs.is_some_and(|r| !r.contains(m)) {
             if matches!(s.state, RunState::Done { .. }) {
                 filtered += 1;
             }
@@ -841,7 +751,7 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
     };
 
     // Read everything first: nothing is written before every run is checked.
-    let (runs, left_out, filtered) = collect_runs(src, &opts.only)?;
+    let (runs, left_out, filtered) = collect_runs(src, &opts.only, opts.spec_runs.as_ref())?;
     let (externals, external_left_out) = if opts.external {
         (collect_externals(src.root())?, Vec::new())
     } else {
@@ -1004,7 +914,12 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
                 packed: now_rfc3339(),
                 from: src.root().display().to_string(),
                 code: CodeVersion::current(),
-                only: opts.only.iter().map(ToString::to_string).collect(),
+                only: opts
+                    .spec_runs
+                    .iter()
+                    .flat_map(|r| r.labels().iter().cloned())
+                    .chain(opts.only.iter().map(ToString::to_string))
+                    .collect(),
                 added: report.added.len(),
                 replaced: report.replaced.len(),
                 extended: report.extended.len(),
@@ -1028,30 +943,6 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn filters_parse_as_grid_only_does_and_refuse_nonsense() {
-        for (given, shown) in [
-            ("env=Ant-v2", "env=Ant-v2"),
-            ("arch=baseline", "arch=baseline"),
-            ("seed=3", "seed=3"),
-            ("cell=0241d04fc855", "cell=0241d04fc855"),
-            ("ENV = Ant-v2", "env=Ant-v2"),
-        ] {
-            let f: RunFilter = given.parse().unwrap_or_else(|e| panic!("{given}: {e}"));
-            assert_eq!(f.to_string(), shown);
-        }
-        for bad in [
-            "env",
-            "robot=Ant-v2",
-            "env=Octopus-v2",
-            "seed=x",
-            "cell=xyz",
-            "cell=",
-        ] {
-            assert!(bad.parse::<RunFilter>().is_err(), "{bad}");
-        }
-    }
 
     #[test]
     fn nested_or_equal_folders_are_refused() {

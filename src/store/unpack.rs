@@ -29,7 +29,7 @@ pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
     }
     into.check_writable()?;
     check_apart(from.root(), into.root())?;
-    let (runs, left_out, filtered) = collect_runs(from, &[])?;
+    let (runs, left_out, filtered) = collect_runs(from, &[], None)?;
     let externals = collect_externals(from.root())?;
 
     let mut conflicts = Vec::new();
