@@ -319,7 +319,7 @@ fn under_ppo_the_report_asks_whether_sharing_helps_and_says_when_seeds_are_too_f
     assert_eq!(a.questions.len(), 2, "one per robot of the report");
     let walker = q(Robot::WALKER2D);
     assert_eq!(walker.algorithm, "ppo");
-    assert_eq!(walker.ours.status, analysis::ClaimStatus::NotTestable);
+    assert_eq!(walker.ours.status, analysis::ClaimStatus::TooFewSeeds);
     assert!(
         walker
             .ours

@@ -5,7 +5,7 @@
 //! about the paper's budget evaluated on a shorter window is "not testable at this budget" when
 //! the original runs themselves do not show it at that window: the effect had not developed
 //! by then in the study either, so no run of that length can confirm or refute it. One whose
-//! seeds are too few for any difference to reach p < 0.05 is not testable either.
+//! seeds are too few for any difference to reach p < 0.05 is "not testable with these seeds".
 //!
 //! The paper's claims are about DDPG. Under another algorithm the report asks the paper's
 //! open question instead ([`QUESTIONS`], [`questions`]): on each robot, does weight sharing
@@ -205,18 +205,28 @@ pub enum ClaimStatus {
     Holds,
     /// The data does not.
     DoesNotHold,
-    /// It cannot be decided here (see the detail).
+    /// It cannot be decided at this budget: the paper states it at a longer one, and the
+    /// original runs do not show it at this one either.
     NotTestable,
+    /// It cannot be decided with these seeds: too few (or a cell missing) for any difference
+    /// to reach p < 0.05 (see the detail).
+    TooFewSeeds,
 }
 
 impl ClaimStatus {
-    /// `holds`, `does not hold`, `not testable at this budget`.
+    /// `holds`, `does not hold`, `not testable at this budget`, `not testable with these seeds`.
     pub fn label(self) -> &'static str {
         match self {
             ClaimStatus::Holds => "holds",
             ClaimStatus::DoesNotHold => "does not hold",
             ClaimStatus::NotTestable => "not testable at this budget",
+            ClaimStatus::TooFewSeeds => "not testable with these seeds",
         }
+    }
+
+    /// Whether the data decided it (holds or does not).
+    pub fn is_decided(self) -> bool {
+        matches!(self, ClaimStatus::Holds | ClaimStatus::DoesNotHold)
     }
 }
 
@@ -313,10 +323,10 @@ fn compare(label: String, x: &[f64], y: &[f64]) -> ClaimPart {
     }
 }
 
-fn not_testable(source: Source, detail: String) -> ClaimSide {
+fn too_few_seeds(source: Source, detail: String) -> ClaimSide {
     ClaimSide {
         source,
-        status: ClaimStatus::NotTestable,
+        status: ClaimStatus::TooFewSeeds,
         detail,
         parts: Vec::new(),
     }
@@ -346,7 +356,7 @@ fn evaluate_side(
     algorithm: &str,
 ) -> ClaimSide {
     let Some(reference) = cell_of(data, def.env, def.reference, algorithm) else {
-        return not_testable(
+        return too_few_seeds(
             source,
             format!(
                 "the report has no {} {} cell",
@@ -364,7 +374,7 @@ fn evaluate_side(
             .filter_map(|s| evals.get(&(source, s.run.clone())).map(|v| v.as_slice()))
             .collect();
         if runs.len() < 2 {
-            return not_testable(source, format!("{} complete seeds; needs 2", runs.len()));
+            return too_few_seeds(source, format!("{} complete seeds; needs 2", runs.len()));
         }
         let max_of = |rs: &[&[(u32, f64, f64)]]| {
             smoothed_mean_curve(rs, reference.epochs)
@@ -426,14 +436,14 @@ fn evaluate_side(
     let mut parts = Vec::new();
     for &arch in def.archs {
         let Some(c) = sibling(data, reference, arch) else {
-            return not_testable(
+            return too_few_seeds(
                 source,
                 format!("the report has no {} {} cell", def.env.id(), arch.id()),
             );
         };
         let x = values(stats_by_cell, source, c);
         if x.len() < 2 || y.len() < 2 {
-            return not_testable(
+            return too_few_seeds(
                 source,
                 format!(
                     "{} has {} complete seeds and {} has {}; needs 2 each",
@@ -496,7 +506,7 @@ fn evaluate_side(
         let seeds = parts.first().map_or((0, 0), |p| (p.n_x, p.n_y));
         return ClaimSide {
             source,
-            status: ClaimStatus::NotTestable,
+            status: ClaimStatus::TooFewSeeds,
             detail: format!(
                 "with {} and {} seeds the smallest permutation p is {floor:.3} ({holm_floor:.3} \
                  after Holm over {}): no difference can reach p < 0.05, so these seeds cannot \
@@ -644,7 +654,7 @@ pub fn claims(
             );
             o.detail = format!("{}; {why}", o.detail);
             o.status = ClaimStatus::NotTestable;
-            if ours.status != ClaimStatus::NotTestable {
+            if ours.status.is_decided() {
                 ours.detail = format!(
                     "{} ({}, for what that says before the paper's budget); {why}",
                     ours.detail,
@@ -655,7 +665,7 @@ pub fn claims(
         }
         let agree = match (&original, &ours) {
             (Some(o), u)
-                if o.status != ClaimStatus::NotTestable && u.status != ClaimStatus::NotTestable =>
+                if o.status.is_decided() && u.status.is_decided() =>
             {
                 Some(o.status == u.status)
             }

@@ -21,7 +21,7 @@ fn status_class(s: ClaimStatus) -> &'static str {
     match s {
         ClaimStatus::Holds => "r-consistent",
         ClaimStatus::DoesNotHold => "r-differs",
-        ClaimStatus::NotTestable => "r-untestable",
+        ClaimStatus::NotTestable | ClaimStatus::TooFewSeeds => "r-untestable",
     }
 }
 
