@@ -21,7 +21,8 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import PPO, SAC
+from stable_baselines3 import DDPG, PPO, SAC
+from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -106,12 +107,28 @@ def from_cells(path, env_id, act_dim):
                     "norm_reward": c["normalize_rewards"], "gamma": c["gamma"],
                     "clip_obs": c["normalize_clip"], "clip_reward": c["normalize_clip"]}
         return "ppo", hp, norm, c["steps_per_epoch"], c["eval_episodes"]
-    sys.exit(f"{path}: the {OURS[env_id]} cell is neither SAC's nor PPO's")
+    if "ddpg" in spec:
+        # Only for timing (scripts/sb3_throughput.py): SB3's DDPG has no parameter-space
+        # noise, layer norm, observation normalisation or critic L2, so it stands in with
+        # Gaussian action noise of the same initial scale and the same networks, batch and
+        # schedule (`train_steps` updates every `rollout_steps` env steps). It does less work
+        # per step than ours, so the ratio it gives is an underestimate.
+        c = spec["ddpg"]
+        hp = {"learning_rate": c["critic_lr"], "buffer_size": c["memory_limit"],
+              "learning_starts": c["rollout_steps"], "batch_size": c["batch_size"],
+              "tau": c["tau"], "gamma": c["gamma"],
+              "train_freq": (c["rollout_steps"], "step"), "gradient_steps": c["train_steps"],
+              "action_noise_std": c["param_noise"]["initial_sigma"],
+              "policy_kwargs": {"net_arch": {"pi": width(c["actor_width"]),
+                                             "qf": width(c["critic_width"])}}}
+        steps_per_epoch = c["cycles_per_epoch"] * c["rollout_steps"]
+        return "ddpg", hp, {}, steps_per_epoch, c["eval_episodes"]
+    sys.exit(f"{path}: the {OURS[env_id]} cell is not SAC's, PPO's or DDPG's")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--algorithm", choices=["sac", "ppo"])
+    ap.add_argument("--algorithm", choices=["sac", "ppo", "ddpg"])
     ap.add_argument("--cells", help="`wsrl spec show --json` output: the hyperparameters")
     ap.add_argument("--env", required=True, help="a gymnasium id, e.g. HalfCheetah-v4")
     ap.add_argument("--seed", type=int, required=True)
@@ -144,7 +161,12 @@ def main():
         env = VecNormalize(env, **norm)
     eval_env = gym.make(args.env)
     eval_env.reset(seed=args.seed + 10_000)
-    cls = {"sac": SAC, "ppo": PPO}[args.algorithm]
+    cls = {"sac": SAC, "ppo": PPO, "ddpg": DDPG}[args.algorithm]
+    if "action_noise_std" in hp:
+        n = env.action_space.shape[0]
+        hp["action_noise"] = NormalActionNoise(np.zeros(n), hp.pop("action_noise_std") * np.ones(n))
+    if "train_freq" in hp and isinstance(hp["train_freq"], list):
+        hp["train_freq"] = tuple(hp["train_freq"])
     model = cls("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0,
                 policy_kwargs=policy_kwargs, **hp)
     rows = []
