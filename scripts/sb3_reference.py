@@ -65,6 +65,16 @@ OURS = {"HalfCheetah-v4": "HalfCheetah-v2", "Walker2d-v4": "Walker2d-v2", "Ant-v
         "Humanoid-v4": "Humanoid-v2"}
 
 
+# What a v4 robot needs to be our v2 one: Ant-v4 leaves the 84 contact forces out of its
+# observation (27 entries, not v2's 111) unless asked (scripts/parity.py makes it the same way).
+V2_KWARGS = {"Ant-v4": {"use_contact_forces": True}}
+
+
+def make(env_id):
+    """The gymnasium robot `env_id` with v2's observation."""
+    return gym.make(env_id, **V2_KWARGS.get(env_id, {}))
+
+
 def from_cells(path, env_id, act_dim):
     """(algorithm, SB3 constructor arguments, VecNormalize arguments, eval every, eval
     episodes) of the baseline cell of our robot `env_id` in a `wsrl spec show --json`
@@ -145,7 +155,7 @@ def main():
     torch.set_num_threads(args.threads)
     hp = json.loads(args.hyperparameters)
     if args.cells:
-        act_dim = gym.make(args.env).action_space.shape[0]
+        act_dim = make(args.env).action_space.shape[0]
         args.algorithm, hp, norm_kwargs, args.eval_every, args.eval_episodes = from_cells(
             args.cells, args.env, act_dim)
         args.normalize = json.dumps(norm_kwargs)
@@ -155,11 +165,11 @@ def main():
     if "activation_fn" in policy_kwargs:
         policy_kwargs["activation_fn"] = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[
             policy_kwargs["activation_fn"]]
-    env = DummyVecEnv([lambda: gym.make(args.env)])
+    env = DummyVecEnv([lambda: make(args.env)])
     norm = json.loads(args.normalize)
     if norm:
         env = VecNormalize(env, **norm)
-    eval_env = gym.make(args.env)
+    eval_env = make(args.env)
     eval_env.reset(seed=args.seed + 10_000)
     cls = {"sac": SAC, "ppo": PPO, "ddpg": DDPG}[args.algorithm]
     if "action_noise_std" in hp:
