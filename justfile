@@ -69,9 +69,10 @@ reproduce PROFILE="paper": build
 verdict: build
     {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --store results/verdict-100 --compare original --out reports/verdict-100
 
-# The paper's open question (issue 20): figure 3 under PPO and SAC at the quick profile (100 epochs, 3 seeds), reports of the published results/beyond-100/ into reports/beyond-ppo/ and reports/beyond-sac/; the claims table answers "does weight sharing help?" per robot.
+# The paper's open question (issue 20): figure 3 under PPO and SAC at the quick profile (100 epochs, 3 seeds) and PPO's at the verdict profile (10 seeds), reports of the published results/beyond-100/ into reports/beyond-ppo/, beyond-ppo-10/ and beyond-sac/; the claims table answers "does weight sharing help?" per robot.
 beyond: build
     {{bin}} report experiments/beyond/figure3-ppo.toml --profile quick --store results/beyond-100 --out reports/beyond-ppo
+    {{bin}} report experiments/beyond/figure3-ppo.toml --profile verdict --store results/beyond-100 --out reports/beyond-ppo-10
     {{bin}} report experiments/beyond/figure3-sac.toml --profile quick --store results/beyond-100 --out reports/beyond-sac
 
 # One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`, or `just beyond-run ppo seed=3..10 verdict` for the 10-seed profile's other seeds): run it into runs/, then add its done runs to results/beyond-100/.
