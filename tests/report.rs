@@ -356,6 +356,98 @@ fn under_ppo_the_report_asks_whether_sharing_helps_and_says_when_seeds_are_too_f
 }
 
 #[test]
+fn two_algorithms_in_one_report_are_told_apart_in_figures_and_tables() {
+    // PPO's and SAC's baseline on Walker2d, PPO's alone on HalfCheetah: every cell is named
+    // by its algorithm, and SAC's line is dotted on every panel.
+    let dir = tempfile::tempdir().unwrap();
+    let spec = |algo: &str, envs: &str| {
+        format!(
+            "name = \"{algo}\"\nalgorithm = \"{algo}\"\nenvs = {envs}\narchs = [\"baseline\"]\nepochs = 20\nseeds = \"0..2\"\n"
+        )
+    };
+    let exps = vec![
+        resolve_str(
+            &spec("ppo", r#"["Walker2d-v2", "HalfCheetah-v2"]"#),
+            Path::new("ppo.toml"),
+            None,
+        )
+        .unwrap(),
+        resolve_str(
+            &spec("sac", r#"["Walker2d-v2"]"#),
+            Path::new("sac.toml"),
+            None,
+        )
+        .unwrap(),
+    ];
+    let store = Store::open(dir.path().join("runs")).unwrap();
+    for exp in &exps {
+        for cell in &exp.cells {
+            for &seed in &cell.seeds {
+                let h = store
+                    .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+                    .expect("begin");
+                h.finish(&curve(cell.epochs, 500.0, seed, None))
+                    .expect("finish");
+            }
+        }
+    }
+    let a = analyse(&exps, &store, false);
+    let mut names: Vec<String> = a.data.cells.iter().map(|c| c.display_name()).collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["Baseline (PPO)", "Baseline (PPO)", "Baseline (SAC)"]
+    );
+
+    let r = report::render(&a, &infos(&exps), store.root(), "2026-01-01T00:00:00.000Z").unwrap();
+    let v: serde_json::Value = serde_json::from_str(&r.json).unwrap();
+    let fig3 = v["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["id"] == "figure-3")
+        .unwrap();
+    let legend: Vec<(String, String)> = fig3["legend"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            (
+                l["label"].as_str().unwrap().to_string(),
+                l["dash"].as_str().unwrap_or("").to_string(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        legend,
+        [
+            ("Baseline (PPO)".to_string(), String::new()),
+            ("Baseline (SAC)".to_string(), "2 3".to_string())
+        ]
+    );
+    let walker: Vec<&str> = fig3["panels"][0]["series"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(walker.len(), 2);
+    assert!(walker.contains(&"Baseline (PPO)") && walker.contains(&"Baseline (SAC)"));
+    // The final-performance table names each row's algorithm.
+    let fin = section(&r.html, "final");
+    assert_eq!(
+        fin.matches("<span class=\"muted\">PPO</span>").count(),
+        2,
+        "{fin}"
+    );
+    assert_eq!(
+        fin.matches("<span class=\"muted\">SAC</span>").count(),
+        1,
+        "{fin}"
+    );
+}
+
+#[test]
 fn curves_are_the_notebooks_mean_and_percentiles_then_smoothed() {
     let dir = tempfile::tempdir().unwrap();
     let exp = resolve_str(FAKE_SPEC, Path::new("fake.toml"), None).unwrap();

@@ -664,9 +664,7 @@ pub fn claims(
             }
         }
         let agree = match (&original, &ours) {
-            (Some(o), u)
-                if o.status.is_decided() && u.status.is_decided() =>
-            {
+            (Some(o), u) if o.status.is_decided() && u.status.is_decided() => {
                 Some(o.status == u.status)
             }
             _ => None,

@@ -72,9 +72,28 @@ pub struct ReportCell {
     pub experiments: Vec<String>,
     /// How its original pool is chosen (empty without `--compare original`).
     pub original_pool: String,
+    /// What tells it apart from the report's other cells of its robot and architecture
+    /// (`SAC`, `physics mujoco150`); empty when there is none.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub variant: String,
+    /// Its place among those cells (0 for the first, or the only one): its line style.
+    #[serde(skip)]
+    pub variant_rank: usize,
     /// The resolved cell.
     #[serde(skip)]
     pub spec: CellSpec,
+}
+
+impl ReportCell {
+    /// The architecture's paper name, with the variant when there is one
+    /// (`Baseline (SAC)`).
+    pub fn display_name(&self) -> String {
+        if self.variant.is_empty() {
+            self.arch.paper_name().to_string()
+        } else {
+            format!("{} ({})", self.arch.paper_name(), self.variant)
+        }
+    }
 }
 
 /// Where a run stands, for the audit.
@@ -284,12 +303,29 @@ fn cells_of(experiments: &[Experiment], compare: bool) -> Vec<ReportCell> {
                 } else {
                     String::new()
                 },
+                variant: String::new(),
+                variant_rank: 0,
                 spec: c.spec.clone(),
             });
         }
     }
     // The paper's order: robots as Robot::ALL, architectures as Arch::ALL.
     cells.sort_by_key(|c| (c.env, c.arch, c.epochs, c.cell.clone()));
+    let keys: Vec<super::variant::VariantKey> = cells
+        .iter()
+        .map(|c| super::variant::VariantKey {
+            env: c.env,
+            arch: c.arch,
+            algorithm: c.algorithm,
+            physics: c.physics.clone(),
+            epochs: c.epochs,
+            cell: c.cell.clone(),
+        })
+        .collect();
+    for (c, (variant, rank)) in cells.iter_mut().zip(super::variant::label_variants(&keys)) {
+        c.variant = variant;
+        c.variant_rank = rank;
+    }
     cells
 }
 

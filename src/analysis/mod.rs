@@ -15,6 +15,7 @@ pub mod load;
 pub mod original;
 pub mod stats;
 pub mod trace;
+mod variant;
 pub mod verdict;
 
 pub use audit::{SeedAudit, Verdict};

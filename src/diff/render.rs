@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use super::compare::{CellDiff, Diff, SeedDiff, SeedStatus, SideSummary, Verdict};
 use super::input::Side;
-use crate::report::figure::{ChartSpec, Series, line_chart};
+use crate::report::figure::{ChartSpec, Dash, Series, line_chart};
 
 fn num(x: f64, prec: usize) -> String {
     if x.is_finite() {
@@ -228,7 +228,7 @@ pub fn cell_chart(c: &CellDiff, a: &Side, b: &Side) -> Result<String, String> {
                 x,
                 y: r.eval_return.clone(),
                 band: None,
-                dashed,
+                dash: if dashed { Dash::Dashed } else { Dash::Solid },
                 width: if dashed { 2 } else { 1 },
                 end_label: None,
             });
@@ -255,7 +255,7 @@ pub fn cell_chart(c: &CellDiff, a: &Side, b: &Side) -> Result<String, String> {
             x: vec![x, x],
             y: vec![lo, hi],
             band: None,
-            dashed: true,
+            dash: Dash::Dashed,
             width: 1,
             end_label: None,
         });

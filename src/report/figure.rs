@@ -16,12 +16,43 @@ pub struct Series {
     pub y: Vec<f64>,
     /// Optional band: (lower, upper), same length as `x`.
     pub band: Option<(Vec<f64>, Vec<f64>)>,
-    /// Dashed line (the original runs alongside ours).
-    pub dashed: bool,
+    /// The line's pattern (dashed: the original runs alongside ours).
+    pub dash: Dash,
     /// Line width in pixels.
     pub width: u32,
     /// A label drawn with a cross at the line's last point (Figure 5 marks failing seeds).
     pub end_label: Option<String>,
+}
+
+/// A line's pattern.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dash {
+    /// Our runs.
+    Solid,
+    /// The original runs.
+    Dashed,
+    /// Our second cell of one robot and architecture (another algorithm, physics, budget).
+    Dotted,
+    /// Our third and later.
+    Long,
+}
+
+impl Dash {
+    /// Dash and gap in pixels, or None for a solid line.
+    pub fn pattern(self) -> Option<(u32, u32)> {
+        match self {
+            Dash::Solid => None,
+            Dash::Dashed => Some((6, 4)),
+            Dash::Dotted => Some((2, 3)),
+            Dash::Long => Some((14, 4)),
+        }
+    }
+
+    /// The SVG `stroke-dasharray` of the legend's sample ("" for solid).
+    pub fn svg_dasharray(self) -> String {
+        self.pattern()
+            .map_or(String::new(), |(d, g)| format!("{d} {g}"))
+    }
 }
 
 /// A chart's frame.
@@ -107,7 +138,7 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
                         .filter(|(x, y)| x.is_finite() && y.is_finite())
                         .map(|(&x, &y)| (x, y)),
                 );
-                let alpha = if s.dashed { 0.10 } else { 0.18 };
+                let alpha = if s.dash == Dash::Dashed { 0.10 } else { 0.18 };
                 chart
                     .draw_series(std::iter::once(Polygon::new(poly, c.mix(alpha).filled())))
                     .map_err(|e| e.to_string())?;
@@ -119,8 +150,8 @@ pub fn line_chart(spec: &ChartSpec, series: &[Series]) -> Result<String, String>
                     .map(|(&x, &y)| (x, y))
                     .collect();
             let style = c.stroke_width(s.width);
-            let drawn = if s.dashed {
-                chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))
+            let drawn = if let Some((dash, gap)) = s.dash.pattern() {
+                chart.draw_series(DashedLineSeries::new(pts.clone(), dash, gap, style))
             } else {
                 chart.draw_series(LineSeries::new(pts.clone(), style))
             }
@@ -203,7 +234,7 @@ mod tests {
             x: vec![1000.0, 2000.0, 3000.0],
             y: vec![1.0, 2.0, f64::NAN],
             band: Some((vec![0.5, 1.5, 2.0], vec![1.5, 2.5, 3.0])),
-            dashed: false,
+            dash: Dash::Solid,
             width: 2,
             end_label: Some("seed 1".into()),
         };

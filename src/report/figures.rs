@@ -5,8 +5,8 @@
 
 use serde::Serialize;
 
-use super::figure::{ChartSpec, Series, line_chart};
-use super::style::{arch_color, dashed};
+use super::figure::{ChartSpec, Dash, Series, line_chart};
+use super::style::{arch_color, dash};
 use crate::analysis::stats::rolling_mean;
 use crate::analysis::{Analysis, ReportCell, Source, Verdict};
 use crate::arch::Arch;
@@ -69,11 +69,17 @@ impl Panel {
 pub struct LegendEntry {
     /// The architecture.
     pub arch: Arch,
-    /// Its paper name.
+    /// Its paper name (with the cell's variant when the report has several of it).
     pub label: String,
     /// `#rrggbb`.
     pub color: String,
+    /// The line's SVG `stroke-dasharray`; empty (and left out of report.json) for solid.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub dash: String,
 }
+
+/// What a legend entry draws: the architecture, its label, and the line's pattern.
+type Drawn = (Arch, usize, String, Dash);
 
 /// A figure.
 #[derive(Clone, Debug, Serialize)]
@@ -100,25 +106,38 @@ fn sources(a: &Analysis) -> Vec<Source> {
     }
 }
 
-fn label(arch: Arch, source: Source, compare: bool) -> String {
+fn label(c: &ReportCell, source: Source, compare: bool) -> String {
     if compare {
-        format!("{} ({})", arch.paper_name(), source.label())
+        format!("{} ({})", c.display_name(), source.label())
     } else {
-        arch.paper_name().to_string()
+        c.display_name()
     }
 }
 
-fn legend(archs: impl IntoIterator<Item = Arch>) -> Vec<LegendEntry> {
-    let mut v: Vec<Arch> = archs.into_iter().collect();
-    v.sort();
-    v.dedup();
+/// One entry per architecture, or per cell where the report has several of one architecture
+/// (their lines dotted or long-dashed, as drawn).
+fn legend(drawn: impl IntoIterator<Item = Drawn>) -> Vec<LegendEntry> {
+    let mut v: Vec<Drawn> = drawn.into_iter().collect();
+    v.sort_by(|a, b| (a.0, a.1, &a.2).cmp(&(b.0, b.1, &b.2)));
+    v.dedup_by(|a, b| (a.0, &a.2) == (b.0, &b.2));
     v.into_iter()
-        .map(|a| LegendEntry {
+        .map(|(a, _, label, d)| LegendEntry {
             arch: a,
-            label: a.paper_name().to_string(),
+            label,
             color: super::style::hex(arch_color(a)),
+            dash: d.svg_dasharray(),
         })
         .collect()
+}
+
+/// The legend entry of our line of cell `c`.
+fn drawn(c: &ReportCell) -> Drawn {
+    (
+        c.arch,
+        c.variant_rank,
+        c.display_name(),
+        dash(Source::Ours, c.variant_rank),
+    )
 }
 
 fn chart(title: &str, size: (u32, u32), series: &[Series]) -> Result<String, String> {
@@ -148,10 +167,10 @@ fn finish(mut p: Panel, series: Vec<Series>, size: (u32, u32), absent: String) -
 }
 
 fn no_runs_note(a: &Analysis, cells: &[&ReportCell], source: Source) -> Option<String> {
-    let missing: Vec<&str> = cells
+    let missing: Vec<String> = cells
         .iter()
         .filter(|c| a.curve(source, &c.cell).is_none())
-        .map(|c| c.arch.paper_name())
+        .map(|c| c.display_name())
         .collect();
     if missing.is_empty() {
         return None;
@@ -169,8 +188,13 @@ fn seeds_note(a: &Analysis, cells: &[&ReportCell], source: Source) -> Option<Str
             let cv = a.curve(source, &c.cell)?;
             let n = cv.n.iter().max().copied().unwrap_or(0);
             let last = cv.step.last().copied().unwrap_or(0.0);
+            let variant = if c.variant.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", c.variant)
+            };
             Some(format!(
-                "{} {n} seeds to {}",
+                "{}{variant} {n} seeds to {}",
                 Arch::short_name(c.arch),
                 super::figure::format_steps(last)
             ))
@@ -199,13 +223,13 @@ enum Smoothing {
 }
 
 /// Each source's across-seed curve of every cell into `p` (and the lines to draw), with the
-/// panel's notes on seeds and on cells without runs; the architectures drawn go to `archs`.
+/// panel's notes on seeds and on cells without runs; what is drawn goes to `archs`.
 fn cell_curves(
     a: &Analysis,
     cells: &[&ReportCell],
     smoothing: Smoothing,
     p: &mut Panel,
-    archs: &mut Vec<Arch>,
+    archs: &mut Vec<Drawn>,
 ) -> Vec<Series> {
     let compare = a.data.compare_original;
     let mut series = Vec::new();
@@ -214,7 +238,7 @@ fn cell_curves(
             let Some(cv) = a.curve(source, &c.cell) else {
                 continue;
             };
-            archs.push(c.arch);
+            archs.push(drawn(c));
             let (y, band, width) = match smoothing {
                 Smoothing::Smoothed => (
                     cv.mean_smooth.clone(),
@@ -224,17 +248,17 @@ fn cell_curves(
                 Smoothing::Raw => (cv.mean.clone(), None, 1),
             };
             series.push(Series {
-                label: label(c.arch, source, compare),
+                label: label(c, source, compare),
                 color: arch_color(c.arch),
                 x: cv.step.clone(),
                 y,
                 band,
-                dashed: dashed(source),
+                dash: dash(source, c.variant_rank),
                 width,
                 end_label: None,
             });
             p.series.push(PanelSeries {
-                label: label(c.arch, source, compare),
+                label: label(c, source, compare),
                 source,
                 cell: c.cell.clone(),
                 arch: c.arch,
@@ -265,7 +289,7 @@ pub fn figure3(a: &Analysis) -> Figure {
             continue;
         }
         let series = cell_curves(a, &cells, Smoothing::Smoothed, &mut p, &mut archs);
-        let names: Vec<&str> = cells.iter().map(|c| c.arch.paper_name()).collect();
+        let names: Vec<String> = cells.iter().map(|c| c.display_name()).collect();
         let absent = format!(
             "No runs in the store for {} ({}).{}",
             env.id(),
@@ -409,7 +433,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                     x,
                     y: rolling_mean(&y, crate::analysis::curves::SMOOTHING_WINDOW),
                     band: None,
-                    dashed: false,
+                    dash: Dash::Solid,
                     width: if fail { 2 } else { 1 },
                     // The cross marks the end; the seeds are named in the panel's note (labels
                     // at the end would pile up where failing seeds meet, at -3000).
@@ -417,7 +441,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                 });
             }
             if !series.is_empty() {
-                archs.push(arch);
+                archs.push(drawn(cell));
             }
             if series.is_empty() {
                 // Nothing to count: the panel says why.
@@ -460,7 +484,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                     x: ev.iter().map(|e| e.1).collect(),
                     y: ev.iter().map(|e| e.2).collect(),
                     band: None,
-                    dashed: false,
+                    dash: Dash::Solid,
                     width: 1,
                     end_label: None,
                 });

@@ -28,8 +28,13 @@ fn figure_html(f: &Figure, compare: bool) -> String {
         for l in &f.legend {
             let _ = write!(
                 h,
-                "<span><svg width=\"26\" height=\"10\"><line x1=\"1\" y1=\"5\" x2=\"25\" y2=\"5\" stroke=\"{}\" stroke-width=\"3\"/></svg>{}</span>",
+                "<span><svg width=\"26\" height=\"10\"><line x1=\"1\" y1=\"5\" x2=\"25\" y2=\"5\" stroke=\"{}\" stroke-width=\"3\"{}/></svg>{}</span>",
                 l.color,
+                if l.dash.is_empty() {
+                    String::new()
+                } else {
+                    format!(" stroke-dasharray=\"{}\"", l.dash)
+                },
                 esc(&l.label)
             );
         }

@@ -1,6 +1,7 @@
 //! The report's look: one fixed colour per architecture (the same in every figure, legend and
 //! sparkline), the line styles of the two sources, and the page's CSS.
 
+use super::figure::Dash;
 use crate::analysis::Source;
 use crate::arch::Arch;
 
@@ -14,9 +15,15 @@ pub fn hex((r, g, b): (u8, u8, u8)) -> String {
     format!("#{r:02x}{g:02x}{b:02x}")
 }
 
-/// Ours solid, the original dashed.
-pub fn dashed(source: Source) -> bool {
-    source == Source::Original
+/// Ours solid (a second or later cell of one robot and architecture dotted, then long
+/// dashes), the original dashed.
+pub fn dash(source: Source, variant_rank: usize) -> Dash {
+    match (source, variant_rank) {
+        (Source::Original, _) => Dash::Dashed,
+        (Source::Ours, 0) => Dash::Solid,
+        (Source::Ours, 1) => Dash::Dotted,
+        (Source::Ours, _) => Dash::Long,
+    }
 }
 
 /// The page's stylesheet (inline; print-friendly).

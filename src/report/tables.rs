@@ -89,6 +89,19 @@ pub fn arch_cell(a: Arch) -> String {
     )
 }
 
+/// A cell's swatch and name, with its variant under it when the report has several cells of
+/// its robot and architecture (`SAC`, `physics mujoco150`).
+pub fn cell_name(a: &Analysis, cell: &str, arch: Arch) -> String {
+    match a.data.cell(cell) {
+        Some(c) if !c.variant.is_empty() => format!(
+            "{}<br><span class=\"muted\">{}</span>",
+            arch_cell(arch),
+            esc(&c.variant)
+        ),
+        _ => arch_cell(arch),
+    }
+}
+
 fn envs_of(a: &Analysis) -> Vec<Robot> {
     let mut v: Vec<Robot> = a.data.cells.iter().map(|c| c.env).collect();
     v.dedup();
@@ -186,7 +199,11 @@ pub fn final_table(a: &Analysis) -> String {
                 } else {
                     ""
                 };
-                let _ = write!(h, "<tr{cls}><td class=\"l\">{}</td>", arch_cell(c.arch));
+                let _ = write!(
+                    h,
+                    "<tr{cls}><td class=\"l\">{}</td>",
+                    cell_name(a, &c.cell, c.arch)
+                );
                 if compare {
                     let _ = write!(h, "<td class=\"l\">{}</td>", s.label());
                 }
@@ -248,7 +265,11 @@ pub fn baseline_table(a: &Analysis) -> String {
             } else {
                 ""
             };
-            let _ = write!(h, "<tr{cls}><td class=\"l\">{}</td>", arch_cell(c.x_arch));
+            let _ = write!(
+                h,
+                "<tr{cls}><td class=\"l\">{}</td>",
+                cell_name(a, &c.x_cell, c.x_arch)
+            );
             if compare {
                 let _ = write!(h, "<td class=\"l\">{}</td>", c.x_source.label());
             }
@@ -376,7 +397,7 @@ pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
              <td class=\"l v-{v}\">{v}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"reason\" title=\"{}\">{}</td></tr>",
             s.key.source.label(),
             s.key.env.short_name(),
-            arch_cell(s.key.arch),
+            cell_name(a, &s.key.cell, s.key.arch),
             s.key.seed,
             s.epochs,
             s.epochs_planned,
@@ -423,7 +444,7 @@ pub fn cells_table(a: &Analysis) -> String {
             c.hash.to_hex(),
             c.cell,
             c.env.id(),
-            arch_cell(c.arch),
+            cell_name(a, &c.cell, c.arch),
             c.epochs,
             c.train_steps,
             seed_list(&c.seeds),

@@ -4,7 +4,7 @@
 
 use std::fmt::Write;
 
-use super::tables::{arch_cell, esc, interval, num};
+use super::tables::{esc, interval, num};
 use crate::analysis::trace::{CellTrace, QUANTITIES};
 use crate::analysis::{Agreement, Analysis};
 
@@ -70,7 +70,7 @@ pub fn section(a: &Analysis) -> String {
             "<details{}><summary>{} {} <span class=\"muted\">{}</span></summary><div class=\"scroll\">{}</div></details>",
             if differs { " open" } else { "" },
             esc(t.env.id()),
-            arch_cell(t.arch),
+            super::tables::cell_name(a, &t.cell, t.arch),
             esc(&t.cell),
             table(t)
         );
