@@ -383,6 +383,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                 arch.paper_name(),
                 source.label()
             ));
+            // With several cells of the architecture on Ant (two algorithms), the first, named.
             let Some(cell) = a.data.cells.iter().find(|c| c.env == env && c.arch == arch) else {
                 p.absent = Some(format!(
                     "{} on Ant-v2 is not in these experiments (experiments/paper/figure5.toml has it).",
@@ -394,6 +395,11 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                 panels.push(p);
                 continue;
             };
+            p.title = format!(
+                "Ant-v2: {} ({}), every seed",
+                cell.display_name(),
+                source.label()
+            );
             let mut series = Vec::new();
             let mut marked = Vec::new();
             let mut best: Option<(f64, &str, u32)> = None;
@@ -463,7 +469,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
             if let Some((fin, run, seed)) = best
                 && let Some(ev) = evals.get(&(source, run.to_string()))
             {
-                let label = format!("{} seed {seed}", arch.paper_name());
+                let label = format!("{} seed {seed}", cell.display_name());
                 best_p.series.push(PanelSeries {
                     label: label.clone(),
                     source,
@@ -476,7 +482,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                 });
                 best_p.notes.push(format!(
                     "{}: seed {seed} (final return {fin:.0})",
-                    arch.paper_name()
+                    cell.display_name()
                 ));
                 best_series.push(Series {
                     label,
