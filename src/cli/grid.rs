@@ -158,12 +158,7 @@ pub struct RunOneArgs {
 pub const EXIT_INTERRUPTED: i32 = 75;
 
 fn load(target: &Target) -> Result<(Vec<Experiment>, Store, Plan), super::CliError> {
-    let mut exps = Vec::new();
-    for f in &target.files {
-        exps.push(
-            spec::resolve_file(f, target.profile.as_deref()).map_err(super::CliError::bad_input)?,
-        );
-    }
+    let exps = super::resolve_files(&target.files, target.profile.as_deref())?;
     let store = Store::open_default(target.store.as_deref()).map_err(super::CliError::bad_input)?;
     let plan = grid::plan(&exps, &target.only, &store);
     Ok((exps, store, plan))

@@ -83,6 +83,18 @@ impl CliError {
     }
 }
 
+/// The experiment files resolved at `profile` (each file's default when None); the first that
+/// does not resolve is bad input, named with its file and field.
+fn resolve_files(
+    files: &[std::path::PathBuf],
+    profile: Option<&str>,
+) -> Result<Vec<crate::spec::Experiment>, CliError> {
+    files
+        .iter()
+        .map(|f| crate::spec::resolve_file(f, profile).map_err(CliError::bad_input))
+        .collect()
+}
+
 fn report(result: Result<i32, CliError>) -> i32 {
     match result {
         Ok(code) => code,

@@ -57,10 +57,7 @@ pub fn analyse_inputs(inputs: &Inputs) -> Result<Analysis, CliError> {
 }
 
 fn analyse_with(inputs: &Inputs) -> Result<(Analysis, Vec<spec::Experiment>, Store), CliError> {
-    let mut exps = Vec::new();
-    for f in &inputs.files {
-        exps.push(spec::resolve_file(f, inputs.profile.as_deref()).map_err(CliError::bad_input)?);
-    }
+    let exps = super::resolve_files(&inputs.files, inputs.profile.as_deref())?;
     let store = Store::open_default(inputs.store.as_deref()).map_err(CliError::bad_input)?;
     let data = analysis::load::load(&exps, &store, inputs.compare == Some(CompareWith::Original))
         .map_err(CliError::other)?;

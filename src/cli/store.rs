@@ -169,13 +169,7 @@ pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
             let spec_runs = if args.specs.is_empty() {
                 None
             } else {
-                let mut exps = Vec::new();
-                for f in &args.specs {
-                    exps.push(
-                        crate::spec::resolve_file(f, args.profile.as_deref())
-                            .map_err(CliError::bad_input)?,
-                    );
-                }
+                let exps = super::resolve_files(&args.specs, args.profile.as_deref())?;
                 Some(SpecRuns::of(&exps))
             };
             let opts = PackOptions {
