@@ -1,9 +1,11 @@
 //! Cost estimates for a plan, so nobody starts a 50-hour grid by accident.
 //!
-//! Throughput per (robot, architecture) comes from the store's own finished and partial runs
-//! on this machine (steps over wall seconds, evaluation included); where the store has none,
-//! from an epoch timed on this machine (`calibrate.rs`); failing that, from a table measured
-//! on this project's reference machine (2-core Xeon, see `docs/performance.md`).
+//! Throughput per (robot, architecture, algorithm) comes from the store's own finished and
+//! partial runs on this machine (steps over wall seconds, evaluation included); where the store
+//! has none, from an epoch timed on this machine (`calibrate.rs`); failing that, from the
+//! store's runs of other actors on the same robot with the same algorithm (actors change the
+//! cost by tens of percent, algorithms by up to 20x); failing that, from a table measured on
+//! this project's reference machine (2-core Xeon, see `docs/performance.md`), DDPG's.
 
 use std::collections::BTreeMap;
 
@@ -28,6 +30,8 @@ pub enum RateSource {
     Measured,
     /// From an epoch timed on this machine.
     Calibrated,
+    /// From this store's runs of other actors on the same robot with the same algorithm.
+    OtherActors,
     /// From the built-in reference table (DDPG's).
     Reference,
     /// DDPG's reference rate standing in for another algorithm's: a guess.
@@ -64,9 +68,17 @@ impl Throughput {
         if let Some(r) = self.calibrated.get(&key) {
             return (*r, RateSource::Calibrated);
         }
+        let (robot, arch, algorithm) = key;
+        let (steps, wall) = self
+            .measured
+            .iter()
+            .filter(|((r, a, alg), _)| *r == robot && *a != arch && *alg == algorithm)
+            .fold((0.0, 0.0), |(s, w), (_, (s1, w1))| (s + s1, w + w1));
+        if wall > 0.0 {
+            return (steps / wall, RateSource::OtherActors);
+        }
         // Reference rates of DDPG at 25 train steps per cycle, baseline actor, evaluation
         // included; training dominates, so scaled by the gradient steps per env step.
-        let (robot, _, algorithm) = key;
         let rate = robot.def().reference_rate * 25.0 / train_steps.max(1) as f64;
         let src = if algorithm == "ddpg" {
             RateSource::Reference
@@ -90,6 +102,8 @@ pub struct Estimate {
     pub uses_reference: bool,
     /// True if any rate came from an epoch timed on this machine rather than this store.
     pub uses_calibrated: bool,
+    /// True if any rate came from the store's runs of other actors (same robot, algorithm).
+    pub uses_other_actors: bool,
     /// True if any SAC or PPO rate is DDPG's reference rate standing in.
     pub uses_guess: bool,
 }
@@ -100,10 +114,12 @@ pub fn estimate(tp: &Throughput, runs: &[(RateKey, usize, u64)], jobs: usize) ->
     let mut longest = 0.0f64;
     let mut steps = 0;
     let (mut uses_reference, mut uses_calibrated, mut uses_guess) = (false, false, false);
+    let mut uses_other_actors = false;
     for &(key, train_steps, remaining) in runs {
         let (rate, src) = tp.rate(key, train_steps);
         uses_reference |= src == RateSource::Reference;
         uses_calibrated |= src == RateSource::Calibrated;
+        uses_other_actors |= src == RateSource::OtherActors;
         uses_guess |= src == RateSource::Guess;
         let s = remaining as f64 / rate;
         cpu_s += s;
@@ -117,6 +133,7 @@ pub fn estimate(tp: &Throughput, runs: &[(RateKey, usize, u64)], jobs: usize) ->
         wall_hours: (cpu_s / jobs).max(longest) / 3600.0,
         uses_reference,
         uses_calibrated,
+        uses_other_actors,
         uses_guess,
     }
 }
@@ -179,5 +196,28 @@ mod tests {
             tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25).1,
             RateSource::Measured
         );
+    }
+
+    #[test]
+    fn an_actor_without_runs_takes_the_rate_of_other_actors_of_its_robot_and_algorithm() {
+        let mut tp = Throughput::default();
+        let sac = |arch| (Robot::HALF_CHEETAH, arch, "sac");
+        tp.observe(sac(Arch::BASELINE), 100_000, 2_000.0);
+        tp.observe(sac(Arch::COMMANDER2_CONTROLLER1), 100_000, 1_000.0);
+        // Another algorithm's or robot's runs say nothing of SAC's cost on HalfCheetah.
+        tp.observe((Robot::HALF_CHEETAH, Arch::BASELINE, "ddpg"), 100_000, 10.0);
+        tp.observe((Robot::ANT, Arch::BASELINE, "sac"), 100_000, 10.0);
+        let (rate, src) = tp.rate(sac(Arch::COMMANDER2_CONTROLLER2), 50);
+        assert_eq!(src, RateSource::OtherActors);
+        assert!((rate - 200_000.0 / 3_000.0).abs() < 1e-9, "{rate}");
+        // A rate timed here for the actor itself is closer than other actors' runs.
+        tp.calibrated(sac(Arch::COMMANDER2_CONTROLLER2), 40.0);
+        assert_eq!(
+            tp.rate(sac(Arch::COMMANDER2_CONTROLLER2), 50),
+            (40.0, RateSource::Calibrated)
+        );
+        let e = estimate(&tp, &[(sac(Arch::COMMANDER1_CONTROLLER2), 50, 100_000)], 1);
+        assert!(e.uses_other_actors && !e.uses_guess && !e.uses_reference);
+        assert!((e.cpu_hours - 3_000.0 / 2.0 / 3600.0).abs() < 1e-9);
     }
 }
