@@ -21,22 +21,25 @@
 //! max_seeds = 3
 //! ```
 //!
-//! Raw structs close to the TOML live in `raw`, validation and layering in [`resolve`], the
-//! identity (canonical JSON + BLAKE3) in [`hash`], the one error type in [`error`].
+//! Raw structs close to the TOML live in `raw`, validation and layering in [`resolve`] (its
+//! errors located by `keypath`), the resolved cells in [`cell`], the identity (canonical
+//! JSON + BLAKE3) in [`hash`], the one error type in [`error`].
 
 pub mod algorithm;
+pub mod cell;
 pub mod error;
 pub mod hash;
+mod keypath;
 mod raw;
 pub(crate) use raw::parse_range;
 pub mod resolve;
 
 pub use algorithm::{ALGORITHMS, Algorithm};
+pub use cell::{CELL_SCHEMA_VERSION, Cell, CellSpec, Experiment, SeedRule};
 pub use error::{Location, SpecError};
 pub use hash::{CellHash, SHORT_HASH_LEN, canonical_json};
 pub use resolve::{
-    BUILTIN_PROFILES, CELL_SCHEMA_VERSION, Cell, CellSpec, DEFAULT_EPOCHS, DEFAULT_PROFILE,
-    DEFAULT_SEEDS, Experiment, SeedRule, resolve_file, resolve_str,
+    BUILTIN_PROFILES, DEFAULT_EPOCHS, DEFAULT_PROFILE, DEFAULT_SEEDS, resolve_file, resolve_str,
 };
 
 #[cfg(test)]
