@@ -380,7 +380,7 @@ pub fn migrate(root: &Path, dry: bool) -> Result<MigrateReport, StoreError> {
     atomic::sync_dir(root)?;
     if root.join(super::PACKED_FILE).exists() {
         let moved = report.renamed.iter().map(|(_, _, n)| n).sum();
-        super::pack::remark_after_migration(root, moved)?;
+        super::packed::remark_after_migration(root, moved)?;
     }
     report.written = true;
     Ok(report)

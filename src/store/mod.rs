@@ -21,6 +21,8 @@ pub mod lock;
 pub mod manifest;
 pub mod migrate;
 pub mod pack;
+mod pack_source;
+mod packed;
 pub mod records;
 mod run;
 mod submission;
@@ -42,7 +44,8 @@ pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV
 pub use lock::{LockInfo, RunLock};
 pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};
 pub use migrate::{MigrateReport, migrate};
-pub use pack::{PACKED_FILE, PackOptions, PackReport, PackedMarker, pack};
+pub use pack::{PackOptions, PackReport, pack};
+pub use packed::{PACKED_FILE, PackedMarker};
 pub use run::RunHandle;
 pub use submission::SUBMISSIONS_DIR;
 pub use unpack::unpack;

@@ -54,11 +54,15 @@
 //! them, from scratch (a packed run has no checkpoint; the recomputed epochs are checked
 //! against the unpacked records bit for bit). Packing that store again finds the same bytes
 //! or an extension, so published results, new seeds run beside them, and a fresh pack compose.
+//!
+//! Here: the plan and the writes of a pack. The folder's marker and census are in
+//! [`super::packed`], the reading and checking of what is copied in `pack_source`, the
+//! atomic install of a run's directory in `atomic`.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::atomic::{self, TMP_SUFFIX};
 use super::error::{StoreError, io};
@@ -66,70 +70,12 @@ use super::external::{EXTERNAL_RECORDS_FILE, EXTERNAL_SOURCE_FILE, source_dir};
 use super::filter::{RunFilter, SpecRuns};
 use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::lock::RunLock;
-use super::manifest::{CodeVersion, Manifest, RunStatus, now_rfc3339};
-use super::{CellFile, EXTERNAL_DIR, RunState, Store, checkpoint, records};
+use super::manifest::{CodeVersion, now_rfc3339};
+pub use super::pack_source::LeftOut;
+use super::pack_source::{Action, collect_externals, collect_runs, external_action, read_bytes};
+use super::packed::{Census, PACKED_FILE, PackEntry, census, external_names, new_marker};
+use super::{CellFile, Store, checkpoint, records};
 use crate::ddpg::EpochRecord;
-
-/// The marker file at the root of a packed folder.
-pub const PACKED_FILE: &str = "PACKED.json";
-/// Version of the [`PackedMarker`] format.
-pub const PACKED_FORMAT: u32 = 1;
-
-const ABOUT: &str = "Results packed by `wsrl store pack`: the manifests and per-epoch records of \
-finished runs, without checkpoints or replay. Read-only: `wsrl report`, `audit`, `diff` and \
-`grid status` read it as a store (--store THIS_FOLDER); to add runs, run them into a store and \
-`wsrl store pack` that store into this folder again.";
-
-/// `PACKED.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PackedMarker {
-    /// [`PACKED_FORMAT`].
-    pub format: u32,
-    /// What the folder is, in words.
-    pub about: String,
-    /// When it was last packed into (RFC 3339, UTC).
-    pub packed: String,
-    /// The code of that pack.
-    pub code: CodeVersion,
-    /// Cells in the folder.
-    pub cells: usize,
-    /// Runs in the folder.
-    pub runs: usize,
-    /// External sources in the folder, by name.
-    pub external: Vec<String>,
-    /// Bytes of every file in the folder but this one.
-    pub bytes: u64,
-    /// Every pack that changed the folder, the first first.
-    pub history: Vec<PackEntry>,
-}
-
-/// One pack into a folder.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PackEntry {
-    /// When (RFC 3339, UTC).
-    pub packed: String,
-    /// The store packed, as given.
-    pub from: String,
-    /// The code that packed it.
-    pub code: CodeVersion,
-    /// The `--spec` (as `spec=<file>@<profile>`) and `--only` filters, as given.
-    pub only: Vec<String>,
-    /// Runs added.
-    pub added: usize,
-    /// Runs replaced (`--replace`).
-    pub replaced: usize,
-    /// Runs extended (the store's run longer, the folder's a prefix of it).
-    #[serde(default)]
-    pub extended: usize,
-    /// Runs already there, byte-identical.
-    pub unchanged: usize,
-    /// Runs of the store left out because they are not done (or cannot be read).
-    pub left_out: usize,
-    /// External sources added or replaced.
-    pub external: Vec<String>,
-}
 
 /// How to pack.
 #[derive(Clone, Debug, Default)]
@@ -145,15 +91,6 @@ pub struct PackOptions {
     /// out by default: `--compare original` reads the copy shipped in `reference/` when a
     /// store has none.
     pub external: bool,
-}
-
-/// A run of the store that was not packed, and why.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-pub struct LeftOut {
-    /// `<cell>/seed-<i>`.
-    pub run: String,
-    /// Where it stands (`partial at epoch 3 of 10`, `failed at ...`, `unreadable: ...`).
-    pub state: String,
 }
 
 /// What a pack or unpack did, and what the destination holds afterwards.
@@ -232,257 +169,13 @@ impl PackReport {
     }
 }
 
-impl Store {
-    /// Whether the root holds a `PACKED.json` (a packed results folder).
-    pub fn is_packed(&self) -> bool {
-        self.root.join(PACKED_FILE).exists()
-    }
-
-    /// `Err(StoreError::ReadOnly)` for a packed results folder; every write of the store
-    /// calls this first.
-    pub fn check_writable(&self) -> Result<(), StoreError> {
-        if self.is_packed() {
-            Err(StoreError::ReadOnly {
-                path: self.root.clone(),
-            })
-        } else {
-            Ok(())
-        }
-    }
-
-    /// The marker of a packed folder; `None` if this is not one.
-    pub fn packed_marker(&self) -> Result<Option<PackedMarker>, StoreError> {
-        let path = self.root.join(PACKED_FILE);
-        let Some(m) = super::read_json::<PackedMarker>(&path).map_err(|e| match e {
-            StoreError::Json { path, source } => StoreError::Corrupt {
-                path,
-                problem: format!(
-                    "not a PACKED.json this wsrl reads (format {PACKED_FORMAT}): {source}"
-                ),
-            },
-            e => e,
-        })?
-        else {
-            return Ok(None);
-        };
-        if m.format != PACKED_FORMAT {
-            return Err(StoreError::Corrupt {
-                path,
-                problem: format!("format {}, this wsrl reads {PACKED_FORMAT}", m.format),
-            });
-        }
-        Ok(Some(m))
-    }
-}
-
-/// A done run read from the source: the bytes that will be copied, checked.
-pub(super) struct SourceRun {
-    pub(super) name: String,
-    pub(super) hash_short: String,
-    pub(super) seed_index: u32,
-    pub(super) cell_bytes: Vec<u8>,
-    pub(super) manifest_bytes: Vec<u8>,
-    pub(super) records_bytes: Vec<u8>,
-    pub(super) records: Vec<EpochRecord>,
-}
-
-/// An external source read from the source store.
-pub(super) struct SourceExternal {
-    pub(super) name: String,
-    pub(super) records_bytes: Vec<u8>,
-    pub(super) source_bytes: Vec<u8>,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Action {
-    Add,
-    Replace,
-    /// The folder's run is a prefix of the store's, which extended it: replaced, no conflict.
-    Extend,
-    Unchanged,
-}
-
-/// What copying external source `e` into `dir` would do: add it (none there), nothing (the
-/// same records there), or replace other records (a conflict unless asked for).
-pub(super) fn external_action(dir: &Path, e: &SourceExternal) -> Result<Action, StoreError> {
-    Ok(if !dir.join(EXTERNAL_SOURCE_FILE).exists() {
-        Action::Add
-    } else if read_bytes(&dir.join(EXTERNAL_RECORDS_FILE))?.as_deref() == Some(&e.records_bytes[..])
-    {
-        Action::Unchanged
-    } else {
-        Action::Replace
-    })
-}
-
-pub(super) fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, StoreError> {
-    match fs::read(path) {
-        Ok(b) => Ok(Some(b)),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(io(path, "read")(e)),
-    }
-}
-
-fn run_name(hash_short: &str, seed_index: u32) -> String {
-    format!("{hash_short}/{}", layout::seed_dir_name(seed_index))
-}
-
-/// Reads one listed run of `src` if it is done and whole; otherwise why not.
-fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, String> {
-    let manifest_path = dir.join(MANIFEST_FILE);
-    let manifest_bytes = read_bytes(&manifest_path)
-        .map_err(|e| e.to_string())?
-        .ok_or_else(|| format!("{}: vanished", manifest_path.display()))?;
-    // What is copied is what is checked: parse these very bytes.
-    let parsed: Manifest = serde_json::from_slice(&manifest_bytes)
-        .map_err(|e| format!("{}: invalid JSON: {e}", manifest_path.display()))?;
-    if parsed.status != RunStatus::Done {
-        return Err(format!("no longer done ({:?})", parsed.status));
-    }
-    if parsed.cell_hash != m.cell_hash || parsed.seed_index != m.seed_index {
-        return Err(format!("{}: changed while read", manifest_path.display()));
-    }
-    let records_path = dir.join(RECORDS_FILE);
-    let records_bytes = read_bytes(&records_path)
-        .map_err(|e| e.to_string())?
-        .ok_or_else(|| format!("done, but {} is missing", records_path.display()))?;
-    let records =
-        records::decode_records(&records_bytes, &records_path).map_err(|e| e.to_string())?;
-    if records.len() != parsed.epochs_goal as usize || parsed.epochs_done != parsed.epochs_goal {
-        return Err(format!(
-            "done, but {} holds {} of {} epochs",
-            records_path.display(),
-            records.len(),
-            parsed.epochs_goal
-        ));
-    }
-    let hash_short = parsed.cell_hash.short();
-    let cell_path = src.cell_dir(&parsed.cell_hash).join(CELL_FILE);
-    let cell_bytes = match read_bytes(&cell_path).map_err(|e| e.to_string())? {
-        Some(b) => {
-            let c: CellFile = serde_json::from_slice(&b)
-                .map_err(|e| format!("{}: invalid JSON: {e}", cell_path.display()))?;
-            if c.hash != parsed.cell_hash {
-                return Err(format!(
-                    "{} holds cell {}, the run's manifest {}",
-                    cell_path.display(),
-                    c.hash.to_hex(),
-                    parsed.cell_hash.to_hex()
-                ));
-            }
-            b
-        }
-        // begin_run always writes it; should it be gone, the manifest holds the same cell.
-        None => {
-            let mut b = serde_json::to_vec_pretty(&CellFile {
-                hash: parsed.cell_hash,
-                cell: parsed.cell.clone(),
-            })
-            .map_err(|e| e.to_string())?;
-            b.push(b'\n');
-            b
-        }
-    };
-    Ok(SourceRun {
-        name: run_name(&hash_short, parsed.seed_index),
-        hash_short,
-        seed_index: parsed.seed_index,
-        cell_bytes,
-        manifest_bytes,
-        records_bytes,
-        records,
-    })
-}
-
-/// The done runs of `src` that pass `only` (and are `spec_runs`, if given), the runs left
-/// out, and how many were filtered.
-pub(super) fn collect_runs(
-    src: &Store,
-    only: &[RunFilter],
-    spec_runs: Option<&SpecRuns>,
-) -> Result<(Vec<SourceRun>, Vec<LeftOut>, usize), StoreError> {
-    let mut runs = Vec::new();
-    let mut left_out = Vec::new();
-    let mut filtered = 0;
-    for s in src.list()? {
-        let name = run_name(&s.cell_dir, s.seed_index);
-        let Some(m) = &s.manifest else {
-            left_out.push(LeftOut {
-                run: name,
-                state: s.state.to_string(),
-            });
-            continue;
-        };
-        if !only.iter().all(|f| f.matches(m)) || spec_runs.is_some_and(|r| !r.contains(m)) {
-            if matches!(s.state, RunState::Done { .. }) {
-                filtered += 1;
-            }
-            continue;
-        }
-        if !matches!(s.state, RunState::Done { .. }) {
-            left_out.push(LeftOut {
-                run: name,
-                state: s.state.to_string(),
-            });
-            continue;
-        }
-        match read_done_run(src, &s.dir, m) {
-            Ok(r) => runs.push(r),
-            Err(problem) => left_out.push(LeftOut {
-                run: name,
-                state: format!("unreadable: {problem}"),
-            }),
-        }
-    }
-    Ok((runs, left_out, filtered))
-}
-
-/// Every complete external source of `root` (a `source.json` marks a complete import).
-pub(super) fn collect_externals(root: &Path) -> Result<Vec<SourceExternal>, StoreError> {
-    let mut out = Vec::new();
-    let mut dirs = checkpoint::list_dir(&root.join(EXTERNAL_DIR))?;
-    dirs.sort();
-    for (name, dir) in dirs {
-        if name.starts_with('.') || !dir.is_dir() {
-            continue;
-        }
-        let Some(source_bytes) = read_bytes(&dir.join(EXTERNAL_SOURCE_FILE))? else {
-            continue; // an interrupted import: not a source
-        };
-        let records_path = dir.join(EXTERNAL_RECORDS_FILE);
-        let records_bytes = read_bytes(&records_path)?.ok_or_else(|| StoreError::Corrupt {
-            path: records_path.clone(),
-            problem: "missing, though source.json is there".into(),
-        })?;
-        // Check that it reads (both files, their schema) before copying it.
-        super::external::read_source(root, &name)?;
-        out.push(SourceExternal {
-            name,
-            records_bytes,
-            source_bytes,
-        });
-    }
-    Ok(out)
-}
-
-/// Names of the complete external sources of `root`, sorted.
-fn external_names(root: &Path) -> Result<Vec<String>, StoreError> {
-    let mut names: Vec<String> = checkpoint::list_dir(&root.join(EXTERNAL_DIR))?
-        .into_iter()
-        .filter(|(n, p)| !n.starts_with('.') && p.join(EXTERNAL_SOURCE_FILE).is_file())
-        .map(|(n, _)| n)
-        .collect();
-    names.sort();
-    Ok(names)
-}
-
-/// How the records of a run differ, for a conflict message.
 /// Whether the records in `theirs_bytes` are a strict prefix of `ours`, result for result.
 fn is_prefix_of(theirs_bytes: &[u8], path: &Path, ours: &[EpochRecord]) -> bool {
     records::decode_records(theirs_bytes, path)
         .is_ok_and(|theirs| theirs.len() < ours.len() && records::is_prefix(&theirs, ours))
 }
 
+/// How the records of a run differ, for a conflict message.
 pub(super) fn records_difference(ours: &[EpochRecord], theirs_bytes: &[u8], path: &Path) -> String {
     let Ok(theirs) = records::decode_records(theirs_bytes, path) else {
         return "the records there cannot be read".into();
@@ -542,6 +235,29 @@ pub(super) fn check_apart(from: &Path, into: &Path) -> Result<(), StoreError> {
     Ok(())
 }
 
+pub(super) fn conflict_error(into: &Path, conflicts: &[String], what: &str) -> StoreError {
+    let shown: Vec<&str> = conflicts.iter().take(20).map(String::as_str).collect();
+    let more = conflicts.len().saturating_sub(shown.len());
+    StoreError::Conflict {
+        path: into.to_path_buf(),
+        problem: format!(
+            "{} {} already there with other results; nothing was changed ({what}):\n  {}{}",
+            conflicts.len(),
+            if conflicts.len() == 1 {
+                "entry is"
+            } else {
+                "entries are"
+            },
+            shown.join("\n  "),
+            if more > 0 {
+                format!("\n  ... and {more} more")
+            } else {
+                String::new()
+            }
+        ),
+    }
+}
+
 /// Removes the temporary files and directories interrupted packs left in `dir`'s tree.
 fn remove_temp_entries(dir: &Path) -> Result<(), StoreError> {
     for (name, path) in checkpoint::list_dir(dir)? {
@@ -558,69 +274,6 @@ fn remove_temp_entries(dir: &Path) -> Result<(), StoreError> {
         }
     }
     Ok(())
-}
-
-/// Bytes of every file under `dir` (symlinks not followed).
-fn tree_bytes(dir: &Path) -> Result<u64, StoreError> {
-    let mut total = 0;
-    for (_, path) in checkpoint::list_dir(dir)? {
-        let meta = fs::symlink_metadata(&path).map_err(io(&path, "stat"))?;
-        if meta.is_dir() {
-            total += tree_bytes(&path)?;
-        } else {
-            total += meta.len();
-        }
-    }
-    Ok(total)
-}
-
-/// What a folder holds.
-pub(super) struct Census {
-    pub(super) cells: usize,
-    pub(super) runs: usize,
-    pub(super) external: Vec<String>,
-    pub(super) run_bytes: u64,
-    pub(super) external_bytes: u64,
-    pub(super) total_bytes: u64,
-}
-
-pub(super) fn census(store: &Store) -> Result<Census, StoreError> {
-    let list = store.list()?;
-    let mut cells: Vec<&str> = list
-        .iter()
-        .filter(|s| matches!(s.state, RunState::Done { .. }))
-        .map(|s| s.cell_dir.as_str())
-        .collect();
-    let runs = cells.len();
-    cells.dedup();
-    let (mut run_bytes, mut external_bytes, mut total_bytes) = (0, 0, 0);
-    for (name, path) in checkpoint::list_dir(store.root())? {
-        // A pack's own lock is not part of the results.
-        if name == super::lock::LOCK_FILE {
-            continue;
-        }
-        let meta = fs::symlink_metadata(&path).map_err(io(&path, "stat"))?;
-        let bytes = if meta.is_dir() {
-            tree_bytes(&path)?
-        } else {
-            meta.len()
-        };
-        total_bytes += bytes;
-        if name == EXTERNAL_DIR {
-            external_bytes += bytes;
-        } else if meta.is_dir() && !name.starts_with('.') && name != super::SUBMISSIONS_DIR {
-            run_bytes += bytes;
-        }
-    }
-    let external = external_names(store.root())?;
-    Ok(Census {
-        cells: cells.len(),
-        runs,
-        external,
-        run_bytes,
-        external_bytes,
-        total_bytes,
-    })
 }
 
 /// Writes `files` into a fresh temporary directory beside `target`, then puts it in
@@ -656,71 +309,6 @@ fn install_dir(target: &Path, files: &[(&str, &[u8])]) -> Result<(), StoreError>
         let _ = fs::remove_dir_all(&staged);
     }
     result
-}
-
-fn new_marker(census: &Census, history: Vec<PackEntry>) -> PackedMarker {
-    PackedMarker {
-        format: PACKED_FORMAT,
-        about: ABOUT.to_string(),
-        packed: now_rfc3339(),
-        code: CodeVersion::current(),
-        cells: census.cells,
-        runs: census.runs,
-        external: census.external.clone(),
-        bytes: census.total_bytes,
-        history,
-    }
-}
-
-/// Rewrites the marker of the packed folder `root` after `wsrl store migrate` renamed its
-/// cells: the counts of what is now on disk, and an entry in its history saying so.
-pub(crate) fn remark_after_migration(root: &Path, moved: usize) -> Result<(), StoreError> {
-    let path = root.join(PACKED_FILE);
-    let Some(marker) = super::read_json::<PackedMarker>(&path)? else {
-        return Ok(());
-    };
-    let store = Store::open(root)?;
-    let mut c = census(&store)?;
-    c.total_bytes = c
-        .total_bytes
-        .saturating_sub(fs::metadata(&path).map_or(0, |m| m.len()));
-    let mut history = marker.history;
-    history.push(PackEntry {
-        packed: now_rfc3339(),
-        from: "wsrl store migrate: cells renamed to identities without their epochs".into(),
-        code: CodeVersion::current(),
-        only: Vec::new(),
-        added: 0,
-        replaced: 0,
-        extended: 0,
-        unchanged: moved,
-        left_out: 0,
-        external: Vec::new(),
-    });
-    atomic::write_json(&path, &new_marker(&c, history))
-}
-
-pub(super) fn conflict_error(into: &Path, conflicts: &[String], what: &str) -> StoreError {
-    let shown: Vec<&str> = conflicts.iter().take(20).map(String::as_str).collect();
-    let more = conflicts.len().saturating_sub(shown.len());
-    StoreError::Conflict {
-        path: into.to_path_buf(),
-        problem: format!(
-            "{} {} already there with other results; nothing was changed ({what}):\n  {}{}",
-            conflicts.len(),
-            if conflicts.len() == 1 {
-                "entry is"
-            } else {
-                "entries are"
-            },
-            shown.join("\n  "),
-            if more > 0 {
-                format!("\n  ... and {more} more")
-            } else {
-                String::new()
-            }
-        ),
-    }
 }
 
 /// Packs the done runs of `src` (and, with [`PackOptions::external`], its external sources)

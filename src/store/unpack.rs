@@ -6,10 +6,9 @@ use super::error::StoreError;
 use super::external::{EXTERNAL_RECORDS_FILE, EXTERNAL_SOURCE_FILE, source_dir};
 use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::lock::RunLock;
-use super::pack::{
-    Action, PACKED_FILE, PackReport, census, check_apart, collect_externals, collect_runs,
-    conflict_error, external_action, read_bytes, records_difference,
-};
+use super::pack::{PackReport, check_apart, conflict_error, records_difference};
+use super::pack_source::{Action, collect_externals, collect_runs, external_action, read_bytes};
+use super::packed::{PACKED_FILE, census};
 use super::{CellFile, RunState, Store};
 
 /// Copies the runs (and external sources) of the packed folder `from` into the store `into`,
