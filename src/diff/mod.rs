@@ -18,15 +18,20 @@
 //!
 //! This is its own stage rather than a part of `report`: it reads stores and report folders
 //! alike and only borrows the report's chart drawing ([`crate::report::figure`]).
+pub mod attribution;
 pub mod compare;
 pub mod input;
 pub mod render;
 
+pub use attribution::{Attribution, attribute};
 pub use compare::{
-    ALPHA, Attribution, CellDiff, Diff, FINAL_WINDOW, FinalStats, Headline, ReproductionChange,
-    SeedDiff, SeedStatus, Verdict, diff,
+    ALPHA, CellDiff, Diff, FINAL_WINDOW, FinalStats, Headline, ReproductionChange, SeedDiff,
+    SeedStatus, Verdict, diff,
 };
 pub use input::{
     DiffInput, InputError, InputKind, Provenance, REPORT_FILE, REPORT_KEY, ReportInput, Side,
     SideCell, SideRun, SideVerdict, StoreInput, epoch_fingerprint, open, records_digest,
 };
+
+#[cfg(test)]
+mod tests;
