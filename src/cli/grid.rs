@@ -221,9 +221,9 @@ fn print_plan(plan: &Plan, store: &Store, jobs: usize, calibrate: bool) -> grid:
         } else if e.uses_calibrated {
             " (rates partly from one epoch timed on this machine: later epochs, with longer \
              evaluation episodes, can cost more)"
-        } else if e.uses_other_actors {
-            " (rates partly from this store's runs of other actors on the same robot with the \
-             same algorithm; `--dry-run` times the actors themselves)"
+        } else if e.uses_borrowed {
+            " (rates partly from this store's runs of the same algorithm with other actors or \
+             on other robots; `--dry-run` times these cells themselves)"
         } else {
             ""
         }

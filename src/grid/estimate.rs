@@ -3,9 +3,11 @@
 //! Throughput per (robot, architecture, algorithm) comes from the store's own finished and
 //! partial runs on this machine (steps over wall seconds, evaluation included); where the store
 //! has none, from an epoch timed on this machine (`calibrate.rs`); failing that, from the
-//! store's runs of other actors on the same robot with the same algorithm (actors change the
-//! cost by tens of percent, algorithms by up to 20x); failing that, from a table measured on
-//! this project's reference machine (2-core Xeon, see `docs/performance.md`), DDPG's.
+//! store's runs with the same algorithm: of other actors on the same robot (actors change the
+//! cost by tens of percent, algorithms by up to 20x), else on other robots, scaled by the
+//! robots' relative cost in the reference table; failing that, from that table itself,
+//! measured on this project's reference machine (2-core Xeon, see `docs/performance.md`) for
+//! DDPG.
 
 use std::collections::BTreeMap;
 
@@ -32,6 +34,9 @@ pub enum RateSource {
     Calibrated,
     /// From this store's runs of other actors on the same robot with the same algorithm.
     OtherActors,
+    /// From this store's runs of the same algorithm on other robots, scaled by the robots'
+    /// relative cost in the reference table.
+    OtherRobots,
     /// From the built-in reference table (DDPG's).
     Reference,
     /// DDPG's reference rate standing in for another algorithm's: a guess.
@@ -77,6 +82,18 @@ impl Throughput {
         if wall > 0.0 {
             return (steps / wall, RateSource::OtherActors);
         }
+        // Each robot's measured rate relative to its reference rate, weighted by its steps.
+        let (scaled, weight) = self
+            .measured
+            .iter()
+            .filter(|((r, _, alg), _)| *r != robot && *alg == algorithm)
+            .fold((0.0, 0.0), |(x, n), ((r, _, _), (s1, w1))| {
+                (x + s1 / w1 / r.def().reference_rate * s1, n + s1)
+            });
+        if weight > 0.0 {
+            let rate = scaled / weight * robot.def().reference_rate;
+            return (rate, RateSource::OtherRobots);
+        }
         // Reference rates of DDPG at 25 train steps per cycle, baseline actor, evaluation
         // included; training dominates, so scaled by the gradient steps per env step.
         let rate = robot.def().reference_rate * 25.0 / train_steps.max(1) as f64;
@@ -102,8 +119,9 @@ pub struct Estimate {
     pub uses_reference: bool,
     /// True if any rate came from an epoch timed on this machine rather than this store.
     pub uses_calibrated: bool,
-    /// True if any rate came from the store's runs of other actors (same robot, algorithm).
-    pub uses_other_actors: bool,
+    /// True if any rate came from the store's runs of other actors or robots with the same
+    /// algorithm.
+    pub uses_borrowed: bool,
     /// True if any SAC or PPO rate is DDPG's reference rate standing in.
     pub uses_guess: bool,
 }
@@ -114,12 +132,12 @@ pub fn estimate(tp: &Throughput, runs: &[(RateKey, usize, u64)], jobs: usize) ->
     let mut longest = 0.0f64;
     let mut steps = 0;
     let (mut uses_reference, mut uses_calibrated, mut uses_guess) = (false, false, false);
-    let mut uses_other_actors = false;
+    let mut uses_borrowed = false;
     for &(key, train_steps, remaining) in runs {
         let (rate, src) = tp.rate(key, train_steps);
         uses_reference |= src == RateSource::Reference;
         uses_calibrated |= src == RateSource::Calibrated;
-        uses_other_actors |= src == RateSource::OtherActors;
+        uses_borrowed |= matches!(src, RateSource::OtherActors | RateSource::OtherRobots);
         uses_guess |= src == RateSource::Guess;
         let s = remaining as f64 / rate;
         cpu_s += s;
@@ -133,7 +151,7 @@ pub fn estimate(tp: &Throughput, runs: &[(RateKey, usize, u64)], jobs: usize) ->
         wall_hours: (cpu_s / jobs).max(longest) / 3600.0,
         uses_reference,
         uses_calibrated,
-        uses_other_actors,
+        uses_borrowed,
         uses_guess,
     }
 }
@@ -217,7 +235,29 @@ mod tests {
             (40.0, RateSource::Calibrated)
         );
         let e = estimate(&tp, &[(sac(Arch::COMMANDER1_CONTROLLER2), 50, 100_000)], 1);
-        assert!(e.uses_other_actors && !e.uses_guess && !e.uses_reference);
+        assert!(e.uses_borrowed && !e.uses_guess && !e.uses_reference);
         assert!((e.cpu_hours - 3_000.0 / 2.0 / 3600.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_robot_without_runs_takes_its_algorithms_rate_elsewhere_scaled_by_the_reference_table() {
+        let mut tp = Throughput::default();
+        // SAC at 60 steps/s on HalfCheetah, whose reference rate is 1500: 4 % of it.
+        tp.observe(
+            (Robot::HALF_CHEETAH, Arch::BASELINE, "sac"),
+            60_000,
+            1_000.0,
+        );
+        tp.observe((Robot::HUMANOID, Arch::BASELINE, "ppo"), 100_000, 1.0);
+        let (rate, src) = tp.rate((Robot::ANT, Arch::COMMANDER2_CONTROLLER2, "sac"), 50);
+        assert_eq!(src, RateSource::OtherRobots);
+        let expected =
+            60.0 / Robot::HALF_CHEETAH.def().reference_rate * Robot::ANT.def().reference_rate;
+        assert!((rate - expected).abs() < 1e-9, "{rate} vs {expected}");
+        // An algorithm with no runs anywhere is still DDPG's table standing in.
+        assert_eq!(
+            tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25).1,
+            RateSource::Reference
+        );
     }
 }
