@@ -7,6 +7,7 @@
 //! checks); [`Actor`] and [`Critic`] are the `f32` instances. Forward and backward passes
 //! allocate nothing of their own: they run in workspaces preallocated for a batch size.
 mod actor;
+mod actor_layout;
 mod adam;
 pub mod alloc;
 mod critic;
