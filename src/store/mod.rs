@@ -25,10 +25,10 @@ mod pack_source;
 mod packed;
 pub mod records;
 mod run;
+mod state;
 mod submission;
 mod unpack;
 
-use std::fmt;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -47,6 +47,7 @@ pub use migrate::{MigrateReport, migrate};
 pub use pack::{PackOptions, PackReport, pack};
 pub use packed::{PACKED_FILE, PackedMarker};
 pub use run::RunHandle;
+pub use state::{RunState, RunSummary};
 pub use submission::SUBMISSIONS_DIR;
 pub use unpack::unpack;
 
@@ -68,140 +69,6 @@ pub struct CellFile {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Store {
     root: PathBuf,
-}
-
-/// Where a run stands, as listings report it.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum RunState {
-    /// No directory for it.
-    Missing,
-    /// A live process holds its lock (or a process on another host, which cannot be checked).
-    Running {
-        /// Epochs persisted so far.
-        epoch: u32,
-        /// Epochs it will run.
-        of: u32,
-        /// The lock holder's pid.
-        pid: u32,
-        /// The lock holder's host.
-        host: String,
-        /// When the holder took the lock (RFC 3339, UTC).
-        since: String,
-        /// Seconds since the holder's last heartbeat (it touches the lock every epoch).
-        heard_s: Option<u64>,
-    },
-    /// Stopped before the end; resumable from `resumes_from`.
-    Partial {
-        /// Epochs whose records are persisted.
-        epoch: u32,
-        /// The latest checkpoint's epoch, where a new session starts: below `epoch` when a
-        /// checkpoint failed (a full disk) after its epochs' records were kept.
-        resumes_from: u32,
-        /// Epochs it will run.
-        of: u32,
-        /// The manifest says running but no live process holds the lock (it died).
-        interrupted: bool,
-        /// Its last session finished what it was asked for, fewer epochs than asked now: a
-        /// run to extend.
-        extends: bool,
-    },
-    /// All epochs done.
-    Done {
-        /// Epochs run.
-        epochs: u32,
-    },
-    /// Stopped by an error.
-    Failed {
-        /// The error.
-        reason: String,
-        /// The epoch it happened in.
-        epoch: u32,
-    },
-    /// Its manifest cannot be read.
-    Unreadable {
-        /// Why (with the path).
-        problem: String,
-    },
-}
-
-impl fmt::Display for RunState {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            RunState::Missing => f.write_str("missing"),
-            RunState::Running {
-                epoch,
-                of,
-                pid,
-                host,
-                since,
-                heard_s,
-            } => {
-                write!(
-                    f,
-                    "running at epoch {epoch} of {of} (pid {pid} on {host} since {since}"
-                )?;
-                if let Some(s) = heard_s {
-                    write!(f, ", last heard from {} ago", error::human_age(*s))?;
-                }
-                f.write_str(")")
-            }
-            RunState::Partial {
-                epoch,
-                resumes_from,
-                of,
-                extends: true,
-                ..
-            } => {
-                write!(f, "done to epoch {epoch}; extends to {of} ")?;
-                if *resumes_from > 0 {
-                    write!(f, "from its checkpoint at epoch {resumes_from}")
-                } else {
-                    f.write_str("by recomputing it from its start (no checkpoint kept)")
-                }
-            }
-            RunState::Partial {
-                epoch,
-                resumes_from,
-                of,
-                interrupted,
-                ..
-            } => {
-                write!(f, "partial at epoch {epoch} of {of}")?;
-                if resumes_from < epoch {
-                    write!(
-                        f,
-                        " (records kept; resumes from its checkpoint at epoch {resumes_from})"
-                    )?;
-                }
-                if *interrupted {
-                    f.write_str(" (interrupted)")?;
-                }
-                if epoch >= of {
-                    // Killed between its last checkpoint and recording its final parameters.
-                    f.write_str(", not finished: the next grid run finishes it")?;
-                }
-                Ok(())
-            }
-            RunState::Done { epochs } => write!(f, "done ({epochs} epochs)"),
-            RunState::Failed { reason, epoch } => write!(f, "failed at epoch {epoch}: {reason}"),
-            RunState::Unreadable { problem } => write!(f, "unreadable: {problem}"),
-        }
-    }
-}
-
-/// One run in a listing.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RunSummary {
-    /// The cell directory's name (the 12-character hash prefix).
-    pub cell_dir: String,
-    /// The seed index.
-    pub seed_index: u32,
-    /// The run directory.
-    pub dir: PathBuf,
-    /// Where it stands.
-    pub state: RunState,
-    /// Its manifest, when readable.
-    pub manifest: Option<Manifest>,
 }
 
 /// A checkpoint loaded back.
@@ -468,7 +335,7 @@ impl Store {
     /// Where one run stands against `epochs` asked for: done when it has them (whatever it
     /// was asked for before), else how far it has got.
     pub fn run_state(&self, hash: &CellHash, seed_index: u32, epochs: u32) -> RunState {
-        run_state_at(&self.run_dir(hash, seed_index), Some(epochs)).0
+        state::run_state_at(&self.run_dir(hash, seed_index), Some(epochs)).0
     }
 
     /// A run's first `epochs` records (fewer if it has fewer).
@@ -489,7 +356,7 @@ impl Store {
             .iter()
             .map(|&i| {
                 let dir = self.run_dir(&cell.hash, i);
-                let (state, manifest) = run_state_at(&dir, Some(cell.epochs));
+                let (state, manifest) = state::run_state_at(&dir, Some(cell.epochs));
                 RunSummary {
                     cell_dir: cell.hash.short(),
                     seed_index: i,
@@ -532,7 +399,7 @@ impl Store {
                 .collect();
             runs.sort();
             for (seed_index, dir) in runs {
-                let (state, manifest) = run_state_at(&dir, None);
+                let (state, manifest) = state::run_state_at(&dir, None);
                 out.push(RunSummary {
                     cell_dir: cell_dir.clone(),
                     seed_index,
@@ -560,87 +427,6 @@ fn cell_dirs(root: &Path) -> Result<Vec<(String, PathBuf)>, StoreError> {
         .collect();
     dirs.sort();
     Ok(dirs)
-}
-
-/// Where the run in `dir` stands against `want` epochs (`None`: its own `epochs_goal`).
-fn run_state_at(dir: &Path, want: Option<u32>) -> (RunState, Option<Manifest>) {
-    let path = dir.join(MANIFEST_FILE);
-    let m = match read_json::<Manifest>(&path) {
-        Ok(Some(m)) => m,
-        Ok(None) if !dir.exists() => return (RunState::Missing, None),
-        // A directory without manifest: created, then killed before the first write.
-        Ok(None) => {
-            return (
-                RunState::Unreadable {
-                    problem: format!("{}: no manifest", dir.display()),
-                },
-                None,
-            );
-        }
-        Err(e) => {
-            return (
-                RunState::Unreadable {
-                    problem: e.to_string(),
-                },
-                None,
-            );
-        }
-    };
-    let of = want.unwrap_or(m.epochs_goal);
-    // The checkpoint the manifest names, if its file is there: an unpacked (published) run's
-    // manifest names its final checkpoint, which packing never copies.
-    let resumes_from = match m.checkpoint_epoch {
-        Some(e) if dir.join(checkpoint::blob_name(e)).exists() => e.min(m.epochs_done),
-        _ => 0,
-    };
-    // Its records are final whatever it is doing now: a run that has `of` epochs is done for
-    // a reader that asks for `of` (a prefix of a longer or still running run), unless `of` is
-    // the goal of a session that has not finished.
-    if m.is_done_at(of) {
-        return (RunState::Done { epochs: of }, Some(m));
-    }
-    let state = match &m.status {
-        // Done with fewer epochs than asked for: extendable from its final checkpoint.
-        RunStatus::Done => RunState::Partial {
-            epoch: m.epochs_done,
-            resumes_from,
-            of,
-            interrupted: false,
-            extends: true,
-        },
-        RunStatus::Failed { reason, epoch } => RunState::Failed {
-            reason: reason.clone(),
-            epoch: *epoch,
-        },
-        RunStatus::Partial => RunState::Partial {
-            epoch: m.epochs_done,
-            resumes_from,
-            of,
-            interrupted: false,
-            extends: false,
-        },
-        RunStatus::Running => {
-            let path = dir.join(lock::LOCK_FILE);
-            match lock::read_lock(&path) {
-                Ok(Some(l)) if lock::liveness(&l) != lock::Liveness::Dead => RunState::Running {
-                    epoch: m.epochs_done,
-                    of: m.epochs_goal,
-                    heard_s: lock::heard_s(&path),
-                    pid: l.pid,
-                    host: l.host,
-                    since: l.since,
-                },
-                _ => RunState::Partial {
-                    epoch: m.epochs_done,
-                    resumes_from,
-                    of,
-                    interrupted: true,
-                    extends: false,
-                },
-            }
-        }
-    };
-    (state, Some(m))
 }
 
 fn read_json<T: DeserializeOwned>(path: &Path) -> Result<Option<T>, StoreError> {

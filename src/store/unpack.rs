@@ -42,7 +42,7 @@ pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
         let action = if !run_dir.join(MANIFEST_FILE).exists() {
             Action::Add
         } else {
-            let state = super::run_state_at(&run_dir, Some(r.records.len() as u32)).0;
+            let state = super::state::run_state_at(&run_dir, Some(r.records.len() as u32)).0;
             match (&state, read_bytes(&path)?) {
                 (RunState::Done { .. }, Some(b)) if b == r.records_bytes => Action::Unchanged,
                 (RunState::Done { .. }, Some(b)) => {
