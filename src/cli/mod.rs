@@ -85,7 +85,7 @@ impl CliError {
 
 /// The experiment files resolved at `profile` (each file's default when None); the first that
 /// does not resolve is bad input, named with its file and field.
-fn resolve_files(
+pub(crate) fn resolve_files(
     files: &[std::path::PathBuf],
     profile: Option<&str>,
 ) -> Result<Vec<crate::spec::Experiment>, CliError> {
