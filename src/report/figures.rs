@@ -378,13 +378,13 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
             source.label()
         ));
         for arch in FIG5_ARCHS {
-            let mut p = Panel::new(format!(
-                "Ant-v2: {} ({}), every seed",
-                arch.paper_name(),
-                source.label()
-            ));
             // With several cells of the architecture on Ant (two algorithms), the first, named.
             let Some(cell) = a.data.cells.iter().find(|c| c.env == env && c.arch == arch) else {
+                let mut p = Panel::new(format!(
+                    "Ant-v2: {} ({}), every seed",
+                    arch.paper_name(),
+                    source.label()
+                ));
                 p.absent = Some(format!(
                     "{} on Ant-v2 is not in these experiments (experiments/paper/figure5.toml has it).",
                     arch.paper_name()
@@ -395,11 +395,11 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                 panels.push(p);
                 continue;
             };
-            p.title = format!(
+            let mut p = Panel::new(format!(
                 "Ant-v2: {} ({}), every seed",
                 cell.display_name(),
                 source.label()
-            );
+            ));
             let mut series = Vec::new();
             let mut marked = Vec::new();
             let mut best: Option<(f64, &str, u32)> = None;
