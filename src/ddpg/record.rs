@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
-/// One epoch (1000 env steps, 20 cycles) of one run, as logged after its evaluation.
+/// One epoch (1000 env steps) of one run, as logged after its evaluation. The record is
+/// DDPG's; SAC and PPO runs fill the same columns with their own losses (each field says
+/// which), so one reader, report and diff serve all three.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpochRecord {
     /// 1-based epoch number.
@@ -20,15 +22,20 @@ pub struct EpochRecord {
     pub rollout_return: f64,
     /// Training episodes finished so far.
     pub rollout_episodes: u32,
-    /// Mean actor loss (-Q) over this epoch's gradient steps.
+    /// Mean actor loss over this epoch's gradient steps: DDPG -Q(s, pi(s)); SAC
+    /// alpha log pi - min Q; PPO the clipped surrogate.
     pub actor_loss: f64,
-    /// Mean critic loss (TD error squared plus L2) over this epoch's gradient steps.
+    /// Mean critic loss over this epoch's gradient steps: DDPG the TD error squared plus L2;
+    /// SAC 0.5 sum over the twin critics of their mean squared TD error; PPO the value loss.
     pub critic_loss: f64,
-    /// Mean Q(s, a) of the critic over this epoch's training batches.
+    /// Mean Q(s, a) of the (SAC: first) critic over this epoch's training batches; PPO the
+    /// mean value V(s).
     pub q_mean: f64,
-    /// Parameter-noise sigma at the end of the epoch.
+    /// Parameter-noise sigma at the end of the epoch (DDPG; NaN under SAC and PPO, which
+    /// explore by their Gaussian).
     pub param_noise_sigma: f64,
-    /// Mean action-space distance of this epoch's last cycle's adaptations (NaN if none).
+    /// Mean action-space distance of this epoch's last cycle's adaptations (NaN if none, and
+    /// under SAC and PPO).
     pub param_noise_distance: f64,
     /// Wall-clock seconds since the run started, evaluation included (volatile).
     pub wall_s: f64,
