@@ -386,7 +386,7 @@ pub fn figure5(a: &Analysis, evals: &EvalSeries) -> Figure {
                     source.label()
                 ));
                 p.absent = Some(format!(
-                    "{} on Ant-v2 is not in these experiments (experiments/paper/figure5.toml has it).",
+                    "{} on Ant-v2 is not in these experiments (the paper's, under DDPG: experiments/paper/figure5.toml).",
                     arch.paper_name()
                 ));
                 best_p
