@@ -46,6 +46,13 @@ fn main() {
     }
     let commit = git(&["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
     println!("cargo::rustc-env=WSRL_BUILD_COMMIT={commit}");
+    // The committed code that sets the speed (the sources and the locked dependencies), as
+    // git's tree and blob ids: commits of docs or results leave it, and the rates timed on a
+    // machine (grid/calibrate.rs), as they are.
+    let code = ["HEAD:src", "HEAD:Cargo.lock", "HEAD:Cargo.toml"]
+        .map(|p| git(&["rev-parse", p]).unwrap_or_else(|| "unknown".into()))
+        .join("+");
+    println!("cargo::rustc-env=WSRL_BUILD_CODE={code}");
     let rustc = std::process::Command::new(std::env::var("RUSTC").unwrap_or("rustc".into()))
         .arg("--version")
         .output()

@@ -2,7 +2,8 @@
 //! estimate holds here and not only on the reference machine (whose fixed table was off by 2x
 //! for Ant on a slower host). One epoch of the cell's real schedule (rollouts, gradient steps,
 //! noise adaptation, evaluation) is timed per robot and architecture; the rates are cached
-//! per host, CPU and build in `$XDG_CACHE_HOME/wsrl/rates.json` (else `~/.cache/wsrl/`), so a
+//! per host, CPU and code (the committed sources and locked dependencies, so a commit of docs
+//! or results keeps them) in `$XDG_CACHE_HOME/wsrl/rates.json` (else `~/.cache/wsrl/`), so a
 //! machine pays the seconds once.
 //!
 //! An epoch-1 rate is a lower bound of the cost of later epochs where evaluation episodes get
@@ -19,7 +20,7 @@ use crate::env::{Physics, Robot};
 use crate::ppo::PpoTrainer;
 use crate::sac::{SacConfig, SacTrainer};
 use crate::spec::Algorithm;
-use crate::store::{CodeVersion, HostInfo};
+use crate::store::HostInfo;
 
 /// The cache file, if a cache directory can be named.
 fn cache_path() -> Option<PathBuf> {
@@ -31,7 +32,7 @@ fn cache_path() -> Option<PathBuf> {
 
 /// The rates timed on this machine, as cached: read once, written back after each new one.
 pub struct Rates {
-    /// This host, CPU and build: what a cached rate holds for, besides the cell.
+    /// This host, CPU and code: what a cached rate holds for, besides the cell.
     machine: String,
     cached: BTreeMap<String, f64>,
 }
@@ -45,7 +46,7 @@ impl Rates {
                 "{}|{}|{}",
                 h.hostname,
                 h.cpu_model.unwrap_or_default(),
-                CodeVersion::current().build_commit
+                env!("WSRL_BUILD_CODE")
             ),
             cached: cache_path()
                 .and_then(|p| std::fs::read(p).ok())
