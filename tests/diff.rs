@@ -147,6 +147,40 @@ fn two_runs_of_the_same_code_are_same_bits_everywhere() {
     assert_eq!(code, Some(0), "{out}\n{err}");
     assert!(out.contains("(report: 1 cells, 2 runs)"), "{out}");
     assert!(out.contains("no bit changed"), "{out}");
+
+    // A report of fewer seeds of the same cell (its hash leaves the seeds out) embeds the runs
+    // it reports, not every run the store holds of the cell.
+    let one_seed = tmp.path().join("one-seed.toml");
+    std::fs::write(&one_seed, SPEC.replace("seeds = [0, 1]", "seeds = [1]")).expect("write");
+    let out_dir = tmp.path().join("report-one-seed");
+    let out = Command::new(BIN)
+        .arg("report")
+        .arg(&one_seed)
+        .arg("--store")
+        .arg(&a)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .expect("wsrl runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).expect("report.json"))
+            .expect("JSON");
+    let cells = doc[wsrl::diff::REPORT_KEY]["cells"]
+        .as_array()
+        .expect("cells");
+    assert_eq!(cells.len(), 1);
+    let seeds: Vec<_> = cells[0]["runs"]
+        .as_array()
+        .expect("runs")
+        .iter()
+        .map(|r| r["seed_index"].as_u64())
+        .collect();
+    assert_eq!(seeds, [Some(1)]);
 }
 
 #[test]

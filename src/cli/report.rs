@@ -92,11 +92,16 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
         report::render(&a, &infos, store.root(), &now_rfc3339()).map_err(CliError::other)?;
     // Embed the per-run fingerprints `wsrl diff` needs, so two report folders can be diffed
     // after their stores are gone.
-    let hashes: Vec<_> = exps
-        .iter()
-        .flat_map(|e| e.cells.iter().map(|c| c.hash))
-        .collect();
-    let mut side = crate::diff::Side::from_store(&store, Some(&hashes)).map_err(CliError::other)?;
+    // Only the runs reported: the experiments' seeds of each cell, not every seed the store
+    // holds of it (a cell's hash leaves its seeds out).
+    let mut runs: std::collections::BTreeMap<_, Vec<u32>> = Default::default();
+    for c in exps.iter().flat_map(|e| &e.cells) {
+        let seeds = runs.entry(c.hash).or_default();
+        seeds.extend(&c.seeds);
+        seeds.sort_unstable();
+        seeds.dedup();
+    }
+    let mut side = crate::diff::Side::from_store(&store, Some(&runs)).map_err(CliError::other)?;
     side.reproduction = a
         .verdicts
         .iter()

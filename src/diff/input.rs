@@ -349,8 +349,13 @@ impl DiffInput for ReportInput {
 }
 
 impl Side {
-    /// Every run of `store` (or only those of `cells`, when given): what a report embeds.
-    pub fn from_store(store: &Store, cells: Option<&[CellHash]>) -> Result<Side, InputError> {
+    /// Every run of `store`, or only the seed indices `only` names per cell: what a report
+    /// embeds is the runs it reports (a 3-seed profile's report of a cell the store holds 10
+    /// seeds of embeds 3).
+    pub fn from_store(
+        store: &Store,
+        only: Option<&BTreeMap<CellHash, Vec<u32>>>,
+    ) -> Result<Side, InputError> {
         let mut warnings = Vec::new();
         let mut by_cell: BTreeMap<String, SideCell> = BTreeMap::new();
         for s in store.list()? {
@@ -361,7 +366,10 @@ impl Side {
                 ));
                 continue;
             };
-            if cells.is_some_and(|c| !c.contains(&m.cell_hash)) {
+            if only.is_some_and(|o| {
+                o.get(&m.cell_hash)
+                    .is_none_or(|seeds| !seeds.contains(&m.seed_index))
+            }) {
                 continue;
             }
             let records = match store.read_records(&m.cell_hash, m.seed_index) {
