@@ -42,7 +42,9 @@ pub struct CodeVersion {
     pub build_commit: String,
     /// `git rev-parse HEAD` of the source checkout at run time, if it is a git checkout.
     pub checkout_commit: Option<String>,
-    /// Uncommitted changes in that checkout (`git status --porcelain`); `None` = unknown.
+    /// Uncommitted changes in that checkout (`git status --porcelain`), the published outputs
+    /// under `results/` and `reports/` left out (packing and reports write them, so a report
+    /// made beside another's fresh files was "dirty" with committed code); `None` = unknown.
     pub dirty: Option<bool>,
     /// `rustc --version` of the build (`WSRL_RUSTC_VERSION`).
     pub rustc: String,
@@ -73,7 +75,15 @@ impl CodeVersion {
                     crate_version: env!("CARGO_PKG_VERSION").to_string(),
                     build_commit: env!("WSRL_BUILD_COMMIT").to_string(),
                     checkout_commit: git(&["rev-parse", "HEAD"]).map(|s| s.trim().to_string()),
-                    dirty: git(&["status", "--porcelain"]).map(|s| !s.trim().is_empty()),
+                    dirty: git(&[
+                        "status",
+                        "--porcelain",
+                        "--",
+                        ".",
+                        ":(exclude)results",
+                        ":(exclude)reports",
+                    ])
+                    .map(|s| !s.trim().is_empty()),
                     rustc: env!("WSRL_RUSTC_VERSION").to_string(),
                 }
             })
