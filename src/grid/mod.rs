@@ -108,9 +108,15 @@ pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
 }
 
 impl Plan {
-    /// Runs still to do (missing, partial, failed, or interrupted).
+    /// Runs still to do (missing, partial, failed, or interrupted), seed by seed: every
+    /// cell's first seed before any cell's second, so a grid stopped part way leaves every
+    /// cell with the same seeds and its report compares like with like (cell by cell, a
+    /// stopped grid left the last cells no seed at all).
     pub fn todo(&self) -> impl Iterator<Item = &PlannedRun> {
-        self.runs.iter().filter(|r| !r.is_done())
+        let mut todo: Vec<&PlannedRun> = self.runs.iter().filter(|r| !r.is_done()).collect();
+        // Stable: within a seed, cells stay in file order.
+        todo.sort_by_key(|r| r.seed_index);
+        todo.into_iter()
     }
 
     /// Counts of (done, partial, failed, missing) runs.
@@ -408,6 +414,26 @@ pub fn run_plan(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn runs_are_done_seed_by_seed_across_cells() {
+        let exp = crate::spec::resolve_str(
+            "envs = [\"Walker2d-v2\", \"Ant-v2\"]\narchs = [\"baseline\", \"commander2-controller1\"]\nepochs = 2\nseeds = \"0..3\"\n",
+            std::path::Path::new("t.toml"),
+            None,
+        )
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let plan = plan(&[exp], &[], &store);
+        let order: Vec<(u32, usize)> = plan.todo().map(|r| (r.seed_index, r.cell)).collect();
+        let cells = plan.cells.len();
+        assert_eq!(cells, 4);
+        let expected: Vec<(u32, usize)> = (0..3)
+            .flat_map(|s| (0..cells).map(move |c| (s, c)))
+            .collect();
+        assert_eq!(order, expected);
+    }
 
     #[test]
     fn a_seed_filter_takes_an_index_or_a_range() {
