@@ -94,13 +94,7 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
     // after their stores are gone.
     // Only the runs reported: the experiments' seeds of each cell, not every seed the store
     // holds of it (a cell's hash leaves its seeds out).
-    let mut runs: std::collections::BTreeMap<_, Vec<u32>> = Default::default();
-    for c in exps.iter().flat_map(|e| &e.cells) {
-        let seeds = runs.entry(c.hash).or_default();
-        seeds.extend(&c.seeds);
-        seeds.sort_unstable();
-        seeds.dedup();
-    }
+    let runs = crate::store::SpecRuns::of(&exps);
     let mut side = crate::diff::Side::from_store(&store, Some(&runs)).map_err(CliError::other)?;
     side.reproduction = a
         .verdicts

@@ -14,7 +14,7 @@ use crate::arch::Arch;
 use crate::ddpg::EpochRecord;
 use crate::env::Robot;
 use crate::spec::CellHash;
-use crate::store::{Manifest, RunState, Session, Store};
+use crate::store::{Manifest, RunState, Session, SpecRuns, Store};
 
 /// Version of the [`Side`] format.
 pub const SIDE_FORMAT: u32 = 1;
@@ -349,13 +349,9 @@ impl DiffInput for ReportInput {
 }
 
 impl Side {
-    /// Every run of `store`, or only the seed indices `only` names per cell: what a report
-    /// embeds is the runs it reports (a 3-seed profile's report of a cell the store holds 10
-    /// seeds of embeds 3).
-    pub fn from_store(
-        store: &Store,
-        only: Option<&BTreeMap<CellHash, Vec<u32>>>,
-    ) -> Result<Side, InputError> {
+    /// Every run of `store`, or only the runs `only` plans: what a report embeds is the runs
+    /// it reports (a 3-seed profile's report of a cell the store holds 10 seeds of embeds 3).
+    pub fn from_store(store: &Store, only: Option<&SpecRuns>) -> Result<Side, InputError> {
         let mut warnings = Vec::new();
         let mut by_cell: BTreeMap<String, SideCell> = BTreeMap::new();
         for s in store.list()? {
@@ -366,10 +362,7 @@ impl Side {
                 ));
                 continue;
             };
-            if only.is_some_and(|o| {
-                o.get(&m.cell_hash)
-                    .is_none_or(|seeds| !seeds.contains(&m.seed_index))
-            }) {
+            if only.is_some_and(|o| !o.contains(&m)) {
                 continue;
             }
             let records = match store.read_records(&m.cell_hash, m.seed_index) {
