@@ -100,6 +100,20 @@ pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
             }
         }
     }
+    // A cell `only` left no seed of is not part of this plan: listing it would count and print
+    // cells nothing will run or report on.
+    let mut kept = vec![None; cells.len()];
+    let mut planned = Vec::new();
+    for (i, cell) in cells.into_iter().enumerate() {
+        if runs.iter().any(|r| r.cell == i) {
+            kept[i] = Some(planned.len());
+            planned.push(cell);
+        }
+    }
+    for r in &mut runs {
+        r.cell = kept[r.cell].expect("a run's cell is kept");
+    }
+    let cells = planned;
     for r in &mut runs {
         let c = &cells[r.cell];
         r.state = store.run_state(&c.hash, r.seed_index, c.epochs);
@@ -433,6 +447,32 @@ mod tests {
             .flat_map(|s| (0..cells).map(move |c| (s, c)))
             .collect();
         assert_eq!(order, expected);
+    }
+
+    #[test]
+    fn a_filter_plans_only_the_cells_it_keeps_seeds_of() {
+        let exp = crate::spec::resolve_str(
+            "envs = [\"Walker2d-v2\", \"Ant-v2\"]\narchs = [\"baseline\", \"commander2-controller1\"]\nepochs = 2\nseeds = \"0..3\"\n",
+            std::path::Path::new("t.toml"),
+            None,
+        )
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let only: Only = "env=Ant-v2".parse().unwrap();
+        let plan = plan(std::slice::from_ref(&exp), &[only], &store);
+        let cells: Vec<_> = plan.cells.iter().map(|c| c.hash).collect();
+        let ant: Vec<_> = exp
+            .cells
+            .iter()
+            .filter(|c| c.spec.env == crate::env::Robot::ANT)
+            .map(|c| c.hash)
+            .collect();
+        assert_eq!(cells, ant);
+        assert_eq!(plan.runs.len(), 6);
+        for r in &plan.runs {
+            assert_eq!(plan.cells[r.cell].spec.env, crate::env::Robot::ANT);
+        }
     }
 
     #[test]
