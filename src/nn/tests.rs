@@ -818,15 +818,35 @@ fn value_net_gradients_match_finite_differences() {
             net.forward(&theta, &x, batch, &mut ws);
             let mut g = vec![f64::NAN; net.num_params()];
             let dx = net
-                .backward(&theta, &mut ws, &c, Some(&mut g), true)
+                .backward(&theta, &mut ws, &c, Some(&mut g), Some(0))
                 .expect("input gradient")
                 .to_vec();
             // Only the input's gradient, the kernels' skipped: the same numbers.
             net.forward(&theta, &x, batch, &mut ws);
             let only = net
-                .backward(&theta, &mut ws, &c, None, true)
+                .backward(&theta, &mut ws, &c, None, Some(0))
                 .expect("input");
             assert_eq!(only, &dx[..]);
+            // Only its last columns (SAC's action columns): the same bits as the full one's.
+            let from = in_dim / 2 + 1;
+            let mut g2 = g.clone();
+            for grads in [None, Some(&mut g2[..])] {
+                net.forward(&theta, &x, batch, &mut ws);
+                let tail = net
+                    .backward(&theta, &mut ws, &c, grads, Some(from))
+                    .expect("input columns")
+                    .to_vec();
+                let full_tail: Vec<f64> = dx
+                    .chunks_exact(in_dim)
+                    .flat_map(|row| row[from..].iter().copied())
+                    .collect();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&tail),
+                    bits(&full_tail),
+                    "columns {from}.. of {in_dim}"
+                );
+            }
             assert!(g.iter().chain(&dx).all(|v| v.is_finite()));
             let mut ws2 = net.workspace(batch);
             let check = fd_compare(

@@ -172,19 +172,24 @@ impl<T: Real> ValueNetOf<T> {
     }
 
     /// After [`Self::forward`], given `d_v = dL/dv` (`batch`): **overwrites** `grads` with
-    /// dL/dθ, and returns dL/d(input) (`batch x in_dim`) if `want_input`. With `grads` `None`,
-    /// only the input's gradient is computed (SAC's actor loss: the critics' own gradient is
-    /// not applied there), skipping the kernels' products, a tenth of a SAC update.
+    /// dL/dθ, and with `input_from` `Some(c)` returns dL/d(input) for the input's columns `c..`
+    /// (`batch x (in_dim - c)`). With `grads` `None`, only the input's gradient is computed
+    /// (SAC's actor loss: the critics' own gradient is not applied there), skipping the
+    /// kernels' products, a tenth of a SAC update; SAC asks only for the action columns, as
+    /// the observation's are never used (on Humanoid, 17 of 393).
     pub fn backward<'w>(
         &self,
         params: &[T],
         ws: &'w mut ValueWorkspaceOf<T>,
         d_v: &[T],
         grads: Option<&mut [T]>,
-        want_input: bool,
+        input_from: Option<usize>,
     ) -> Option<&'w [T]> {
         self.check(params, ws);
         let (n, d) = (ws.n, self.in_dim);
+        if let Some(c) = input_from {
+            assert!(c < d, "input columns from {c} of {d}");
+        }
         assert_eq!(d_v.len(), n, "d_v must have batch entries");
         let kernels = grads.is_some();
         let mut scratch = std::mem::take(&mut ws.scratch);
@@ -217,15 +222,13 @@ impl<T: Real> ValueNetOf<T> {
             let (before, rest) = ws.layers.split_at_mut(i);
             let b = &mut rest[0];
             let w = l.fan_out;
+            // The first layer's input gradient is taken below, for the columns asked for.
             let (input, dx) = match before.last_mut() {
                 Some(prev) => (
                     MatRef::new(&prev.h[..n * l.fan_in], n, l.fan_in),
                     Some(MatMut::new(&mut prev.d[..n * l.fan_in], n, l.fan_in)),
                 ),
-                None => (
-                    MatRef::new(&ws.x[..n * d], n, d),
-                    want_input.then(|| MatMut::new(&mut ws.dx[..n * d], n, d)),
-                ),
+                None => (MatRef::new(&ws.x[..n * d], n, d), None),
             };
             let h = MatRef::new(&b.h[..n * w], n, w);
             if kernels {
@@ -250,8 +253,20 @@ impl<T: Real> ValueNetOf<T> {
                     gemm(T::ZERO, dz, MatRef::new(v.w, l.fan_in, w).t(), dx);
                 }
             }
+            if let (0, Some(c)) = (i, input_from) {
+                // dX[:, c..] = dZ · W[c.., :]ᵀ: each entry the same sum, in the same order, as
+                // in the full product, so the same bits, without the columns nobody reads.
+                let dz = MatRef::new(&b.d[..n * w], n, w);
+                let rows = MatRef::new(&l.view(params).w[c * w..], d - c, w);
+                gemm(
+                    T::ZERO,
+                    dz,
+                    rows.t(),
+                    MatMut::new(&mut ws.dx[..n * (d - c)], n, d - c),
+                );
+            }
         }
         ws.scratch = scratch;
-        want_input.then(|| &ws.dx[..n * d])
+        input_from.map(|c| &ws.dx[..n * (d - c)])
     }
 }

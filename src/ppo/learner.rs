@@ -292,7 +292,7 @@ impl PpoLearner {
             &mut self.value_ws,
             d_v,
             Some(&mut self.value_grads),
-            false,
+            None,
         );
         // torch.nn.utils.clip_grad_norm_ over every parameter at once.
         let norm = self

@@ -241,7 +241,7 @@ impl SacLearner {
                 &mut self.critic_ws[i],
                 &self.d_q[..n],
                 Some(&mut self.critic_grads),
-                false,
+                None,
             );
             let s = &mut self.state;
             s.critic_adams[i].step(&mut s.critics[i], &self.critic_grads);
@@ -287,11 +287,11 @@ impl SacLearner {
                     &mut self.critic_ws[i],
                     &self.d_q[..n],
                     None,
-                    true,
+                    Some(d),
                 )
                 .expect("input gradient asked for");
-            for (row, dxr) in d_actions.chunks_exact_mut(a).zip(dx.chunks_exact(d + a)) {
-                for (o, &g) in row.iter_mut().zip(&dxr[d..]) {
+            for (row, dxr) in d_actions.chunks_exact_mut(a).zip(dx.chunks_exact(a)) {
+                for (o, &g) in row.iter_mut().zip(dxr) {
                     *o += f64::from(g);
                 }
             }
