@@ -429,8 +429,9 @@ pub fn run_plan(
 mod tests {
     use super::*;
 
-    #[test]
-    fn runs_are_done_seed_by_seed_across_cells() {
+    /// Walker2d and Ant x baseline and commander2-controller1, 3 seeds, over an empty store
+    /// (kept alive by the returned folder).
+    fn two_robots_two_actors() -> (Experiment, tempfile::TempDir, Store) {
         let exp = crate::spec::resolve_str(
             "envs = [\"Walker2d-v2\", \"Ant-v2\"]\narchs = [\"baseline\", \"commander2-controller1\"]\nepochs = 2\nseeds = \"0..3\"\n",
             std::path::Path::new("t.toml"),
@@ -439,6 +440,12 @@ mod tests {
         .unwrap();
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path()).unwrap();
+        (exp, dir, store)
+    }
+
+    #[test]
+    fn runs_are_done_seed_by_seed_across_cells() {
+        let (exp, _dir, store) = two_robots_two_actors();
         let plan = plan(&[exp], &[], &store);
         let order: Vec<(u32, usize)> = plan.todo().map(|r| (r.seed_index, r.cell)).collect();
         let cells = plan.cells.len();
@@ -451,14 +458,7 @@ mod tests {
 
     #[test]
     fn a_filter_plans_only_the_cells_it_keeps_seeds_of() {
-        let exp = crate::spec::resolve_str(
-            "envs = [\"Walker2d-v2\", \"Ant-v2\"]\narchs = [\"baseline\", \"commander2-controller1\"]\nepochs = 2\nseeds = \"0..3\"\n",
-            std::path::Path::new("t.toml"),
-            None,
-        )
-        .unwrap();
-        let dir = tempfile::tempdir().unwrap();
-        let store = Store::open(dir.path()).unwrap();
+        let (exp, _dir, store) = two_robots_two_actors();
         let only: Only = "env=Ant-v2".parse().unwrap();
         let plan = plan(std::slice::from_ref(&exp), &[only], &store);
         let cells: Vec<_> = plan.cells.iter().map(|c| c.hash).collect();
