@@ -110,11 +110,9 @@ pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
             planned.push(cell);
         }
     }
-    for r in &mut runs {
-        r.cell = kept[r.cell].expect("a run's cell is kept");
-    }
     let cells = planned;
     for r in &mut runs {
+        r.cell = kept[r.cell].expect("a run's cell is kept");
         let c = &cells[r.cell];
         r.state = store.run_state(&c.hash, r.seed_index, c.epochs);
     }

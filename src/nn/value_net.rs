@@ -222,48 +222,34 @@ impl<T: Real> ValueNetOf<T> {
             let (before, rest) = ws.layers.split_at_mut(i);
             let b = &mut rest[0];
             let w = l.fan_out;
-            // The first layer's input gradient is taken below, for the columns asked for.
+            // Where dL/d(input) of this layer goes, and from which input column: the layer
+            // below's whole gradient, or (first layer) the columns the caller asked for.
             let (input, dx) = match before.last_mut() {
                 Some(prev) => (
                     MatRef::new(&prev.h[..n * l.fan_in], n, l.fan_in),
-                    Some(MatMut::new(&mut prev.d[..n * l.fan_in], n, l.fan_in)),
+                    Some((MatMut::new(&mut prev.d[..n * l.fan_in], n, l.fan_in), 0)),
                 ),
-                None => (MatRef::new(&ws.x[..n * d], n, d), None),
+                None => (
+                    MatRef::new(&ws.x[..n * d], n, d),
+                    input_from.map(|c| (MatMut::new(&mut ws.dx[..n * (d - c)], n, d - c), c)),
+                ),
             };
             let h = MatRef::new(&b.h[..n * w], n, w);
             if kernels {
-                hidden_backward(
-                    l,
-                    params,
-                    g,
-                    input,
-                    &b.pre,
-                    &b.rstd,
-                    h,
-                    &mut b.d,
-                    dx.map(|m| (m, T::ZERO)),
-                );
+                hidden_backward(l, params, g, input, &b.pre, &b.rstd, h, &mut b.d, None);
             } else {
                 // `hidden_backward` without the kernel gradient `Xᵀ·dZ`.
                 let (v, gv) = (l.view(params), l.view_mut(g));
                 let gamma = v.ln.map(|(gamma, _)| gamma);
                 layer_norm::backward(&mut b.d, w, &b.pre, &b.rstd, h, gamma, gv.b, gv.ln);
-                if let Some(dx) = dx {
-                    let dz = MatRef::new(&b.d[..n * w], n, w);
-                    gemm(T::ZERO, dz, MatRef::new(v.w, l.fan_in, w).t(), dx);
-                }
             }
-            if let (0, Some(c)) = (i, input_from) {
-                // dX[:, c..] = dZ · W[c.., :]ᵀ: each entry the same sum, in the same order, as
-                // in the full product, so the same bits, without the columns nobody reads.
+            if let Some((dx, c)) = dx {
+                // dX[:, c..] = dZ · W[c.., :]ᵀ, as `hidden_backward` would take it (c = 0):
+                // each entry the same sum in the same order as in the full product, so the
+                // same bits, without the columns nobody reads.
                 let dz = MatRef::new(&b.d[..n * w], n, w);
-                let rows = MatRef::new(&l.view(params).w[c * w..], d - c, w);
-                gemm(
-                    T::ZERO,
-                    dz,
-                    rows.t(),
-                    MatMut::new(&mut ws.dx[..n * (d - c)], n, d - c),
-                );
+                let rows = MatRef::new(&l.view(params).w[c * w..], l.fan_in - c, w);
+                gemm(T::ZERO, dz, rows.t(), dx);
             }
         }
         ws.scratch = scratch;
