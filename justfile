@@ -75,10 +75,10 @@ beyond: build
     {{bin}} report experiments/beyond/figure3-ppo.toml --profile verdict --store results/beyond-100 --out reports/beyond-ppo-10
     {{bin}} report experiments/beyond/figure3-sac.toml --profile quick --store results/beyond-100 --out reports/beyond-sac
 
-# One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`, or `just beyond-run ppo seed=3..10 verdict` for the 10-seed profile's other seeds): run it into runs/, then add its done runs to results/beyond-100/.
+# One part of the beyond grids (e.g. `just beyond-run ppo env=Ant-v2`, `just beyond-run ppo seed=3..10 verdict` for the 10-seed profile's other seeds, or several filters in one quoted argument, all of which a run must pass: `just beyond-run sac "env=Ant-v2 arch=baseline seed=5..10" verdict`): run it into runs/, then add its done runs to results/beyond-100/.
 beyond-run ALGO ONLY PROFILE="quick": build
-    {{bin}} grid run experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} --only {{ONLY}}
-    {{bin}} store pack runs results/beyond-100 --spec experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} --only {{ONLY}}
+    {{bin}} grid run experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} $(printf -- '--only %s ' {{ONLY}})
+    {{bin}} store pack runs results/beyond-100 --spec experiments/beyond/figure3-{{ALGO}}.toml --profile {{PROFILE}} $(printf -- '--only %s ' {{ONLY}})
 
 # Does Ant's difference follow MuJoCo's version? Reports of results/mujoco150-100/ (experiments/physics/: Ant with MuJoCo 1.50's contact margins and capsule inertias, and its MuJoCo 3.17 control, 20 seeds each) against the shipped original runs, and the two compared.
 verdict-physics: build setup-venv
@@ -86,10 +86,10 @@ verdict-physics: build setup-venv
     {{bin}} report experiments/physics/ant-mujoco317.toml --profile seeds20 --store results/mujoco150-100 --compare original --out reports/ant-mujoco317-100
     .deps/venv/bin/python scripts/compare_cells.py reports/ant-mujoco317-100/report.json reports/ant-mujoco150-100/report.json Ant-v2 commander2-controller1
 
-# One part of the verdict grid (e.g. `just verdict-run env=Ant-v2`): run it into runs/, then add its done runs to results/verdict-100/.
+# One part of the verdict grid (e.g. `just verdict-run env=Ant-v2`, or `just verdict-run "env=Ant-v2 seed=0..5"`: several filters in one quoted argument, all of which a run must pass): run it into runs/, then add its done runs to results/verdict-100/.
 verdict-run ONLY: build
-    {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict --only {{ONLY}}
-    {{bin}} store pack runs results/verdict-100 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile verdict --only {{ONLY}}
+    {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict $(printf -- '--only %s ' {{ONLY}})
+    {{bin}} store pack runs results/verdict-100 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile verdict $(printf -- '--only %s ' {{ONLY}})
 
 # Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
 reference CSV="../shared/reference/original-runs.csv": build
