@@ -6,6 +6,7 @@
 use std::process::Stdio;
 use std::time::Duration;
 
+use wsrl::ddpg::EpochRecord;
 use wsrl::spec::resolve_file;
 
 mod common;
@@ -87,6 +88,17 @@ fn same_bits_at_any_jobs_and_after_kill_9(body: &str, algorithm: &str, a_param: 
                 last.critic_loss.is_finite() && last.actor_loss.is_finite(),
                 "{last:?}"
             );
+            // Each epoch keeps the algorithm's own exploration scale, and only its own.
+            type Field = fn(&EpochRecord) -> f64;
+            let (kept, other): (Field, Field) = match algorithm {
+                "sac" => (|r: &EpochRecord| r.ent_coef, |r: &EpochRecord| r.action_std),
+                _ => (|r: &EpochRecord| r.action_std, |r: &EpochRecord| r.ent_coef),
+            };
+            assert!(
+                recs.iter()
+                    .all(|r| kept(r) > 0.0 && kept(r).is_finite() && other(r).is_nan()),
+                "{recs:?}"
+            );
         }
     }
 
@@ -117,4 +129,18 @@ fn same_bits_at_any_jobs_and_after_kill_9(body: &str, algorithm: &str, a_param: 
         results(&s, &killed),
         "a resumed {algorithm} run differs"
     );
+    // The exploration diagnostics too (outside the fingerprints `results` compares).
+    let resumed = wsrl::store::Store::open(&killed).expect("store");
+    for c in &exp.cells {
+        for &seed in &c.seeds {
+            let (a, b) = (
+                store.read_records(&c.hash, seed).expect("records"),
+                resumed.read_records(&c.hash, seed).expect("records"),
+            );
+            assert!(
+                a.len() == b.len() && a.iter().zip(&b).all(|(x, y)| x.same_result(y)),
+                "a resumed {algorithm} run's records differ"
+            );
+        }
+    }
 }

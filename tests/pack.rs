@@ -61,6 +61,8 @@ fn curve(epochs: u32, seed: u32, salt: u64) -> Vec<EpochRecord> {
                 q_mean: t + noise(),
                 param_noise_sigma: 0.2 * (1.0 + 0.5 * noise()),
                 param_noise_distance: 0.19 * (1.0 + 0.5 * noise()),
+                ent_coef: f64::NAN,
+                action_std: f64::NAN,
                 wall_s: 3.7 * t + noise(),
             }
         })

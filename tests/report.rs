@@ -107,6 +107,8 @@ fn curve(epochs: u32, target: f64, seed: u32, collapse_at: Option<u32>) -> Vec<E
                 q_mean: 1.0,
                 param_noise_sigma: 0.2,
                 param_noise_distance: 0.19,
+                ent_coef: f64::NAN,
+                action_std: f64::NAN,
                 wall_s: 10.0 * t,
             }
         })

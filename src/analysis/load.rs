@@ -170,7 +170,8 @@ pub struct Dataset {
     pub runs: Vec<RunInfo>,
     /// One row per (run, epoch): `source, cell, env, arch, seed, run, epoch, step,
     /// eval_return, rollout_return, actor_loss, critic_loss, q_mean, param_noise_sigma,
-    /// param_noise_distance, wall_s, partial`. Diagnostics the original did not log are null.
+    /// param_noise_distance, ent_coef, action_std, wall_s, partial`. Diagnostics the original
+    /// did not log, another algorithm has not, or an older record did not keep are null.
     pub frame: DataFrame,
     /// The original runs' provenance, when compared with and found (imported or shipped).
     pub original: Option<ExternalSource>,
@@ -211,6 +212,8 @@ struct FrameBuilder {
     q_mean: Vec<Option<f64>>,
     param_noise_sigma: Vec<f64>,
     param_noise_distance: Vec<Option<f64>>,
+    ent_coef: Vec<Option<f64>>,
+    action_std: Vec<Option<f64>>,
     wall_s: Vec<f64>,
     partial: Vec<bool>,
 }
@@ -246,6 +249,8 @@ impl FrameBuilder {
                 Column::new("q_mean".into(), self.q_mean),
                 Column::new("param_noise_sigma".into(), self.param_noise_sigma),
                 Column::new("param_noise_distance".into(), self.param_noise_distance),
+                Column::new("ent_coef".into(), self.ent_coef),
+                Column::new("action_std".into(), self.action_std),
                 Column::new("wall_s".into(), self.wall_s),
                 Column::new("partial".into(), self.partial),
             ],
@@ -406,6 +411,11 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
                 fb.q_mean.push(Some(r.q_mean));
                 fb.param_noise_sigma.push(r.param_noise_sigma);
                 fb.param_noise_distance.push(Some(r.param_noise_distance));
+                // NaN there means not kept (see EpochRecord::same_diagnostic): null here.
+                fb.ent_coef
+                    .push((!r.ent_coef.is_nan()).then_some(r.ent_coef));
+                fb.action_std
+                    .push((!r.action_std.is_nan()).then_some(r.action_std));
                 fb.wall_s.push(r.wall_s);
             }
         }
@@ -459,6 +469,8 @@ fn original_run(cell: &ReportCell, r: &ExternalRun, fb: &mut FrameBuilder) -> Ru
         fb.q_mean.push(None);
         fb.param_noise_sigma.push(e.param_noise_sigma);
         fb.param_noise_distance.push(None);
+        fb.ent_coef.push(None);
+        fb.action_std.push(None);
         fb.wall_s.push(e.wall_s);
     }
     info

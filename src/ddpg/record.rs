@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 /// One epoch (1000 env steps) of one run, as logged after its evaluation. The record is
 /// DDPG's; SAC and PPO runs fill the same columns with their own losses (each field says
 /// which), so one reader, report and diff serve all three.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EpochRecord {
     /// 1-based epoch number.
     pub epoch: u32,
@@ -37,14 +37,35 @@ pub struct EpochRecord {
     /// Mean action-space distance of this epoch's last cycle's adaptations (NaN if none, and
     /// under SAC and PPO).
     pub param_noise_distance: f64,
+    /// SAC's entropy coefficient alpha at the end of the epoch, as SB3 logs `train/ent_coef`
+    /// (NaN under DDPG and PPO, and in records written before it was kept): how much of the
+    /// actor's objective is entropy, the first thing to read when a SAC seed stalls.
+    pub ent_coef: f64,
+    /// PPO's Gaussian standard deviation at the end of the epoch, the mean over the action
+    /// dimensions of exp(log-std), as SB3 logs `train/std` (NaN under DDPG and SAC, and in
+    /// records written before it was kept): how widely the training policy still explores.
+    pub action_std: f64,
     /// Wall-clock seconds since the run started, evaluation included (volatile).
     pub wall_s: f64,
 }
 
+/// Equal bits, field by field, wall time and the exploration diagnostics included (NaN equals
+/// NaN: most records carry some, where an algorithm has no such value): what a test means by
+/// two identical records. [`EpochRecord::same_result`] is the comparison across releases.
+impl PartialEq for EpochRecord {
+    fn eq(&self, other: &Self) -> bool {
+        self.same_result(other)
+            && self.ent_coef.to_bits() == other.ent_coef.to_bits()
+            && self.action_std.to_bits() == other.action_std.to_bits()
+            && self.wall_s.to_bits() == other.wall_s.to_bits()
+    }
+}
+
 impl EpochRecord {
     /// Whether `other` holds the same results bit for bit: every field but the volatile wall
-    /// time, floats compared by their bits (so NaN equals NaN). A resumed run that recomputes
-    /// epochs it had kept checks its new records with this.
+    /// time, floats compared by their bits (so NaN equals NaN); the two exploration
+    /// diagnostics only where both records kept them (see [`Self::same_diagnostic`]). A
+    /// resumed run that recomputes epochs it had kept checks its new records with this.
     pub fn same_result(&self, other: &EpochRecord) -> bool {
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         self.epoch == other.epoch
@@ -59,5 +80,16 @@ impl EpochRecord {
             && self.q_mean.to_bits() == other.q_mean.to_bits()
             && self.param_noise_sigma.to_bits() == other.param_noise_sigma.to_bits()
             && self.param_noise_distance.to_bits() == other.param_noise_distance.to_bits()
+            && Self::same_diagnostic(self.ent_coef, other.ent_coef)
+            && Self::same_diagnostic(self.action_std, other.action_std)
+    }
+
+    /// Whether two values of `ent_coef` or `action_std` agree: by their bits where both
+    /// records kept the value, and always where one did not (NaN: another algorithm, or a
+    /// record written before the field existed). Neither can be NaN in a kept run (a
+    /// non-finite alpha or log-std ends it as diverged), so NaN only ever means "not kept",
+    /// and a record of an older release still matches its recomputation.
+    pub fn same_diagnostic(a: f64, b: f64) -> bool {
+        a.is_nan() || b.is_nan() || a.to_bits() == b.to_bits()
     }
 }

@@ -450,6 +450,10 @@ impl Trainer {
             } else {
                 last_cycle_distances.iter().sum::<f64>() / last_cycle_distances.len() as f64
             },
+            // DDPG explores by parameter noise (the sigma above), not by an entropy term or a
+            // Gaussian of its own.
+            ent_coef: f64::NAN,
+            action_std: f64::NAN,
             wall_s: self.wall_s(),
         })
     }

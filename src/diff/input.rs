@@ -442,9 +442,11 @@ fn short_hex(f: &[u8; 32]) -> String {
     s
 }
 
-/// BLAKE3 of every value of an epoch's record except `wall_s` (the one volatile field):
+/// BLAKE3 of every value of an epoch's record except `wall_s` (the one volatile field) and
+/// the exploration diagnostics `ent_coef` and `action_std` (records of older releases lack
+/// them, and a change to either moves the actor loss and the returns, which are in):
 /// integers little-endian, floats by their bits (every NaN as one canonical NaN), lists
-/// prefixed by their length.
+/// prefixed by their length. Fingerprints of older records and reports stay comparable.
 pub fn epoch_fingerprint(r: &EpochRecord) -> [u8; 32] {
     // Destructured in full so that a new field of EpochRecord cannot be left out silently.
     let EpochRecord {
@@ -460,6 +462,8 @@ pub fn epoch_fingerprint(r: &EpochRecord) -> [u8; 32] {
         q_mean,
         param_noise_sigma,
         param_noise_distance,
+        ent_coef: _,
+        action_std: _,
         wall_s: _,
     } = r;
     let mut h = blake3::Hasher::new();
@@ -535,6 +539,14 @@ pub fn differing_fields(a: &EpochRecord, b: &EpochRecord) -> Vec<&'static str> {
         "param_noise_distance",
         same(a.param_noise_distance, b.param_noise_distance),
     );
+    check(
+        "ent_coef",
+        EpochRecord::same_diagnostic(a.ent_coef, b.ent_coef),
+    );
+    check(
+        "action_std",
+        EpochRecord::same_diagnostic(a.action_std, b.action_std),
+    );
     out
 }
 
@@ -572,12 +584,14 @@ mod tests {
             q_mean: 0.3,
             param_noise_sigma: 0.2,
             param_noise_distance: f64::NAN,
+            ent_coef: 0.5,
+            action_std: f64::NAN,
             wall_s: 1.0,
         }
     }
 
     #[test]
-    fn the_fingerprint_ignores_wall_time_and_nothing_else() {
+    fn the_fingerprint_ignores_wall_time_and_the_exploration_diagnostics_and_nothing_else() {
         let r = record();
         let mut w = r.clone();
         w.wall_s = 99.0;
@@ -597,6 +611,16 @@ mod tests {
             assert_ne!(epoch_fingerprint(&r), epoch_fingerprint(&x), "{field}");
             assert_eq!(differing_fields(&r, &x), vec![field]);
         }
+        // The diagnostics: outside the fingerprint (older records lack them), named as a
+        // difference where both sides kept them, and none where one side did not.
+        let mut x = r.clone();
+        x.ent_coef = 0.25;
+        assert_eq!(epoch_fingerprint(&r), epoch_fingerprint(&x));
+        assert_eq!(differing_fields(&r, &x), vec!["ent_coef"]);
+        x.ent_coef = f64::NAN;
+        x.action_std = 0.1;
+        assert!(differing_fields(&r, &x).is_empty());
+        assert_eq!(epoch_fingerprint(&r), epoch_fingerprint(&x));
     }
 
     #[test]

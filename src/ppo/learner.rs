@@ -160,6 +160,13 @@ impl PpoLearner {
         }
     }
 
+    /// The Gaussian's standard deviation, averaged over the action dimensions (SB3's
+    /// `train/std`): the training policy's exploration, which the records keep per epoch.
+    pub fn action_std(&self) -> f64 {
+        let s = &self.state.log_std;
+        s.iter().map(|&l| f64::from(l).exp()).sum::<f64>() / s.len().max(1) as f64
+    }
+
     /// The Gaussian's log-density of `action` given `mean` (one row) and the log-stds.
     pub fn log_prob(mean: &[f32], log_std: &[f32], action: &[f32]) -> f64 {
         mean.iter()

@@ -345,6 +345,8 @@ impl PpoTrainer {
             // No parameter noise in PPO: it explores by its Gaussian.
             param_noise_sigma: f64::NAN,
             param_noise_distance: f64::NAN,
+            ent_coef: f64::NAN,
+            action_std: self.learner.action_std(),
             wall_s: self.wall_s(),
         })
     }

@@ -360,6 +360,8 @@ impl SacTrainer {
             // No parameter noise in SAC: its exploration is the policy's own entropy.
             param_noise_sigma: f64::NAN,
             param_noise_distance: f64::NAN,
+            ent_coef: self.learner.ent_coef(),
+            action_std: f64::NAN,
             wall_s: self.wall_s(),
         })
     }

@@ -8,6 +8,7 @@
 //! - `checkpoint-<epoch>.bin`: header `WSRLCKPT`, version, reserved, payload length (u64);
 //!   payload = bincode (serde, standard config) of [`Body`]: the trainer's state, the records
 //!   up to that epoch, and the list of replay segments (with their checksums) it covers.
+//!   Version 2; version 1 (records without the exploration diagnostics) is still read (`v1`).
 //! - `replay-<start>-<end>.seg`: header `WSRLSEGM`, version, obs_dim, act_dim, reserved,
 //!   start, count (u64 each); payload = the transitions `start..end` as raw little-endian
 //!   blocks: obs0 `[count x obs_dim]` f32, actions `[count x act_dim]` f32, rewards `[count]`
@@ -27,7 +28,10 @@ use crate::ddpg::EpochRecord;
 
 const BLOB_MAGIC: &[u8; 8] = b"WSRLCKPT";
 const SEGMENT_MAGIC: &[u8; 8] = b"WSRLSEGM";
+/// The replay segments' format version.
 const FORMAT_VERSION: u32 = 1;
+/// The checkpoint blobs' format version (2: the records keep `ent_coef` and `action_std`).
+const BLOB_VERSION: u32 = 2;
 const BLOB_HEADER: usize = 24;
 const SEGMENT_HEADER: usize = 40;
 const CHECKSUM: usize = 32;
@@ -214,7 +218,7 @@ pub(crate) fn write_blob<S: Serialize>(path: &Path, body: &Body<&S>) -> Result<(
         })?;
     let mut header = [0u8; BLOB_HEADER];
     header[..8].copy_from_slice(BLOB_MAGIC);
-    header[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    header[8..12].copy_from_slice(&BLOB_VERSION.to_le_bytes());
     header[16..24].copy_from_slice(&(payload.len() as u64).to_le_bytes());
     let mut h = blake3::Hasher::new();
     h.update(&header);
@@ -231,7 +235,7 @@ pub(crate) fn write_blob<S: Serialize>(path: &Path, body: &Body<&S>) -> Result<(
 /// Reads and verifies a checkpoint blob; the `Err` is the problem, for a warning.
 pub(crate) fn read_blob<S: DeserializeOwned>(path: &Path) -> Result<Body<S>, String> {
     let bytes = fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
-    let payload = unframe(&bytes, BLOB_MAGIC, BLOB_HEADER, "checkpoint")?;
+    let (version, payload) = unframe(&bytes, BLOB_MAGIC, BLOB_HEADER, "checkpoint")?;
     let declared = u64::from_le_bytes(bytes[16..24].try_into().unwrap_or_default());
     if declared != payload.len() as u64 {
         return Err(format!(
@@ -239,10 +243,19 @@ pub(crate) fn read_blob<S: DeserializeOwned>(path: &Path) -> Result<Body<S>, Str
             payload.len()
         ));
     }
-    let (body, used): (Body<S>, usize) =
-        bincode::serde::decode_from_slice(payload, bincode::config::standard()).map_err(|e| {
-            format!("checksum is valid but the state does not decode ({e}): written by another version of the trainer?")
-        })?;
+    let undecodable = |e: bincode::error::DecodeError| {
+        format!(
+            "checksum is valid but the state does not decode ({e}): written by another version of the trainer?"
+        )
+    };
+    let config = bincode::config::standard();
+    let (body, used): (Body<S>, usize) = if version == 1 {
+        let (b, used): (v1::BodyV1<S>, usize) =
+            bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?;
+        (b.into(), used)
+    } else {
+        bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?
+    };
     if used != payload.len() {
         return Err(format!(
             "checksum is valid but the state decodes from {used} of {} bytes: written by another version of the trainer?",
@@ -252,13 +265,14 @@ pub(crate) fn read_blob<S: DeserializeOwned>(path: &Path) -> Result<Body<S>, Str
     Ok(body)
 }
 
-/// Checks magic, version, minimum length and checksum; returns the payload.
+/// Checks magic, version (this one or 1), minimum length and checksum; returns the version
+/// and the payload.
 fn unframe<'a>(
     bytes: &'a [u8],
     magic: &[u8; 8],
     header: usize,
     what: &str,
-) -> Result<&'a [u8], String> {
+) -> Result<(u32, &'a [u8]), String> {
     if bytes.len() < header + CHECKSUM {
         return Err(format!(
             "truncated: {} bytes, shorter than a {what} header",
@@ -274,12 +288,12 @@ fn unframe<'a>(
     if sum.as_bytes() != &bytes[body_end..] {
         return Err("checksum mismatch (truncated or corrupted)".to_string());
     }
-    if version != FORMAT_VERSION {
+    if !(version == 1 || version == BLOB_VERSION) {
         return Err(format!(
-            "{what} format version {version}, this wsrl reads {FORMAT_VERSION}"
+            "{what} format version {version}, this wsrl reads 1 and {BLOB_VERSION}"
         ));
     }
-    Ok(&bytes[header..body_end])
+    Ok((version, &bytes[header..body_end]))
 }
 
 fn segment_payload_len(count: u64, obs_dim: usize, act_dim: usize) -> Option<u64> {
@@ -534,3 +548,4 @@ pub(crate) fn list_dir(dir: &Path) -> Result<Vec<(String, PathBuf)>, StoreError>
 
 #[cfg(test)]
 pub(crate) mod tests;
+mod v1;

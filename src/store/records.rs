@@ -1,6 +1,7 @@
 //! `records.parquet`: one row per epoch, one column per [`EpochRecord`] field, named exactly
 //! as the field. NaN is stored as NaN (not null); a null read back in a float column becomes
-//! NaN, anywhere else it is an error.
+//! NaN, anywhere else it is an error. Files written before the exploration diagnostics
+//! ([`OPTIONAL_COLUMNS`]) were kept read back with NaN in them.
 
 use std::fs::File;
 use std::path::Path;
@@ -12,7 +13,7 @@ use super::error::{StoreError, io};
 use crate::ddpg::EpochRecord;
 
 /// The columns, in file order; equal to `EpochRecord`'s field names (pinned by a test).
-pub const COLUMNS: [&str; 13] = [
+pub const COLUMNS: [&str; 15] = [
     "epoch",
     "step",
     "eval_return",
@@ -25,8 +26,14 @@ pub const COLUMNS: [&str; 13] = [
     "q_mean",
     "param_noise_sigma",
     "param_noise_distance",
+    "ent_coef",
+    "action_std",
     "wall_s",
 ];
+
+/// The columns a records file may lack: added after stores of results were published
+/// (SAC's alpha and PPO's standard deviation); absent, they read as NaN ("not kept").
+pub const OPTIONAL_COLUMNS: [&str; 2] = ["ent_coef", "action_std"];
 
 fn f64_col(name: &str, records: &[EpochRecord], f: impl Fn(&EpochRecord) -> f64) -> Column {
     Column::new(name.into(), records.iter().map(f).collect::<Vec<f64>>())
@@ -76,6 +83,8 @@ pub fn records_frame(records: &[EpochRecord]) -> PolarsResult<DataFrame> {
         f64_col("q_mean", records, |r| r.q_mean),
         f64_col("param_noise_sigma", records, |r| r.param_noise_sigma),
         f64_col("param_noise_distance", records, |r| r.param_noise_distance),
+        f64_col("ent_coef", records, |r| r.ent_coef),
+        f64_col("action_std", records, |r| r.action_std),
         f64_col("wall_s", records, |r| r.wall_s),
     ];
     DataFrame::new(n, columns)
@@ -144,6 +153,14 @@ fn f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
     Ok(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
 }
 
+/// An [`OPTIONAL_COLUMNS`] column: NaN throughout when the file predates it.
+fn optional_f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
+    if df.column(name).is_err() {
+        return Ok(vec![f64::NAN; df.height()]);
+    }
+    f64s(df, name)
+}
+
 fn u32s(df: &DataFrame, name: &str) -> Result<Vec<u32>, String> {
     let s = series(df, name, &DataType::UInt32)?;
     let ca = s.u32().map_err(|e| e.to_string())?;
@@ -203,6 +220,8 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
     let q_mean = f64s(df, "q_mean")?;
     let param_noise_sigma = f64s(df, "param_noise_sigma")?;
     let param_noise_distance = f64s(df, "param_noise_distance")?;
+    let ent_coef = optional_f64s(df, "ent_coef")?;
+    let action_std = optional_f64s(df, "action_std")?;
     let wall_s = f64s(df, "wall_s")?;
     let mut out = Vec::with_capacity(df.height());
     let mut returns = eval_returns.into_iter();
@@ -221,6 +240,8 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
             q_mean: q_mean[i],
             param_noise_sigma: param_noise_sigma[i],
             param_noise_distance: param_noise_distance[i],
+            ent_coef: ent_coef[i],
+            action_std: action_std[i],
             wall_s: wall_s[i],
         });
     }
@@ -231,12 +252,6 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
 /// aside): a shorter run of the same cell and seed, or a checkpoint's records under the file's.
 pub(crate) fn is_prefix(prefix: &[EpochRecord], of: &[EpochRecord]) -> bool {
     prefix.len() <= of.len() && prefix.iter().zip(of).all(|(a, b)| a.same_result(b))
-}
-
-/// Equality that treats NaN as equal to NaN (bit for bit), field by field, wall time included.
-#[cfg(test)]
-pub(crate) fn same_record(a: &EpochRecord, b: &EpochRecord) -> bool {
-    a.same_result(b) && a.wall_s.to_bits() == b.wall_s.to_bits()
 }
 
 /// Sample records for tests: NaN where the trainer writes it, odd values elsewhere.
@@ -262,6 +277,8 @@ pub(crate) fn sample_records(n: u32) -> Vec<EpochRecord> {
             q_mean: f64::INFINITY,
             param_noise_sigma: 0.2 / f64::from(e),
             param_noise_distance: if e % 2 == 0 { f64::NAN } else { 0.19 },
+            ent_coef: 0.9_f64.powi(e as i32),
+            action_std: f64::NAN,
             wall_s: 16.77 * f64::from(e),
         })
         .collect()
@@ -294,10 +311,47 @@ mod tests {
         let back = read_records(&p).unwrap();
         assert_eq!(back.len(), records.len());
         for (a, b) in records.iter().zip(&back) {
-            assert!(same_record(a, b), "{a:?}\n{b:?}");
+            assert_eq!(a, b);
         }
         assert!(back[0].rollout_return.is_nan());
         assert!(back[1].param_noise_distance.is_nan());
+    }
+
+    /// Writes any frame as a records file (to make files this release would not write).
+    fn write_frame(p: &Path, df: &mut DataFrame) {
+        atomic::write_with(p, |w| {
+            ParquetWriter::new(w)
+                .finish(df)
+                .map(|_| ())
+                .map_err(|source| StoreError::Parquet {
+                    path: p.to_path_buf(),
+                    source,
+                })
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn a_file_without_the_exploration_columns_reads_them_as_not_kept() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("records.parquet");
+        let records = sample_records(3);
+        let mut df = records_frame(&records).unwrap();
+        for c in OPTIONAL_COLUMNS {
+            df = df.drop(c).unwrap();
+        }
+        write_frame(&p, &mut df);
+        let back = read_records(&p).unwrap();
+        assert!(
+            back.iter()
+                .all(|r| r.ent_coef.is_nan() && r.action_std.is_nan())
+        );
+        // An older file's record still matches the same epoch recomputed by this release.
+        assert!(back.iter().zip(&records).all(|(a, b)| a.same_result(b)));
+        assert!(records[0].ent_coef.is_finite());
+        let mut other = records[0].clone();
+        other.ent_coef *= 1.0 + f64::EPSILON;
+        assert!(!records[0].same_result(&other), "a kept alpha is compared");
     }
 
     #[test]
@@ -318,7 +372,7 @@ mod tests {
         write_records(&p, &r).unwrap();
         let back = read_records(&p).unwrap();
         assert!(back[0].eval_returns.is_empty() && back[0].eval_lengths.is_empty());
-        assert!(same_record(&r[1], &back[1]));
+        assert_eq!(r[1], back[1]);
     }
 
     #[test]
@@ -335,16 +389,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("records.parquet");
         let mut df = polars::df!("epoch" => [1i64, 2]).unwrap();
-        atomic::write_with(&p, |w| {
-            ParquetWriter::new(w)
-                .finish(&mut df)
-                .map(|_| ())
-                .map_err(|source| StoreError::Parquet {
-                    path: p.clone(),
-                    source,
-                })
-        })
-        .unwrap();
+        write_frame(&p, &mut df);
         let e = read_records(&p).unwrap_err();
         assert!(
             e.to_string()

@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::tests::transitions;
-use super::records::{same_record, sample_records};
+use super::records::sample_records;
 use super::*;
 use crate::spec::{CellSpec, resolve_str};
 
@@ -116,7 +116,7 @@ fn checkpoint_round_trip_with_ring_window_and_pruning() {
     assert_eq!((l.state.adam_t, l.state.rng_words), (s.adam_t, s.rng_words));
     assert!(l.state.sigma.is_nan());
     let want = sample_records(4);
-    assert!(l.records.iter().zip(&want).all(|(a, b)| same_record(a, b)));
+    assert!(l.records.iter().zip(&want).all(|(a, b)| a == b));
     // 40 transitions added, a memory of 25: transitions 15..40.
     let expect = transitions(15, 25, OBS, ACT);
     assert_eq!(
@@ -157,11 +157,7 @@ fn checkpoint_round_trip_with_ring_window_and_pruning() {
     );
     let back = store.read_records(&c.hash(), 3).unwrap();
     assert_eq!(back.len(), 6);
-    assert!(
-        back.iter()
-            .zip(&sample_records(6))
-            .all(|(a, b)| same_record(a, b))
-    );
+    assert!(back.iter().zip(&sample_records(6)).all(|(a, b)| a == b));
     assert_eq!(
         store.run_state(&c.hash(), 3, 6),
         RunState::Done { epochs: 6 }

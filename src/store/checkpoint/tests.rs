@@ -164,3 +164,62 @@ mod codec_cost {
         );
     }
 }
+
+#[test]
+fn a_version_1_checkpoint_still_reads_its_records_without_the_diagnostics() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join(blob_name(2));
+    let rec = |epoch: u32| v1::RecordV1 {
+        epoch,
+        step: 1000 * u64::from(epoch),
+        eval_return: -3.5,
+        eval_returns: vec![-3.0, -4.0],
+        eval_lengths: vec![1000, 1000],
+        rollout_return: f64::NAN,
+        rollout_episodes: 0,
+        actor_loss: 0.25,
+        critic_loss: 0.5,
+        q_mean: 1.5,
+        param_noise_sigma: 0.2,
+        param_noise_distance: 0.19,
+        wall_s: 7.0,
+    };
+    let body = v1::BodyV1 {
+        cell_hash: "0123456789ab".into(),
+        seed_index: 3,
+        epoch: 2,
+        state_type: "u64".into(),
+        obs_dim: 17,
+        act_dim: 6,
+        replay_total: 0,
+        segments: Vec::new(),
+        records: vec![rec(1), rec(2)],
+        state: 42u64,
+    };
+    // Framed as version 1 wrote it.
+    let payload = bincode::serde::encode_to_vec(&body, bincode::config::standard()).unwrap();
+    let mut bytes = vec![0u8; BLOB_HEADER];
+    bytes[..8].copy_from_slice(BLOB_MAGIC);
+    bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+    bytes[16..24].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    let sum = blake3::hash(&bytes);
+    bytes.extend_from_slice(sum.as_bytes());
+    std::fs::write(&p, &bytes).unwrap();
+
+    let back: Body<u64> = read_blob(&p).unwrap();
+    assert_eq!((back.state, back.epoch, back.seed_index), (42, 2, 3));
+    assert_eq!(back.records.len(), 2);
+    let r = &back.records[1];
+    assert_eq!((r.epoch, r.step, r.q_mean), (2, 2000, 1.5));
+    assert!(r.ent_coef.is_nan() && r.action_std.is_nan() && r.rollout_return.is_nan());
+
+    // A version this wsrl does not know is refused by name.
+    bytes[8..12].copy_from_slice(&7u32.to_le_bytes());
+    let body_end = bytes.len() - CHECKSUM;
+    let sum = blake3::hash(&bytes[..body_end]);
+    bytes[body_end..].copy_from_slice(sum.as_bytes());
+    std::fs::write(&p, &bytes).unwrap();
+    let e = read_blob::<u64>(&p).err().unwrap();
+    assert!(e.contains("format version 7"), "{e}");
+}
