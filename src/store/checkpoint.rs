@@ -207,6 +207,15 @@ pub(crate) fn is_segment_name(name: &str) -> bool {
     name.starts_with("replay-") && name.ends_with(".seg")
 }
 
+/// A blob's header: magic, format `version`, reserved, payload length.
+fn blob_header(version: u32, payload_len: usize) -> [u8; BLOB_HEADER] {
+    let mut header = [0u8; BLOB_HEADER];
+    header[..8].copy_from_slice(BLOB_MAGIC);
+    header[8..12].copy_from_slice(&version.to_le_bytes());
+    header[16..24].copy_from_slice(&(payload_len as u64).to_le_bytes());
+    header
+}
+
 /// Encodes and writes a checkpoint blob atomically.
 pub(crate) fn write_blob<S: Serialize>(path: &Path, body: &Body<&S>) -> Result<(), StoreError> {
     let payload =
@@ -216,10 +225,7 @@ pub(crate) fn write_blob<S: Serialize>(path: &Path, body: &Body<&S>) -> Result<(
                 problem: e.to_string(),
             }
         })?;
-    let mut header = [0u8; BLOB_HEADER];
-    header[..8].copy_from_slice(BLOB_MAGIC);
-    header[8..12].copy_from_slice(&BLOB_VERSION.to_le_bytes());
-    header[16..24].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+    let header = blob_header(BLOB_VERSION, payload.len());
     let mut h = blake3::Hasher::new();
     h.update(&header);
     h.update(&payload);

@@ -198,10 +198,7 @@ fn a_version_1_checkpoint_still_reads_its_records_without_the_diagnostics() {
     };
     // Framed as version 1 wrote it.
     let payload = bincode::serde::encode_to_vec(&body, bincode::config::standard()).unwrap();
-    let mut bytes = vec![0u8; BLOB_HEADER];
-    bytes[..8].copy_from_slice(BLOB_MAGIC);
-    bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
-    bytes[16..24].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+    let mut bytes = blob_header(1, payload.len()).to_vec();
     bytes.extend_from_slice(&payload);
     let sum = blake3::hash(&bytes);
     bytes.extend_from_slice(sum.as_bytes());
