@@ -458,6 +458,41 @@ fn a_spec_filter_packs_that_experiments_runs_and_no_other_experiments() {
 }
 
 #[test]
+fn a_spec_at_more_epochs_leaves_out_the_runs_done_to_fewer() {
+    // The paper-scale workflow: 100-epoch runs unpacked into a store where some are being
+    // extended to 1000. Packing that store at the 1000-epoch profile must take only the
+    // extended runs, not the 100-epoch ones it also holds (they are not results of it).
+    let (tmp, exp, store) = fixture();
+    let longer = resolve_str(
+        &SPEC.replace("epochs = 100", "epochs = 150"),
+        Path::new("packfake.toml"),
+        None,
+    )
+    .unwrap();
+    assert_eq!(
+        longer.cells[0].hash, exp.cells[0].hash,
+        "epochs are not in the hash"
+    );
+    let c = &longer.cells[0];
+    let h = store.begin_run(&c.spec, 0, 150, "3.17.0").unwrap();
+    h.finish(&curve(150, 0, 0)).unwrap();
+    let out = tmp.path().join("packed");
+    let opts = PackOptions {
+        spec_runs: Some(SpecRuns::of(std::slice::from_ref(&longer))),
+        ..Default::default()
+    };
+    let r = pack(&store, &out, &opts).expect("pack");
+    assert_eq!(r.added, [format!("{}/seed-0", c.hash.short())]);
+    let short: Vec<_> = r
+        .left_out
+        .iter()
+        .filter(|l| l.state == "done to 100 of the spec's 150 epochs")
+        .collect();
+    // The fixture's ten done runs, less the one extended.
+    assert_eq!(short.len(), 9, "{:?}", r.left_out);
+}
+
+#[test]
 fn conflicting_records_are_refused_and_change_nothing() {
     let (tmp, exp, store) = fixture();
     let out = tmp.path().join("packed");

@@ -540,14 +540,12 @@ fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
     let exp = resolve_file(&manifest_dir().join("experiments/smoke.toml"), None).unwrap();
     let store = Store::open(dir.path().join("runs")).unwrap();
     let exps = vec![exp];
-    let plan = wsrl::grid::plan(&exps, &[], &store);
+    let plan = wsrl::grid::plan(&exps, &[], &store).unwrap();
     let progress = wsrl::grid::GridProgress::new(0, 0, false);
     let summary = wsrl::grid::run_plan(
         &plan,
         &store,
-        2,
-        &wsrl::grid::RunOptions::default(),
-        false,
+        &wsrl::grid::GridOptions::with_jobs(2),
         &wsrl::grid::Interrupt::manual(),
         &progress,
     )

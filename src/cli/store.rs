@@ -170,6 +170,12 @@ pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
                 None
             } else {
                 let exps = super::resolve_files(&args.specs, args.profile.as_deref())?;
+                // As `grid run` does: a filter value that names nothing the experiments plan
+                // (a typo) is bad input, not an empty pack.
+                for o in &args.only {
+                    o.check_names_some(store::filter_runs_of(&exps))
+                        .map_err(CliError::bad_input)?;
+                }
                 Some(SpecRuns::of(&exps))
             };
             let opts = PackOptions {

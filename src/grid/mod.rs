@@ -2,16 +2,20 @@
 //! what is missing on a rayon pool, one single-threaded run per worker.
 //!
 //! Results do not depend on `--jobs`: every run draws only from its own seeded streams.
+mod budget;
 pub mod calibrate;
 mod estimate;
 mod interrupt;
 mod progress;
+mod resources;
 mod runner;
 pub mod slurm;
 
+pub use budget::{StartBudget, parse_duration};
 pub use estimate::{Estimate, RateKey, RateSource, Throughput, estimate, format_hours};
 pub use interrupt::Interrupt;
 pub use progress::{GridProgress, RunLine};
+pub use resources::{FAULT_FREE_DISK_VAR, Resources, resources};
 pub use runner::{RunError, RunOptions, RunOutcome, run_one};
 
 use std::sync::Mutex;
@@ -65,7 +69,26 @@ pub type Only = crate::store::RunFilter;
 /// Expands `experiments` into runs, keeps those every `only` filter accepts, and reads each
 /// run's state from `store`. A cell present in two files is planned once, to the larger of
 /// their epochs (a run to more epochs holds the shorter one as its prefix).
-pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
+///
+/// A filter value that names nothing in the experiments, or filters that together keep no
+/// run, are an error (the message names the filter and what the plan has): a grid that
+/// silently plans nothing looks like a grid that is done.
+pub fn plan(experiments: &[Experiment], only: &[Only], store: &Store) -> Result<Plan, String> {
+    for o in only {
+        o.check_names_some(crate::store::filter_runs_of(experiments))?;
+    }
+    let plan = plan_unchecked(experiments, only, store);
+    if plan.runs.is_empty() && !only.is_empty() {
+        let given: Vec<String> = only.iter().map(|o| format!("--only {o}")).collect();
+        return Err(format!(
+            "{}: each names some run of this plan, but no run matches them all",
+            given.join(" ")
+        ));
+    }
+    Ok(plan)
+}
+
+fn plan_unchecked(experiments: &[Experiment], only: &[Only], store: &Store) -> Plan {
     let mut cells: Vec<Cell> = Vec::new();
     let mut runs = Vec::new();
     for exp in experiments {
@@ -245,6 +268,8 @@ pub struct GridSummary {
     pub elsewhere: Vec<String>,
     /// Runs another process held and finished while this grid waited for them.
     pub finished_elsewhere: usize,
+    /// Runs not started because they would not have ended within `--finish-within`.
+    pub not_started: Vec<String>,
 }
 
 /// How often a waiting grid looks at the runs other processes hold.
@@ -261,18 +286,43 @@ fn holder_note(pid: u32, host: &str, since: &str, holder: LockHolder) -> String 
     }
 }
 
-/// Runs every unfinished run of `plan` on `jobs` workers. A run another live process holds
-/// is left to it; with `wait`, the grid then waits until each such run is done, and runs it
-/// itself if its holder stops before the end.
+/// How a grid runs its plan; none of it changes a run's results.
+#[derive(Clone, Debug)]
+pub struct GridOptions {
+    /// Workers (runs at once).
+    pub jobs: usize,
+    /// Each run's checkpointing.
+    pub run: RunOptions,
+    /// Wait for runs other processes hold, and run those whose holder stops before the end.
+    pub wait: bool,
+    /// Start a run only if it is expected to end within this budget (`--finish-within`).
+    pub budget: Option<StartBudget>,
+}
+
+impl GridOptions {
+    /// `jobs` workers, default checkpointing, no waiting, no time budget.
+    pub fn with_jobs(jobs: usize) -> Self {
+        GridOptions {
+            jobs,
+            run: RunOptions::default(),
+            wait: false,
+            budget: None,
+        }
+    }
+}
+
+/// Runs every unfinished run of `plan` on `opts.jobs` workers. A run another live process
+/// holds is left to it; with `opts.wait`, the grid then waits until each such run is done,
+/// and runs it itself if its holder stops before the end. With a budget, a run that would
+/// not end within it is not started (listed in [`GridSummary::not_started`]).
 pub fn run_plan(
     plan: &Plan,
     store: &Store,
-    jobs: usize,
-    opts: &RunOptions,
-    wait: bool,
+    grid_opts: &GridOptions,
     interrupt: &Interrupt,
     progress: &GridProgress,
 ) -> Result<GridSummary, rayon::ThreadPoolBuildError> {
+    let (jobs, opts, wait) = (grid_opts.jobs, &grid_opts.run, grid_opts.wait);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .build()?;
@@ -288,6 +338,16 @@ pub fn run_plan(
         }
         let cell = &plan.cells[r.cell];
         let label = format!("{} {} seed {}", cell.spec.env, cell.spec.arch, r.seed_index);
+        if let Some(why) = grid_opts
+            .budget
+            .as_ref()
+            .and_then(|b| b.may_start(plan, r).err())
+        {
+            progress.println(&format!("not started: {label}: {why}"));
+            let mut s = summary.lock().unwrap_or_else(|p| p.into_inner());
+            s.not_started.push(format!("{label}: {why}"));
+            return;
+        }
         let line = progress.start_run(label.clone(), cell.epochs, r.epochs_done());
         let steps_per_epoch = cell.spec.algorithm.steps_per_epoch() as u64;
         let on_epoch = |rec: &crate::ddpg::EpochRecord| {
@@ -444,7 +504,7 @@ mod tests {
     #[test]
     fn runs_are_done_seed_by_seed_across_cells() {
         let (exp, _dir, store) = two_robots_two_actors();
-        let plan = plan(&[exp], &[], &store);
+        let plan = plan(&[exp], &[], &store).unwrap();
         let order: Vec<(u32, usize)> = plan.todo().map(|r| (r.seed_index, r.cell)).collect();
         let cells = plan.cells.len();
         assert_eq!(cells, 4);
@@ -458,7 +518,7 @@ mod tests {
     fn a_filter_plans_only_the_cells_it_keeps_seeds_of() {
         let (exp, _dir, store) = two_robots_two_actors();
         let only: Only = "env=Ant-v2".parse().unwrap();
-        let plan = plan(std::slice::from_ref(&exp), &[only], &store);
+        let plan = plan(std::slice::from_ref(&exp), &[only], &store).unwrap();
         let cells: Vec<_> = plan.cells.iter().map(|c| c.hash).collect();
         let ant: Vec<_> = exp
             .cells

@@ -39,7 +39,7 @@ pub use atomic::FAULT_NO_SPACE_VAR;
 pub use checkpoint::{ReplayChunk, ReplayColumns};
 pub use error::{StoreError, StoreWarning};
 pub use external::{EXTERNAL_DIR, ExternalEpoch, ExternalRun, ExternalSource};
-pub use filter::{RunFilter, SpecRuns};
+pub use filter::{RunFilter, RunKey, SpecRuns, runs_of as filter_runs_of};
 pub use layout::{CELL_FILE, DEFAULT_ROOT, MANIFEST_FILE, RECORDS_FILE, STORE_ENV};
 pub use lock::{LockInfo, RunLock};
 pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, Session};

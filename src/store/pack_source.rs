@@ -179,6 +179,18 @@ pub(super) fn collect_runs(
             });
             continue;
         }
+        // Done to fewer epochs than the spec's profile asks (say, a 100-epoch run unpacked
+        // into the store of its 1000-epoch extension): not a result of that profile yet.
+        if let (RunState::Done { epochs }, Some(wanted)) =
+            (&s.state, spec_runs.and_then(|r| r.epochs(m)))
+            && *epochs < wanted
+        {
+            left_out.push(LeftOut {
+                run: name,
+                state: format!("done to {epochs} of the spec's {wanted} epochs"),
+            });
+            continue;
+        }
         match read_done_run(src, &s.dir, m) {
             Ok(r) => runs.push(r),
             Err(problem) => left_out.push(LeftOut {

@@ -13,7 +13,9 @@ pub use status::StatusArgs;
 use clap::{Args, Subcommand};
 
 use crate::cli::CliError;
-use crate::grid::{self, GridProgress, Interrupt, RunOptions, format_hours};
+use crate::grid::{
+    self, GridOptions, GridProgress, Interrupt, RunOptions, StartBudget, format_hours,
+};
 use plan::{load, print_plan};
 
 /// `wsrl grid ...`
@@ -48,6 +50,14 @@ pub struct RunArgs {
     /// is then extended later by recomputing it from its start, to the same bits.
     #[arg(long)]
     pub no_final_checkpoint: bool,
+    /// Start a run only if it is expected to end within this time from now (e.g. 2h30m), by
+    /// the estimate's rates: a session that may not get its machine back starts only runs it
+    /// can finish. Runs already started go on to their end.
+    #[arg(long, value_name = "DURATION", value_parser = grid::parse_duration)]
+    pub finish_within: Option<std::time::Duration>,
+    /// Run even if the plan needs more disk or memory than the dry run finds.
+    #[arg(long)]
+    pub ignore_limits: bool,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -66,9 +76,21 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
                 .jobs
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
                 .max(1);
-            let estimate = print_plan(&plan, &store, jobs, args.dry_run);
+            let (estimate, resources) =
+                print_plan(&plan, &store, jobs, args.dry_run, !args.no_final_checkpoint);
             if args.dry_run {
                 return Ok(0);
+            }
+            if resources.over() && !args.ignore_limits {
+                return Err(CliError::bad_input(format!(
+                    "this plan does not fit: {}\nto make it fit: --no-final-checkpoint (a done run \
+                     then keeps no replay; extending it later recomputes it from its start), \
+                     fewer --jobs (memory), fewer runs (--only), or a store on a larger disk \
+                     (--store); --ignore-limits runs it anyway",
+                    resources
+                        .describe(jobs, !args.no_final_checkpoint)
+                        .join("; ")
+                )));
             }
             let started = std::time::Instant::now();
             // A packed results folder is read-only: refuse before any worker starts.
@@ -91,13 +113,22 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
             let visible = !args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr());
             let todo = plan.todo().count();
             let progress = GridProgress::with_log(total, done, visible, !args.quiet, todo);
-            let opts = RunOptions {
-                checkpoint_every: args.checkpoint_every,
-                final_checkpoint: !args.no_final_checkpoint,
+            let opts = GridOptions {
+                jobs,
+                run: RunOptions {
+                    checkpoint_every: args.checkpoint_every,
+                    final_checkpoint: !args.no_final_checkpoint,
+                },
+                wait: args.wait,
+                // The estimate's rates, each run's time with a quarter more: they average
+                // other runs, and a run's later epochs (longer evaluation episodes) can cost
+                // more than its first.
+                budget: args.finish_within.map(|within| {
+                    StartBudget::new(within, plan.throughput(&store, false, &|_| {}), 1.25)
+                }),
             };
-            let summary =
-                grid::run_plan(&plan, &store, jobs, &opts, args.wait, &interrupt, &progress)
-                    .map_err(|e| CliError::other(format!("cannot start {jobs} workers: {e}")))?;
+            let summary = grid::run_plan(&plan, &store, &opts, &interrupt, &progress)
+                .map_err(|e| CliError::other(format!("cannot start {jobs} workers: {e}")))?;
             progress.finish();
             if summary.completed > 0 && !interrupt.is_set() {
                 let took = started.elapsed().as_secs_f64() / 3600.0;
@@ -133,6 +164,16 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
             }
             for f in summary.failed.iter().chain(&summary.errors) {
                 eprintln!("  {f}");
+            }
+            if !summary.not_started.is_empty() {
+                eprintln!(
+                    "grid: {} not started, as they would not have ended within --finish-within \
+                     (run the same command again in a longer session):",
+                    summary.not_started.len()
+                );
+                for n in &summary.not_started {
+                    eprintln!("  {n}");
+                }
             }
             if interrupt.is_set() {
                 eprintln!("interrupted: run the same command again to resume from the checkpoints");

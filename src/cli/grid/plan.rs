@@ -30,18 +30,19 @@ pub struct Target {
 pub(super) fn load(target: &Target) -> Result<(Vec<Experiment>, Store, Plan), CliError> {
     let exps = crate::cli::resolve_files(&target.files, target.profile.as_deref())?;
     let store = Store::open_default(target.store.as_deref()).map_err(CliError::bad_input)?;
-    let plan = grid::plan(&exps, &target.only, &store);
+    let plan = grid::plan(&exps, &target.only, &store).map_err(CliError::bad_input)?;
     Ok((exps, store, plan))
 }
 
-/// Prints the plan and its cost estimate (timing an epoch of each cell this machine has no rate
-/// for when `calibrate`), and returns the estimate.
+/// Prints the plan, its cost estimate (timing an epoch of each cell this machine has no rate
+/// for when `calibrate`) and what it needs of disk and memory, and returns both.
 pub(super) fn print_plan(
     plan: &Plan,
     store: &Store,
     jobs: usize,
     calibrate: bool,
-) -> grid::Estimate {
+    final_checkpoint: bool,
+) -> (grid::Estimate, grid::Resources) {
     let (done, partial, failed, missing) = plan.counts();
     eprintln!(
         "plan: {} cells, {} runs: {done} done, {partial} partial, {failed} failed, {missing} missing  (store {})",
@@ -103,5 +104,10 @@ pub(super) fn print_plan(
             ""
         }
     );
-    e
+    let todo = plan.todo().map(|r| &plan.cells[r.cell]);
+    let res = grid::resources(todo, jobs, final_checkpoint, store.root());
+    for line in res.describe(jobs, final_checkpoint) {
+        eprintln!("{line}");
+    }
+    (e, res)
 }

@@ -96,7 +96,7 @@ pub(super) fn submit(args: &SubmitArgs) -> Result<i32, CliError> {
     let root = std::path::absolute(store.root()).map_err(CliError::other)?;
     let store = Store::open(&root).map_err(CliError::bad_input)?;
     let todo = plan.todo().count();
-    print_plan(&plan, &store, todo.max(1), false);
+    print_plan(&plan, &store, todo.max(1), false, true);
 
     let view = slurm::view(&store);
     for n in &view.notes {
