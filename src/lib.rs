@@ -13,6 +13,7 @@ pub mod env;
 pub mod grid;
 pub mod nn;
 pub mod ppo;
+pub mod render;
 pub mod report;
 pub mod sac;
 pub mod spec;

@@ -10,6 +10,8 @@ pub mod diff;
 pub mod env;
 pub mod grid;
 pub mod import;
+pub mod play;
+pub mod render;
 pub mod report;
 pub mod spec;
 pub mod store;
@@ -48,6 +50,12 @@ pub enum Command {
     ImportBaselines(import::ImportArgs),
     /// Compare two stores or report folders: which seeds changed bits, which cells changed.
     Diff(diff::DiffArgs),
+    /// Load a run's policy file and run noise-free episodes (its first evaluation replays the
+    /// run's last recorded one).
+    Play(play::PlayArgs),
+    /// Film one episode of a run's policy (MuJoCo's renderer, offscreen): a clip, a
+    /// filmstrip and their caption.
+    Render(self::render::RenderArgs),
     /// Pack a store's finished results into a read-only folder to commit (and unpack it).
     #[command(subcommand)]
     Store(store::StoreCmd),
@@ -126,6 +134,8 @@ pub fn run(cli: Cli) -> i32 {
         Command::Audit(args) => report(audit::run(args)),
         Command::ImportBaselines(args) => report(import::run(args)),
         Command::Diff(args) => report(diff::run(args)),
+        Command::Play(args) => report(play::run(args)),
+        Command::Render(args) => report(self::render::run(args)),
         Command::Store(cmd) => report(store::run(cmd)),
     }
 }

@@ -49,6 +49,12 @@ pub struct ReportArgs {
     /// the text summary.
     #[arg(long)]
     pub json: bool,
+    /// Leave out the Gaits section (no policy replayed, nothing filmed).
+    #[arg(long)]
+    pub no_gaits: bool,
+    /// The Gaits section without clips: the coordination plots only (no renderer opened).
+    #[arg(long)]
+    pub no_clips: bool,
 }
 
 /// Resolves the experiment files, loads their runs and computes every number.
@@ -88,8 +94,31 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
                 .join("+"),
         )
     });
+    // The gaits first: their clips go beside the page, which links them.
+    let gallery = (!args.no_gaits).then(|| {
+        crate::render::gallery::gallery(
+            &a,
+            &store,
+            &out,
+            &crate::render::ClipOptions::default(),
+            !args.no_clips,
+        )
+    });
+    if let Some(g) = &gallery {
+        if let Some(e) = g.render_error.as_ref().filter(|_| !args.no_clips) {
+            eprintln!("warning: no clips in the report: {e}");
+        }
+        if !g.without_policy.is_empty() {
+            eprintln!(
+                "note: {} runs the Gaits section would show have no policy file (packed before \
+                 runs kept one)",
+                g.without_policy.len()
+            );
+        }
+    }
     let mut rendered =
-        report::render(&a, &infos, store.root(), &now_rfc3339()).map_err(CliError::other)?;
+        report::render_with(&a, &infos, store.root(), &now_rfc3339(), gallery.as_ref())
+            .map_err(CliError::other)?;
     // Embed the per-run fingerprints `wsrl diff` needs, so two report folders can be diffed
     // after their stores are gone.
     // Only the runs reported: the experiments' seeds of each cell, not every seed the store
@@ -111,6 +140,12 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
             crate::diff::REPORT_KEY.to_string(),
             serde_json::to_value(&side).map_err(CliError::other)?,
         );
+        if let Some(g) = &gallery {
+            obj.insert(
+                "gaits".to_string(),
+                serde_json::to_value(g).map_err(CliError::other)?,
+            );
+        }
     }
     rendered.json = serde_json::to_string_pretty(&doc).map_err(CliError::other)? + "\n";
     let page = report::write(&out, &rendered)

@@ -125,6 +125,16 @@ fn print_report(verb: &str, r: &PackReport) {
     for name in &r.replaced {
         println!("  replaced {name}");
     }
+    for name in &r.policies_added {
+        println!("  policy added to {name}");
+    }
+    if !r.without_policy.is_empty() {
+        println!(
+            "written without a policy file: {} runs (done before runs kept one and without a \
+             final checkpoint to take it from, or of an algorithm that exports none yet)",
+            r.without_policy.len()
+        );
+    }
     if !r.left_out.is_empty() {
         println!(
             "left out: {} runs not done (pack again once they are):",
@@ -166,6 +176,15 @@ pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
     match cmd {
         StoreCmd::Pack(args) => {
             let src = Store::open(&args.store).map_err(store_error)?;
+            // Done runs that predate policy files (or ran on an older binary) get theirs
+            // from the checkpoint they keep at their last epoch, so that the pack ships it.
+            let exported = crate::grid::export_policies(&src).map_err(store_error)?;
+            if !exported.written.is_empty() && !args.json {
+                println!(
+                    "policy files taken from final checkpoints: {} runs",
+                    exported.written.len()
+                );
+            }
             let spec_runs = if args.specs.is_empty() {
                 None
             } else {

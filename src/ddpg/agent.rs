@@ -94,6 +94,11 @@ pub trait Agent: Sized {
     fn replay_after(&self, since: u64) -> Batch;
     /// The final parameters by name, whose digests a finished run's manifest keeps.
     fn named_params(&self) -> Vec<(String, &[f32])>;
+    /// The policy a snapshot holds, as evaluation runs it (what a packed run ships); `None`
+    /// for an algorithm that does not export one yet.
+    fn trained_policy(_snap: &Self::Snapshot) -> Option<super::trained::TrainedPolicy> {
+        None
+    }
 
     /// Trains until `epochs` are complete or the sink says stop; returns the epochs done.
     fn train_to(&mut self, epochs: u32, sink: &mut dyn RunSink<Self>) -> Result<u32, TrainError> {

@@ -13,9 +13,11 @@ pub mod normalizer;
 pub mod policy;
 mod record;
 pub mod rng;
+pub mod trained;
 pub mod trainer;
 
 pub use agent::{Agent, Flow, RunSetup, RunSink, TrainError};
 pub use config::{DdpgConfig, NoiseRefresh, ParamNoiseConfig};
 pub use record::EpochRecord;
+pub use trained::{ActionRule, PlayError, TrainedPolicy};
 pub use trainer::{MemorySink, Trainer, TrainerSnapshot};

@@ -35,6 +35,30 @@ impl ObsNormalizer {
         n
     }
 
+    /// A normaliser with fixed f32 `mean` and `std`, as a trained policy ships them: for
+    /// evaluation only (it keeps no statistics to update).
+    pub fn from_mean_std(mean: Vec<f32>, std: Vec<f32>, clip: f32, enabled: bool) -> Self {
+        ObsNormalizer {
+            sum: Vec::new(),
+            sumsq: Vec::new(),
+            count: 0.0,
+            clip,
+            enabled,
+            mean,
+            std,
+        }
+    }
+
+    /// Normalised values are clipped to `[-clip, clip]`.
+    pub fn clip(&self) -> f32 {
+        self.clip
+    }
+
+    /// Whether observations are normalised (else only cast).
+    pub fn enabled(&self) -> bool {
+        self.enabled
+    }
+
     /// Recomputes the cached f32 mean/std (after deserialising, or after an update).
     pub fn refresh(&mut self) {
         // As TF did: mean and E[x^2] computed in f64, cast to f32, variance floored at 0.01.

@@ -18,6 +18,7 @@ use super::noise::{AdaptiveParamNoise, action_distance};
 use super::normalizer::ObsNormalizer;
 use super::policy::Policy;
 use super::rng::{self, Purpose, StreamPos};
+use super::trained::{ActionRule, TrainedPolicy};
 use super::{DdpgConfig, EpochRecord, NoiseRefresh};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, Critic};
@@ -495,6 +496,30 @@ impl Agent for Trainer {
     }
     fn replay_after(&self, since: u64) -> Batch {
         self.replay_since(since)
+    }
+    fn trained_policy(snap: &TrainerSnapshot) -> Option<TrainedPolicy> {
+        let s = &snap.setup;
+        let layout = crate::arch::layout(s.arch, s.robot, s.cfg.actor_width).ok()?;
+        let mut normalizer = snap.normalizer.clone();
+        normalizer.refresh();
+        Some(TrainedPolicy {
+            algorithm: "ddpg".into(),
+            robot: s.robot,
+            arch: s.arch,
+            layout,
+            layer_norm: s.cfg.layer_norm,
+            ln_eps: s.cfg.layer_norm_eps as f32,
+            params: snap.learner.actor.clone(),
+            normalize: normalizer.enabled(),
+            obs_mean: normalizer.mean().to_vec(),
+            obs_std: normalizer.std().to_vec(),
+            obs_clip: normalizer.clip(),
+            action_rule: ActionRule::ClipTanh,
+            action_high: s.robot.action_high(),
+            seed: s.seed,
+            epoch: snap.epoch,
+            eval_episodes: s.cfg.eval_episodes,
+        })
     }
     fn named_params(&self) -> Vec<(String, &[f32])> {
         let st = &self.learner.state;

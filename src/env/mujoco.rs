@@ -174,6 +174,17 @@ impl Sim {
         self.model().name_to_id(MjtObjBase::mjOBJ_BODY, name)
     }
 
+    /// Where each actuator's joint angle is in `qpos`, in actuator order (action index i
+    /// drives `qpos[addr[i]]`): what the report's limb coordination plots read.
+    pub fn actuated_qpos_addr(&self) -> Vec<usize> {
+        let m = self.model();
+        let qposadr = m.jnt_qposadr();
+        m.actuator_trnid()
+            .iter()
+            .map(|t| qposadr[t[0] as usize] as usize)
+            .collect()
+    }
+
     /// Clears the simulation to the model's defaults (`mj_resetData`: time 0, `qpos0`, zero
     /// velocities, controls and warm start), like gym's `sim.reset()`.
     pub fn reset_data(&mut self) {

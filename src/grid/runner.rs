@@ -294,6 +294,11 @@ fn run_with<A: Agent>(
                 .into_iter()
                 .map(|(k, v)| (k, crate::store::manifest::param_digest(v)))
                 .collect();
+            if let (Some(policy), Some(last)) =
+                (A::trained_policy(&trainer.take_snapshot()), records.last())
+            {
+                handle.write_policy(&policy, last.eval_return)?;
+            }
             handle.finish_with_params(&records, digest)?;
             Ok(RunOutcome::Done { resumed_from })
         }

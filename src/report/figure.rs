@@ -3,6 +3,13 @@
 
 use plotters::prelude::*;
 
+/// Removes what a standalone SVG document needs and an inline one does not (the namespace
+/// URL, which is not a request but would still be an external URL in the page).
+pub fn inline_svg(svg: &str) -> String {
+    svg.replace(" xmlns=\"http://www.w3.org/2000/svg\"", "")
+        .replace("xmlns=\"http://www.w3.org/2000/svg\"", "")
+}
+
 /// One line on a chart, optionally with a shaded band (25th-75th percentile).
 #[derive(Clone, Debug)]
 pub struct Series {

@@ -5,6 +5,7 @@
 //! HTML tables, [`verdict`] the reproduction verdict and claims at the top, [`page`] the page, [`json`] the document, [`style`] the colours and CSS.
 pub mod figure;
 pub mod figures;
+pub mod gaits;
 pub mod json;
 pub mod page;
 pub mod style;
@@ -87,6 +88,17 @@ pub fn render(
     store: &Path,
     generated: &str,
 ) -> Result<Rendered, String> {
+    render_with(a, experiments, store, generated, None)
+}
+
+/// [`render`] with the Gaits section of `gallery` (its clips already written beside the page).
+pub fn render_with(
+    a: &Analysis,
+    experiments: &[ExperimentInfo],
+    store: &Path,
+    generated: &str,
+    gallery: Option<&crate::render::gallery::Gallery>,
+) -> Result<Rendered, String> {
     let evals = a.data.eval_series().map_err(|e| e.to_string())?;
     let figs = vec![
         figures::figure3(a),
@@ -118,6 +130,7 @@ pub fn render(
             protocol: &protocol,
             provenance: &provenance,
             evals: &evals,
+            gallery,
         },
     );
     let doc = ReportJson {

@@ -2,18 +2,12 @@
 
 use std::fmt::Write;
 
+pub use super::figure::inline_svg;
 use super::figures::Figure;
 use super::json::{ExperimentInfo, Protocol, Provenance};
 use super::tables::{self, esc};
 use crate::analysis::Analysis;
 use crate::analysis::final_perf::FINAL_WINDOW;
-
-/// Removes what a standalone SVG document needs and an inline one does not (the namespace
-/// URL, which is not a request but would still be an external URL in the page).
-pub fn inline_svg(svg: &str) -> String {
-    svg.replace(" xmlns=\"http://www.w3.org/2000/svg\"", "")
-        .replace("xmlns=\"http://www.w3.org/2000/svg\"", "")
-}
 
 fn figure_html(f: &Figure, compare: bool) -> String {
     let mut h = String::new();
@@ -103,6 +97,8 @@ pub struct PageInput<'a> {
     pub provenance: &'a Provenance,
     /// Each run's eval returns (sparklines).
     pub evals: &'a super::figures::EvalSeries,
+    /// The gaits (clips, filmstrips, limb coordination), when the report has them.
+    pub gallery: Option<&'a crate::render::gallery::Gallery>,
 }
 
 /// The page.
@@ -194,11 +190,18 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
     if !a.questions.is_empty() {
         h.push_str("<li><a href=\"#sharing\">Does sharing help?</a></li>");
     }
-    h.push_str(
+    let gaits_html = p.gallery.map(super::gaits::section).unwrap_or_default();
+    let _ = write!(
+        h,
         "<li><a href=\"#figure-3\">Figure 3</a></li><li><a href=\"#figure-4\">Figure 4</a></li>\
-         <li><a href=\"#figure-5\">Figure 5</a></li><li><a href=\"#final\">Final performance</a></li>\
+         <li><a href=\"#figure-5\">Figure 5</a></li>{}<li><a href=\"#final\">Final performance</a></li>\
          <li><a href=\"#vs-baseline\">Versus baseline</a></li><li><a href=\"#audit\">Audit</a></li>\
          <li><a href=\"#provenance\">Provenance</a></li></ul></nav>",
+        if gaits_html.is_empty() {
+            ""
+        } else {
+            "<li><a href=\"#gaits\">Gaits</a></li>"
+        }
     );
     for n in p.notes {
         let _ = write!(h, "<div class=\"note\">{}</div>", esc(n));
@@ -209,6 +212,7 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
     for f in p.figures {
         h.push_str(&figure_html(f, compare));
     }
+    h.push_str(&gaits_html);
 
     let _ = write!(
         h,
@@ -246,7 +250,13 @@ pub fn render(a: &Analysis, p: &PageInput<'_>) -> String {
         esc(&p.protocol.collapse_rule),
         format_args!(
             "<div class=\"scroll\">{}</div>",
-            tables::audit_table(a, p.evals)
+            tables::audit_table(
+                a,
+                p.evals,
+                &p.gallery
+                    .map(|g| g.gaits.iter().map(|x| x.run.clone()).collect::<Vec<_>>())
+                    .unwrap_or_default()
+            )
         )
     );
 

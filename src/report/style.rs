@@ -69,6 +69,13 @@ td.verdict-label { font-weight: 600; } p.headline { font-size: 1.12em; }
 td.claim { text-align: left; white-space: normal; min-width: 220px; max-width: 320px; }
 .claim-detail { font-weight: normal; font-size: .9em; color: var(--muted); white-space: normal; display: inline-block; max-width: 260px; }
 table.claims td { vertical-align: top; white-space: normal; }
+.gaits { display: flex; flex-wrap: wrap; gap: 14px; margin: .4em 0 1.2em; }
+figure.gait { margin: 0; width: 362px; border: 1px solid var(--rule); border-radius: 4px; padding: 6px; }
+figure.gait.failing { border-color: #c62828; }
+figure.gait img.clip { display: block; width: 100%; max-width: 360px; height: auto; }
+figure.gait img.strip { display: block; width: 100%; height: auto; margin-top: 4px; }
+figure.gait svg { display: block; width: 100%; height: auto; }
+p.small { font-size: .85em; margin: .2em 0; }
 .sw { display: inline-block; width: 11px; height: 11px; border-radius: 2px; vertical-align: -1px; margin-right: 4px; }
 code { font-size: .92em; background: var(--bg-alt); padding: 0 3px; border-radius: 3px; }
 dl.prov { display: grid; grid-template-columns: max-content 1fr; gap: .2em 1em; max-width: 1100px; }

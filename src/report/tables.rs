@@ -346,7 +346,9 @@ pub fn sparkline(values: &[f64], color: (u8, u8, u8), mark_end: bool) -> String 
 }
 
 /// The per-seed audit: counts, then one row per seed.
-pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
+/// `filmed`: the runs (`<cell>/seed-<i>`) the Gaits section shows, whose verdict links
+/// to their clip.
+pub fn audit_table(a: &Analysis, evals: &EvalSeries, filmed: &[String]) -> String {
     let mut h = String::new();
     let srcs: Vec<Source> = {
         let mut v: Vec<Source> = a.audit.iter().map(|s| s.key.source).collect();
@@ -394,13 +396,21 @@ pub fn audit_table(a: &Analysis, evals: &EvalSeries) -> String {
         let _ = write!(
             h,
             "<tr{cls}><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}/{}</td>\
-             <td class=\"l v-{v}\">{v}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"reason\" title=\"{}\">{}</td></tr>",
+             <td class=\"l v-{v}\">{v}{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"reason\" title=\"{}\">{}</td></tr>",
             s.key.source.label(),
             s.key.env.short_name(),
             cell_name(a, &s.key.cell, s.key.arch),
             s.key.seed,
             s.epochs,
             s.epochs_planned,
+            if s.key.source == Source::Ours && filmed.contains(&s.key.run) {
+                format!(
+                    " <a href=\"#gait-{}\" title=\"its gait in the Gaits section\">gait</a>",
+                    esc(&s.key.run.replace('/', "-"))
+                )
+            } else {
+                String::new()
+            },
             num(s.final_return.unwrap_or(f64::NAN), 0),
             num(s.best_roll.unwrap_or(f64::NAN), 0),
             num(s.first_roll.unwrap_or(f64::NAN), 0),

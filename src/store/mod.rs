@@ -23,6 +23,7 @@ pub mod migrate;
 pub mod pack;
 mod pack_source;
 mod packed;
+pub mod policy;
 pub mod records;
 mod run;
 mod state;
@@ -46,8 +47,9 @@ pub use manifest::{CodeVersion, HostInfo, MANIFEST_FORMAT, Manifest, RunStatus, 
 pub use migrate::{MigrateReport, migrate};
 pub use pack::{PackOptions, PackReport, pack};
 pub use packed::{PACKED_FILE, PackedMarker};
+pub use policy::{POLICY_FILE, PolicyOrigin};
 pub use run::RunHandle;
-pub use state::{RunState, RunSummary};
+pub use state::{RunState, RunSummary, read_run};
 pub use submission::SUBMISSIONS_DIR;
 pub use unpack::unpack;
 

@@ -74,6 +74,7 @@ use super::manifest::{CodeVersion, now_rfc3339};
 pub use super::pack_source::LeftOut;
 use super::pack_source::{Action, collect_externals, collect_runs, external_action, read_bytes};
 use super::packed::{Census, PACKED_FILE, PackEntry, census, external_names, new_marker};
+use super::policy::POLICY_FILE;
 use super::{CellFile, Store, checkpoint, records};
 use crate::ddpg::EpochRecord;
 
@@ -108,6 +109,11 @@ pub struct PackReport {
     pub extended: Vec<String>,
     /// Runs already there with byte-identical records, left as they were.
     pub unchanged: Vec<String>,
+    /// Runs already there with the same records, given the policy file they lacked.
+    pub policies_added: Vec<String>,
+    /// Runs written (added, replaced, extended) without a policy file: done before runs kept
+    /// one, without a final checkpoint to take it from, or of an algorithm that exports none.
+    pub without_policy: Vec<String>,
     /// Runs of the source not packed (not done, or unreadable).
     pub left_out: Vec<LeftOut>,
     /// Done runs the `--spec` and `--only` filters kept out.
@@ -149,6 +155,8 @@ impl PackReport {
             replaced: Vec::new(),
             extended: Vec::new(),
             unchanged: Vec::new(),
+            policies_added: Vec::new(),
+            without_policy: Vec::new(),
             left_out,
             filtered,
             external_written: Vec::new(),
@@ -384,8 +392,12 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
             Action::Add
         } else {
             let path = run_dir.join(RECORDS_FILE);
+            let policy_there = run_dir.join(POLICY_FILE).exists();
             match read_bytes(&path)? {
-                Some(b) if b == r.records_bytes => Action::Unchanged,
+                Some(b) if b == r.records_bytes && (policy_there || r.policy_bytes.is_none()) => {
+                    Action::Unchanged
+                }
+                Some(b) if b == r.records_bytes => Action::AddPolicy,
                 Some(b) if is_prefix_of(&b, &path, &r.records) => Action::Extend,
                 Some(b) => {
                     conflicts.push(format!(
@@ -457,16 +469,20 @@ pub fn pack(src: &Store, into: &Path, opts: &PackOptions) -> Result<PackReport, 
         }
         // Records first, manifest second: even inside the staged directory, a manifest
         // never exists without its records.
-        install_dir(
-            &cdir.join(layout::seed_dir_name(r.seed_index)),
-            &[
-                (RECORDS_FILE, &r.records_bytes),
-                (MANIFEST_FILE, &r.manifest_bytes),
-            ],
-        )?;
+        let mut files: Vec<(&str, &[u8])> = Vec::with_capacity(3);
+        if let Some(p) = &r.policy_bytes {
+            files.push((POLICY_FILE, p));
+        }
+        files.push((RECORDS_FILE, &r.records_bytes));
+        files.push((MANIFEST_FILE, &r.manifest_bytes));
+        install_dir(&cdir.join(layout::seed_dir_name(r.seed_index)), &files)?;
+        if r.policy_bytes.is_none() {
+            report.without_policy.push(r.name.clone());
+        }
         match action {
             Action::Add => report.added.push(r.name.clone()),
             Action::Extend => report.extended.push(r.name.clone()),
+            Action::AddPolicy => report.policies_added.push(r.name.clone()),
             _ => report.replaced.push(r.name.clone()),
         }
     }

@@ -13,6 +13,7 @@ use super::external::{EXTERNAL_RECORDS_FILE, EXTERNAL_SOURCE_FILE};
 use super::filter::{RunFilter, SpecRuns};
 use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::manifest::{Manifest, RunStatus};
+use super::policy::POLICY_FILE;
 use super::{CellFile, EXTERNAL_DIR, RunState, Store, checkpoint, records};
 use crate::ddpg::EpochRecord;
 
@@ -34,6 +35,8 @@ pub(super) struct SourceRun {
     pub(super) manifest_bytes: Vec<u8>,
     pub(super) records_bytes: Vec<u8>,
     pub(super) records: Vec<EpochRecord>,
+    /// `policy.safetensors`, if the run has one (checked to decode).
+    pub(super) policy_bytes: Option<Vec<u8>>,
 }
 
 /// An external source read from the source store.
@@ -50,6 +53,8 @@ pub(super) enum Action {
     Replace,
     /// The folder's run is a prefix of the store's, which extended it: replaced, no conflict.
     Extend,
+    /// The same records there, without the policy file the store's run now has: it is added.
+    AddPolicy,
     Unchanged,
 }
 
@@ -136,6 +141,11 @@ fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, Str
             b
         }
     };
+    let policy_path = dir.join(POLICY_FILE);
+    let policy_bytes = read_bytes(&policy_path).map_err(|e| e.to_string())?;
+    if let Some(b) = &policy_bytes {
+        super::policy::decode(b).map_err(|e| format!("{}: {e}", policy_path.display()))?;
+    }
     Ok(SourceRun {
         name: run_name(&hash_short, parsed.seed_index),
         hash_short,
@@ -144,6 +154,7 @@ fn read_done_run(src: &Store, dir: &Path, m: &Manifest) -> Result<SourceRun, Str
         manifest_bytes,
         records_bytes,
         records,
+        policy_bytes,
     })
 }
 

@@ -448,6 +448,21 @@ impl RunHandle {
         self.prune(None)
     }
 
+    /// Writes the run's trained policy (`policy.safetensors`) beside its records, before
+    /// [`RunHandle::finish`]: what a packed run ships and `wsrl play` replays.
+    pub fn write_policy(
+        &self,
+        policy: &crate::ddpg::TrainedPolicy,
+        eval_return: f64,
+    ) -> Result<(), StoreError> {
+        let origin = super::policy::PolicyOrigin {
+            cell: self.manifest.cell_hash.to_hex(),
+            seed_index: self.manifest.seed_index,
+            eval_return,
+        };
+        super::policy::write(&self.dir.join(super::policy::POLICY_FILE), policy, &origin)
+    }
+
     /// Whether the newest checkpoint of this session is at `epoch`.
     pub fn has_checkpoint_at(&self, epoch: u32) -> bool {
         self.last.as_ref().is_some_and(|(e, _)| *e == epoch)

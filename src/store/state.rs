@@ -4,9 +4,11 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use super::error::StoreError;
 use super::layout::MANIFEST_FILE;
 use super::manifest::{Manifest, RunStatus};
 use super::{checkpoint, error, lock, read_json};
+use crate::ddpg::EpochRecord;
 
 /// Where a run stands, as listings report it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -140,6 +142,51 @@ pub struct RunSummary {
     pub state: RunState,
     /// Its manifest, when readable.
     pub manifest: Option<Manifest>,
+}
+
+/// The run in `dir` (a `<cell>/seed-<i>` folder of a store or a packed folder), with its
+/// records: what `wsrl play` and `wsrl render` open a run by path with.
+pub fn read_run(dir: &Path) -> Result<(RunSummary, Vec<EpochRecord>), StoreError> {
+    if !dir.join(MANIFEST_FILE).is_file() {
+        return Err(StoreError::Corrupt {
+            path: dir.to_path_buf(),
+            problem: format!(
+                "no run here (no {MANIFEST_FILE}): give a run's folder, <store>/<cell>/seed-<i>"
+            ),
+        });
+    }
+    let (state, manifest) = run_state_at(dir, None);
+    if let RunState::Unreadable { problem } = &state {
+        return Err(StoreError::Corrupt {
+            path: dir.to_path_buf(),
+            problem: problem.clone(),
+        });
+    }
+    let Some(m) = manifest else {
+        return Err(StoreError::Corrupt {
+            path: dir.to_path_buf(),
+            problem: "its manifest does not read".into(),
+        });
+    };
+    let path = dir.join(super::RECORDS_FILE);
+    let records = if path.exists() {
+        super::records::read_records(&path)?
+    } else {
+        Vec::new()
+    };
+    let cell_dir = dir
+        .parent()
+        .and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let summary = RunSummary {
+        cell_dir,
+        seed_index: m.seed_index,
+        dir: dir.to_path_buf(),
+        state,
+        manifest: Some(m),
+    };
+    Ok((summary, records))
 }
 
 /// Where the run in `dir` stands against `want` epochs (`None`: its own `epochs_goal`).

@@ -9,6 +9,7 @@ use super::lock::RunLock;
 use super::pack::{PackReport, check_apart, conflict_error, records_difference};
 use super::pack_source::{Action, collect_externals, collect_runs, external_action, read_bytes};
 use super::packed::{PACKED_FILE, census};
+use super::policy::POLICY_FILE;
 use super::{CellFile, RunState, Store};
 
 /// Copies the runs (and external sources) of the packed folder `from` into the store `into`,
@@ -104,6 +105,9 @@ pub fn unpack(from: &Store, into: &Store) -> Result<PackReport, StoreError> {
         }
         atomic::remove_temps(&dir)?;
         // The manifest last: the run counts as done only once its records are there.
+        if let Some(p) = &r.policy_bytes {
+            atomic::write_bytes(&dir.join(POLICY_FILE), p)?;
+        }
         atomic::write_bytes(&dir.join(RECORDS_FILE), &r.records_bytes)?;
         atomic::write_bytes(&dir.join(MANIFEST_FILE), &r.manifest_bytes)?;
         report.added.push(r.name.clone());

@@ -1,0 +1,147 @@
+//! `wsrl play RUN`: a stored or published run's policy file, loaded and run noise-free. Its
+//! first evaluation replays the run's last recorded one (same env state, same policy), so
+//! on the machine that trained it the returns are the recorded ones bit for bit: the file is
+//! provably the policy behind the numbers.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use serde::Serialize;
+
+use super::CliError;
+use crate::store::{self, POLICY_FILE, policy};
+
+/// Arguments of `wsrl play`.
+#[derive(Debug, Args)]
+pub struct PlayArgs {
+    /// The run's folder: `<store or packed folder>/<cell>/seed-<i>`.
+    pub run: PathBuf,
+    /// Evaluations to run: the first replays the last recorded one, each next one continues
+    /// the evaluation env's random stream as a further epoch's would.
+    #[arg(long, default_value_t = 1)]
+    pub evaluations: u32,
+    /// Exit 1 unless the first evaluation's returns equal the recorded ones bit for bit.
+    #[arg(long)]
+    pub check: bool,
+    /// One JSON document instead of the text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One evaluation's outcome.
+#[derive(Debug, Serialize)]
+struct Evaluation {
+    /// The training epoch whose evaluation env state it started from.
+    epoch: u32,
+    returns: Vec<f64>,
+    lengths: Vec<u32>,
+    mean: f64,
+}
+
+/// Runs `wsrl play`.
+pub fn run(args: PlayArgs) -> Result<i32, CliError> {
+    let (run, records) = store::read_run(&args.run).map_err(CliError::bad_input)?;
+    let m = run.manifest.as_ref().expect("read_run gives a manifest");
+    let path = args.run.join(POLICY_FILE);
+    if !path.exists() {
+        return Err(CliError::bad_input(format!(
+            "{}: this run has no policy file: it was packed before runs kept their policy (or \
+             by an algorithm that exports none yet); `wsrl store pack` takes one from a run's \
+             final checkpoint where the store still keeps it",
+            path.display()
+        )));
+    }
+    let (p, origin) = policy::read(&path).map_err(CliError::bad_input)?;
+    let bytes = std::fs::metadata(&path).map(|md| md.len()).unwrap_or(0);
+    let recorded = records.iter().find(|r| r.epoch == p.epoch);
+    let mut evals = Vec::new();
+    for k in 0..args.evaluations.max(1) {
+        let epoch = p.epoch + k;
+        let r = p
+            .evaluate(epoch, p.eval_episodes, &m.cell.physics)
+            .map_err(CliError::other)?;
+        let mean = r.returns.iter().sum::<f64>() / r.returns.len().max(1) as f64;
+        evals.push(Evaluation {
+            epoch,
+            returns: r.returns,
+            lengths: r.lengths,
+            mean,
+        });
+    }
+    let (first_obs, first_action) = p
+        .first_step(p.epoch, &m.cell.physics)
+        .map_err(CliError::other)?;
+    let first = &evals[0];
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let same = recorded.map(|rec| bits(&rec.eval_returns) == bits(&first.returns));
+    if args.json {
+        let doc = serde_json::json!({
+            "policy": path,
+            "bytes": bytes,
+            "robot": p.robot.id(),
+            "arch": p.arch.id(),
+            "algorithm": p.algorithm,
+            "cell": origin.cell,
+            "seed_index": origin.seed_index,
+            "epoch": p.epoch,
+            "parameters": p.params.len(),
+            "evaluations": evals,
+            "recorded": recorded.map(|r| serde_json::json!({
+                "epoch": r.epoch, "returns": r.eval_returns, "mean": r.eval_return,
+            })),
+            "same_bits": same,
+            "first_observation": first_obs,
+            "first_action": first_action,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(CliError::other)?
+        );
+    } else {
+        println!(
+            "policy: {} ({} {}, {}, seed index {}, epoch {}; {} parameters, {})",
+            path.display(),
+            p.robot.id(),
+            p.arch.id(),
+            p.algorithm,
+            origin.seed_index,
+            p.epoch,
+            p.params.len(),
+            super::store::human_bytes(bytes)
+        );
+        for e in &evals {
+            let rets: Vec<String> = e.returns.iter().map(|x| format!("{x:.3}")).collect();
+            println!(
+                "evaluation from epoch {}'s env state, {} noise-free episodes: mean {:.6} \
+                 (returns {}; lengths {:?})",
+                e.epoch,
+                e.returns.len(),
+                e.mean,
+                rets.join(", "),
+                e.lengths
+            );
+        }
+        match (recorded, same) {
+            (Some(rec), Some(true)) => println!(
+                "recorded at epoch {}: mean {:.6}: the same bits, episode by episode",
+                rec.epoch, rec.eval_return
+            ),
+            (Some(rec), _) => println!(
+                "recorded at epoch {}: mean {:.6}: NOT the same bits (off by {:.3e}); another \
+                 machine or MuJoCo build can differ in the last bits, the same one should not",
+                rec.epoch,
+                rec.eval_return,
+                first.mean - rec.eval_return
+            ),
+            (None, _) => println!(
+                "no record of epoch {} beside the policy (the header says its mean was {:.6})",
+                p.epoch, origin.eval_return
+            ),
+        }
+    }
+    Ok(if args.check && same != Some(true) {
+        1
+    } else {
+        0
+    })
+}

@@ -1,0 +1,149 @@
+//! Frames written as files a browser shows without plugins: an animated GIF (every browser
+//! plays it; `gif`'s NeuQuant gives each frame its own 256 colours), a filmstrip PNG (a few
+//! frames side by side: the still a page falls back to), and a JSON caption of both (the
+//! step and the return so far at each frame).
+
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::film::Frames;
+use super::trace::EpisodeTrace;
+
+/// The files of one clip and their sizes.
+#[derive(Clone, Debug, Serialize)]
+pub struct ClipFiles {
+    /// The animated GIF.
+    pub clip: PathBuf,
+    /// The filmstrip PNG.
+    pub strip: PathBuf,
+    /// The caption (JSON).
+    pub caption: PathBuf,
+    /// Bytes of the GIF.
+    pub clip_bytes: u64,
+    /// Bytes of the PNG.
+    pub strip_bytes: u64,
+    /// Frames in the clip.
+    pub frames: usize,
+    /// The env steps the filmstrip shows.
+    pub strip_steps: Vec<usize>,
+}
+
+/// What the caption file holds (`fps`: the rate the clip plays at, in real time).
+#[derive(Serialize)]
+struct Caption<'a> {
+    robot: &'a str,
+    fps: f64,
+    stride: usize,
+    dt: f64,
+    steps: &'a [usize],
+    returns: Vec<f64>,
+    strip_steps: &'a [usize],
+    episode_steps: usize,
+    episode_return: f64,
+    terminated: bool,
+}
+
+/// Writes `<dir>/<stem>.gif`, `<stem>-strip.png` and `<stem>.json` (atomically: each to a
+/// temporary name, then renamed).
+pub fn write_clip(
+    dir: &Path,
+    stem: &str,
+    frames: &Frames,
+    trace: &EpisodeTrace,
+    strip_frames: usize,
+) -> Result<ClipFiles, String> {
+    // Real time: each frame lasts its env steps (GIF delays are in hundredths of a second).
+    let fps = 1.0 / (frames.stride as f64 * trace.dt);
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let (w, h) = (frames.width as usize, frames.height as usize);
+    let clip = dir.join(format!("{stem}.gif"));
+    write_atomic(&clip, |out| {
+        let mut enc = gif::Encoder::new(out, w as u16, h as u16, &[]).map_err(|e| e.to_string())?;
+        enc.set_repeat(gif::Repeat::Infinite)
+            .map_err(|e| e.to_string())?;
+        let delay = (100.0 / fps).round().max(2.0) as u16;
+        for rgb in &frames.rgb {
+            let mut f = gif::Frame::from_rgb_speed(w as u16, h as u16, rgb, 10);
+            f.delay = delay;
+            enc.write_frame(&f).map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })?;
+    // The filmstrip: evenly spaced frames, the first and the last among them.
+    let n = strip_frames.clamp(1, frames.rgb.len().max(1));
+    let picks: Vec<usize> = (0..n)
+        .map(|i| {
+            if n == 1 {
+                0
+            } else {
+                i * (frames.rgb.len() - 1) / (n - 1)
+            }
+        })
+        .collect();
+    let strip_steps: Vec<usize> = picks.iter().map(|&i| frames.steps[i]).collect();
+    let strip = dir.join(format!("{stem}-strip.png"));
+    let sw = w * picks.len();
+    let mut pixels = vec![0u8; sw * h * 3];
+    for (k, &i) in picks.iter().enumerate() {
+        for row in 0..h {
+            let src = &frames.rgb[i][row * w * 3..(row + 1) * w * 3];
+            let at = (row * sw + k * w) * 3;
+            pixels[at..at + w * 3].copy_from_slice(src);
+        }
+    }
+    write_atomic(&strip, |out| {
+        let mut enc = png::Encoder::new(out, sw as u32, h as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::High);
+        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+        wr.write_image_data(&pixels).map_err(|e| e.to_string())
+    })?;
+    let caption = dir.join(format!("{stem}.json"));
+    let doc = Caption {
+        robot: trace.robot.id(),
+        fps,
+        stride: frames.stride,
+        dt: trace.dt,
+        steps: &frames.steps,
+        returns: frames.steps.iter().map(|&s| trace.returns[s]).collect(),
+        strip_steps: &strip_steps,
+        episode_steps: trace.steps(),
+        episode_return: trace.returns.last().copied().unwrap_or(0.0),
+        terminated: trace.terminated,
+    };
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+    write_atomic(&caption, |out| {
+        use std::io::Write;
+        out.write_all(text.as_bytes()).map_err(|e| e.to_string())
+    })?;
+    let size = |p: &Path| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+    Ok(ClipFiles {
+        clip_bytes: size(&clip),
+        strip_bytes: size(&strip),
+        clip,
+        strip,
+        caption,
+        frames: frames.rgb.len(),
+        strip_steps,
+    })
+}
+
+/// Writes through `f` into a temporary file beside `path`, then renames it into place.
+fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut BufWriter<std::fs::File>) -> Result<(), String>,
+) -> Result<(), String> {
+    let tmp = path.with_extension("tmp");
+    let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let mut out = BufWriter::new(file);
+    f(&mut out).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file = out
+        .into_inner()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    file.sync_all()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}

@@ -1,0 +1,181 @@
+//! The report's gaits: for each cell of ours, the final policy of its median seed (by final
+//! return), and every seed the audit calls collapsed or diverged, traced (the joint angles
+//! of the equal limbs) and, where a renderer opens, filmed into `<report>/gaits/`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::ClipOptions;
+use super::encode::{ClipFiles, write_clip};
+use super::film::film;
+use super::trace::{LimbSeries, record};
+use crate::analysis::{Analysis, Source, Verdict};
+use crate::arch::Arch;
+use crate::env::{Robot, TIME_LIMIT};
+use crate::store::{POLICY_FILE, Store, policy};
+
+/// Seconds of limb angles the coordination plots draw.
+pub const COORDINATION_SECONDS: f64 = 3.0;
+
+/// Why a seed is in the gallery.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GaitRole {
+    /// The cell's median seed by final return (the lower of the middle two).
+    Median,
+    /// A seed the audit calls collapsed or diverged.
+    Failing,
+}
+
+/// One seed's gait.
+#[derive(Clone, Debug, Serialize)]
+pub struct Gait {
+    /// The cell (12-character hash prefix).
+    pub cell: String,
+    /// The robot.
+    pub env: Robot,
+    /// The architecture.
+    pub arch: Arch,
+    /// Seed index.
+    pub seed: u32,
+    /// `<cell>/seed-<i>`.
+    pub run: String,
+    /// Why it is shown.
+    pub role: GaitRole,
+    /// Its final return (the report's final window).
+    pub final_return: f64,
+    /// Epoch of the policy.
+    pub epoch: u32,
+    /// The filmed episode's return and length (the first episode of the last evaluation).
+    pub episode_return: f64,
+    /// Steps of that episode.
+    pub episode_steps: usize,
+    /// Whether it ended in a fall.
+    pub terminated: bool,
+    /// Seconds per env step.
+    pub dt: f64,
+    /// The clip's files, relative to the report folder, if it was filmed.
+    pub clip: Option<ClipFiles>,
+    /// The first joint of each limb over the first [`COORDINATION_SECONDS`].
+    pub limbs: Vec<LimbSeries>,
+}
+
+/// Everything the Gaits section shows.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Gallery {
+    /// The gaits, cell by cell in the report's order.
+    pub gaits: Vec<Gait>,
+    /// Runs the gallery wanted that have no policy file (packed before runs kept one).
+    pub without_policy: Vec<String>,
+    /// Why nothing was filmed (no EGL, a build without the renderer), if so.
+    pub render_error: Option<String>,
+    /// Wall seconds the gallery took (tracing and rendering).
+    pub seconds: f64,
+    /// Bytes of the files written.
+    pub bytes: u64,
+}
+
+/// Traces and films the gallery's seeds of `a` from `store` into `<out>/gaits/`.
+/// `film_clips` false: traces only (the coordination plots), no renderer opened.
+pub fn gallery(
+    a: &Analysis,
+    store: &Store,
+    out: &Path,
+    opts: &ClipOptions,
+    film_clips: bool,
+) -> Gallery {
+    let started = Instant::now();
+    let mut g = Gallery::default();
+    if !film_clips {
+        g.render_error = Some("clips not asked for (--no-clips)".into());
+    }
+    let dir = out.join("gaits");
+    for cell in a.data.cells.iter() {
+        let mut seeds: Vec<_> = a
+            .finals
+            .iter()
+            .filter(|f| f.key.source == Source::Ours && f.key.cell == cell.cell && f.complete)
+            .collect();
+        if seeds.is_empty() {
+            continue;
+        }
+        seeds.sort_by(|x, y| x.final_return.total_cmp(&y.final_return));
+        let median = seeds[(seeds.len() - 1) / 2];
+        let mut picks = vec![(median, GaitRole::Median)];
+        for f in &seeds {
+            let failing = a.audit.iter().any(|s| {
+                s.key == f.key && matches!(s.verdict, Verdict::Collapsed | Verdict::Diverged)
+            });
+            if failing && f.key != median.key {
+                picks.push((f, GaitRole::Failing));
+            }
+        }
+        for (f, role) in picks {
+            let run_dir = store.root().join(&f.key.run);
+            let path = run_dir.join(POLICY_FILE);
+            let Ok((p, _)) = policy::read(&path) else {
+                g.without_policy.push(f.key.run.clone());
+                continue;
+            };
+            let physics = store
+                .read_manifest(&cell.hash, f.key.seed)
+                .ok()
+                .flatten()
+                .map(|m| m.cell.physics)
+                .unwrap_or_default();
+            let Ok(trace) = record(&p, &physics, TIME_LIMIT) else {
+                g.without_policy.push(f.key.run.clone());
+                continue;
+            };
+            let stem = f.key.run.replace('/', "-");
+            let clip = if g.render_error.is_none() {
+                match film(&trace, opts)
+                    .map_err(|e| e.to_string())
+                    .and_then(|frames| write_clip(&dir, &stem, &frames, &trace, opts.strip_frames))
+                {
+                    Ok(files) => {
+                        g.bytes += files.clip_bytes + files.strip_bytes;
+                        Some(relative(files, out))
+                    }
+                    Err(e) => {
+                        g.render_error = Some(e);
+                        None
+                    }
+                }
+            } else {
+                None
+            };
+            g.gaits.push(Gait {
+                cell: cell.cell.clone(),
+                env: f.key.env,
+                arch: f.key.arch,
+                seed: f.key.seed,
+                run: f.key.run.clone(),
+                role,
+                final_return: f.final_return,
+                epoch: p.epoch,
+                episode_return: trace.returns.last().copied().unwrap_or(0.0),
+                episode_steps: trace.steps(),
+                terminated: trace.terminated,
+                dt: trace.dt,
+                clip,
+                limbs: trace.limb_angles(COORDINATION_SECONDS),
+            });
+        }
+    }
+    g.seconds = started.elapsed().as_secs_f64();
+    g
+}
+
+fn relative(mut f: ClipFiles, out: &Path) -> ClipFiles {
+    let rel = |p: &PathBuf| {
+        p.strip_prefix(out)
+            .map_or_else(|_| p.clone(), Path::to_path_buf)
+    };
+    f.clip = rel(&f.clip);
+    f.strip = rel(&f.strip);
+    f.caption = rel(&f.caption);
+    f
+}
