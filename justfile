@@ -9,6 +9,8 @@ export MUJOCO_DYNAMIC_LINK_DIR := deps / "mujoco/lib"
 export WSRL_ASSETS := deps / "assets"
 export WSRL_DEPS := deps
 bin := CARGO_TARGET_DIR / "release/wsrl"
+# Where the paper-scale grid keeps its checkpoints between sessions (outside the clone).
+paper_store := env_var_or_default("WSRL_PAPER_STORE", env_var("HOME") / "wsrl-paper")
 
 default:
     @just --list
@@ -90,6 +92,15 @@ verdict-physics: build setup-venv
 verdict-run ONLY: build
     {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict $(printf -- '--only %s ' {{ONLY}})
     {{bin}} store pack runs results/verdict-100 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile verdict $(printf -- '--only %s ' {{ONLY}})
+
+# The study at its own budget (issue 36): the report of the published results/paper-1000/ (1000 epochs; Humanoid 3000) against the original runs, into reports/paper/ (gaits included).
+paper-report: build
+    {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile paper --store results/paper-1000 --compare original --out reports/paper
+
+# One part of the paper-scale grid into STORE (outside the clone: its checkpoints outlive a session), starting only runs that end within WITHIN, then its done runs (with their policies) into results/paper-1000/: `just paper-run "env=Ant-v2 seed=0,1" 2h30m`.
+paper-run ONLY WITHIN="2h30m" STORE=paper_store: build
+    {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile paper --store {{STORE}} --finish-within {{WITHIN}} $(printf -- '--only %s ' {{ONLY}})
+    {{bin}} store pack {{STORE}} results/paper-1000 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile paper $(printf -- '--only %s ' {{ONLY}})
 
 # Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
 reference CSV="../shared/reference/original-runs.csv": build

@@ -111,7 +111,7 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
         if !g.without_policy.is_empty() {
             eprintln!(
                 "note: {} runs the Gaits section would show have no policy file (packed before \
-                 runs kept one)",
+                 runs kept one, or of an algorithm that exports none yet)",
                 g.without_policy.len()
             );
         }

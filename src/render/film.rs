@@ -96,7 +96,7 @@ mod gl {
             .height(opts.height)
             .camera(camera)
             .build(&model)
-            .map_err(|e| RenderError::NoContext(format!("{e:?}")))?;
+            .map_err(|e| RenderError::NoContext(e.to_string()))?;
         let mut data = MjData::new(&model);
         let mut frames = Vec::with_capacity(steps.len());
         for &s in steps {

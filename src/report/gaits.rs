@@ -131,7 +131,11 @@ fn card(h: &mut String, g: &Gait) {
         g.epoch,
         g.episode_steps,
         g.episode_return,
-        if g.terminated { ", fell" } else { "" }
+        if g.terminated {
+            ", ended by the task's termination rule"
+        } else {
+            ""
+        }
     );
     match coordination_svg(g) {
         Ok(svg) => h.push_str(&svg),
@@ -174,7 +178,8 @@ pub fn section(g: &Gallery) -> String {
         let _ = write!(
             h,
             "<div class=\"note\">{} runs the section would show have no policy file (packed \
-             before runs kept one): {}.</div>",
+             before runs kept one, or trained by an algorithm that exports none yet: SAC, PPO): \
+             {}.</div>",
             g.without_policy.len(),
             esc(&g.without_policy.join(", "))
         );

@@ -57,6 +57,7 @@ th, td { border-bottom: 1px solid var(--rule); padding: 3px 7px; text-align: rig
 th { background: var(--bg-alt); white-space: normal; }
 .scroll { overflow-x: auto; max-width: 100%; }
 table.final, table.vs-baseline { font-size: .84em; }
+table.final th, table.final td { padding: 3px 5px; }
 td.l, th.l { text-align: left; }
 tr.env td { background: #eef3f8; font-weight: 600; text-align: left; }
 tr.original td { color: var(--muted); }
@@ -65,6 +66,9 @@ td.reason { text-align: left; white-space: normal; min-width: 260px; max-width: 
 .v-diverged { color: #6a1b9a; font-weight: 600; } .v-incomplete { color: #9e6a00; }
 tr.r-consistent td, td.r-consistent { background: #e3f4e5; } tr.r-differs td, td.r-differs { background: #fbe3e1; }
 tr.r-inconclusive td, td.r-inconclusive { background: #fff6dc; } tr.r-untestable td, td.r-untestable { background: var(--bg-alt); color: var(--muted); }
+table.verdict td.l, table.verdict td.verdict-label { white-space: normal; min-width: 7em; }
+table.verdict td.reason { min-width: 200px; max-width: 380px; }
+table.verdict td:first-child { white-space: nowrap; }
 td.verdict-label { font-weight: 600; } p.headline { font-size: 1.12em; }
 td.claim { text-align: left; white-space: normal; min-width: 220px; max-width: 320px; }
 .claim-detail { font-weight: normal; font-size: .9em; color: var(--muted); white-space: normal; display: inline-block; max-width: 260px; }
