@@ -76,7 +76,11 @@ pub fn run(args: RenderArgs) -> Result<i32, CliError> {
         p.epoch,
         trace.steps(),
         trace.returns.last().copied().unwrap_or(0.0),
-        if trace.terminated { " (fell)" } else { "" }
+        if trace.terminated {
+            " (ended by the task's termination rule)"
+        } else {
+            ""
+        }
     );
     println!(
         "clip: {} ({} frames, {}x{} at {:.1} fps, real time, {})",
