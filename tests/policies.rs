@@ -43,8 +43,8 @@ fn policy_files(root: &Path) -> Vec<PathBuf> {
     v
 }
 
-#[test]
-fn a_packed_runs_policy_replays_its_last_evaluation_bit_for_bit() {
+/// A store with the spec's four runs done (each keeps its policy and final checkpoint).
+fn trained_store() -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().expect("tmp");
     let spec = spec(tmp.path(), "policies", SPEC);
     let runs = tmp.path().join("runs");
@@ -54,6 +54,12 @@ fn a_packed_runs_policy_replays_its_last_evaluation_bit_for_bit() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    (tmp, runs)
+}
+
+#[test]
+fn a_packed_runs_policy_replays_its_last_evaluation_bit_for_bit() {
+    let (tmp, runs) = trained_store();
     let written = policy_files(&runs);
     assert_eq!(
         written.len(),
@@ -134,15 +140,7 @@ fn the_numpy_snippet_gets_the_same_first_action() {
         "needs the Python venv at {}: run `just setup-venv`",
         python.display()
     );
-    let tmp = tempfile::tempdir().expect("tmp");
-    let spec = spec(tmp.path(), "policies", SPEC);
-    let runs = tmp.path().join("runs");
-    let out = grid(&spec, &runs, &["--jobs", "2"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (_tmp, runs) = trained_store();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/policy_numpy.py");
     let mut worst = 0.0f64;
     for p in policy_files(&runs) {
