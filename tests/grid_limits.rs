@@ -140,13 +140,15 @@ fn finish_within_starts_only_the_runs_that_can_end_in_time() {
     let s = spec(tmp.path(), "g", GRID);
     let store = tmp.path().join("s");
     let only = ["--only", "env=HalfCheetah-v2", "--only", "arch=baseline"];
-    // The first run measures this store's rate; with 1 s left nothing of 1000 steps fits.
+    // The first run measures this store's rate. A run of 1000 steps plus its evaluation takes
+    // well over a millisecond on any machine (a fast one did the whole epoch in about 1 s, so
+    // a 1 s budget is not a safe "too short").
     let out = grid(&s, &store, &[&only[..], &["--only", "seed=0"]].concat());
     assert!(out.status.success(), "{}", stderr(&out));
     let out = grid(
         &s,
         &store,
-        &[&only[..], &["--only", "seed=1", "--finish-within", "1s"]].concat(),
+        &[&only[..], &["--only", "seed=1", "--finish-within", "1ms"]].concat(),
     );
     let err = stderr(&out);
     assert!(out.status.success(), "{err}");
