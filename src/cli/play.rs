@@ -3,13 +3,14 @@
 //! on the machine that trained it the returns are the recorded ones bit for bit: the file is
 //! provably the policy behind the numbers.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use serde::Serialize;
 
 use super::CliError;
-use crate::store::{self, POLICY_FILE, policy};
+use crate::ddpg::{EpochRecord, TrainedPolicy};
+use crate::store::{self, Manifest, POLICY_FILE, policy};
 
 /// Arguments of `wsrl play`.
 #[derive(Debug, Args)]
@@ -38,20 +39,53 @@ struct Evaluation {
     mean: f64,
 }
 
-/// Runs `wsrl play`.
-pub fn run(args: PlayArgs) -> Result<i32, CliError> {
-    let (run, records) = store::read_run(&args.run).map_err(CliError::bad_input)?;
-    let m = run.manifest.as_ref().expect("read_run gives a manifest");
-    let path = args.run.join(POLICY_FILE);
+/// A run's folder opened for replay: what `wsrl play` and `wsrl render` both start from.
+pub(super) struct OpenedRun {
+    /// The run's manifest (its cell fixes the physics the policy is replayed in).
+    pub manifest: Manifest,
+    /// Its epoch records, to compare a replay with.
+    pub records: Vec<EpochRecord>,
+    /// The policy file's path.
+    pub path: PathBuf,
+    /// The policy the file holds.
+    pub policy: TrainedPolicy,
+    /// The file's header: cell, seed index and the recorded mean eval return.
+    pub origin: policy::PolicyOrigin,
+}
+
+/// Opens the run at `dir` and its policy file; `purpose` ("to play", "to render") says in
+/// the error what a run without one cannot be used for.
+pub(super) fn open_run(dir: &Path, purpose: &str) -> Result<OpenedRun, CliError> {
+    let (run, records) = store::read_run(dir).map_err(CliError::bad_input)?;
+    let manifest = run.manifest.expect("read_run gives a manifest");
+    let path = dir.join(POLICY_FILE);
     if !path.exists() {
         return Err(CliError::bad_input(format!(
-            "{}: this run has no policy file: it was packed before runs kept their policy (or \
-             by an algorithm that exports none yet); `wsrl store pack` takes one from a run's \
-             final checkpoint where the store still keeps it",
+            "{}: this run has no policy file {purpose}: it was packed before runs kept their \
+             policy (or by an algorithm that exports none yet); `wsrl store pack` takes one \
+             from a run's final checkpoint where the store still keeps it",
             path.display()
         )));
     }
-    let (p, origin) = policy::read(&path).map_err(CliError::bad_input)?;
+    let (policy, origin) = policy::read(&path).map_err(CliError::bad_input)?;
+    Ok(OpenedRun {
+        manifest,
+        records,
+        path,
+        policy,
+        origin,
+    })
+}
+
+/// Runs `wsrl play`.
+pub fn run(args: PlayArgs) -> Result<i32, CliError> {
+    let OpenedRun {
+        manifest: m,
+        records,
+        path,
+        policy: p,
+        origin,
+    } = open_run(&args.run, "to play")?;
     let bytes = std::fs::metadata(&path).map(|md| md.len()).unwrap_or(0);
     let recorded = records.iter().find(|r| r.epoch == p.epoch);
     let mut evals = Vec::new();

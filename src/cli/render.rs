@@ -8,7 +8,6 @@ use clap::Args;
 
 use super::CliError;
 use crate::render::{self, ClipOptions};
-use crate::store::{self, POLICY_FILE, policy};
 
 /// Arguments of `wsrl render`.
 #[derive(Debug, Args)]
@@ -45,16 +44,11 @@ pub fn run(args: RenderArgs) -> Result<i32, CliError> {
             args.width, args.height
         )));
     }
-    let (run, _) = store::read_run(&args.run).map_err(CliError::bad_input)?;
-    let m = run.manifest.as_ref().expect("read_run gives a manifest");
-    let path = args.run.join(POLICY_FILE);
-    if !path.exists() {
-        return Err(CliError::bad_input(format!(
-            "{}: this run has no policy file to render (see `wsrl play`)",
-            path.display()
-        )));
-    }
-    let (p, _) = policy::read(&path).map_err(CliError::bad_input)?;
+    let super::play::OpenedRun {
+        manifest: m,
+        policy: p,
+        ..
+    } = super::play::open_run(&args.run, "to render")?;
     let opts = ClipOptions {
         width: args.width,
         height: args.height,
