@@ -736,6 +736,14 @@ fn statistics_agree_with_scipy_and_rliable() {
             stats::percentile(x, 75.0),
             f(&r["p75"]),
         );
+        // The analysis' own (polars) quantiles against NumPy's, as well as the oracle's.
+        for (q, key) in [(0.25, "p25"), (0.5, "p50"), (0.75, "p75")] {
+            exact(
+                &format!("polars {key} {i}"),
+                analysis::band::quantile(x, q),
+                f(&r[key]),
+            );
+        }
         exact(&format!("iqm {i}"), stats::iqm(x), f(&r["iqm"]));
         let ci = stats::iqm_ci(x);
         let width = f(&r["iqm_hi"]) - f(&r["iqm_lo"]);

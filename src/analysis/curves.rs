@@ -2,14 +2,15 @@
 //! source, cell and step, the mean and the 25th and 75th percentiles (linear interpolation)
 //! of the eval return across seeds; then each of the three series smoothed by a trailing
 //! rolling mean over 50 evaluations with at least one value (`rolling(50, min_periods=1)`).
-//! A run that stops early leaves the later steps' statistics to the seeds that go on, as in
-//! the notebook; `n` says how many seeds each step rests on.
+//! The statistics are polars' ([`band`]). A run that stops early leaves the later steps'
+//! statistics to the seeds that go on, as in the notebook; `n` says how many seeds each step
+//! rests on.
 
 use polars::prelude::*;
 use serde::Serialize;
 
+use super::band;
 use super::load::Source;
-use super::stats;
 use crate::arch::Arch;
 use crate::env::Robot;
 
@@ -84,11 +85,7 @@ fn curve(part: &DataFrame) -> PolarsResult<Curve> {
     let arch = Arch::from_id(&arch)
         .ok_or_else(|| polars_err!(ComputeError: "unknown arch `{}` in frame", arch))?;
     let steps: Vec<u64> = part.column("step")?.u64()?.into_no_null_iter().collect();
-    let returns: Vec<f64> = part
-        .column("eval_return")?
-        .f64()?
-        .into_no_null_iter()
-        .collect();
+    let returns = part.column("eval_return")?.f64()?;
     let mut c = Curve {
         source: if source == "original" {
             Source::Original
@@ -110,16 +107,16 @@ fn curve(part: &DataFrame) -> PolarsResult<Curve> {
     // Rows are sorted by step: each step's seeds are one consecutive slice.
     let mut start = 0;
     for same in steps.chunk_by(|a, b| a == b) {
-        let at = &returns[start..start + same.len()];
+        let (n, mean, p25, p75) = band::step_band(&returns.slice(start as i64, same.len()))?;
         start += same.len();
         c.step.push(same[0] as f64);
-        c.n.push(at.len() as u32);
-        c.mean.push(stats::mean(at));
-        c.p25.push(stats::percentile(at, 25.0));
-        c.p75.push(stats::percentile(at, 75.0));
+        c.n.push(n);
+        c.mean.push(mean);
+        c.p25.push(p25);
+        c.p75.push(p75);
     }
-    c.mean_smooth = stats::rolling_mean(&c.mean, SMOOTHING_WINDOW);
-    c.p25_smooth = stats::rolling_mean(&c.p25, SMOOTHING_WINDOW);
-    c.p75_smooth = stats::rolling_mean(&c.p75, SMOOTHING_WINDOW);
+    c.mean_smooth = band::rolling_mean(&c.mean, SMOOTHING_WINDOW);
+    c.p25_smooth = band::rolling_mean(&c.p25, SMOOTHING_WINDOW);
+    c.p75_smooth = band::rolling_mean(&c.p75, SMOOTHING_WINDOW);
     Ok(c)
 }

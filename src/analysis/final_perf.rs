@@ -6,6 +6,7 @@
 use polars::prelude::PolarsResult;
 use serde::Serialize;
 
+use super::band;
 use super::load::{Dataset, SeedKey, Source};
 use super::stats::{self, Interval, TwoSample};
 use crate::arch::Arch;
@@ -75,10 +76,13 @@ impl CollapseWindows {
         let fw = (n / 2).clamp(1, FINAL_WINDOW);
         let rw = (n / 4).clamp(1, ROLL_WINDOW);
         let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
-        let best = returns
-            .windows(rw)
-            .map(mean)
-            .fold(f64::NEG_INFINITY, f64::max);
+        // Windows holding a NaN are skipped; with none left the best is -inf.
+        let best = super::band::max_rolling_mean(returns, rw);
+        let best = if best.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            best
+        };
         CollapseWindows {
             final_window: fw as u32,
             roll_window: rw as u32,
@@ -182,7 +186,7 @@ pub fn seed_finals(data: &Dataset) -> PolarsResult<Vec<SeedFinal>> {
             best_roll: if n < ROLL_WINDOW {
                 stats::mean(&returns)
             } else {
-                stats::max_rolling_mean(&returns, ROLL_WINDOW)
+                band::max_rolling_mean(&returns, ROLL_WINDOW)
             },
             first_roll: stats::mean(&returns[..roll_window]),
             roll_window: roll_window as u32,
@@ -222,10 +226,7 @@ pub fn summarize(
         .collect();
     let values: Vec<f64> = seeds.iter().map(|s| s.final_return).collect();
     let best: Vec<f64> = seeds.iter().map(|s| s.best_roll).collect();
-    let (p25, p75) = (
-        stats::percentile(&values, 25.0),
-        stats::percentile(&values, 75.0),
-    );
+    let (p25, p75) = (band::quantile(&values, 0.25), band::quantile(&values, 0.75));
     let nan_iv = Interval {
         point: f64::NAN,
         lo: f64::NAN,
@@ -241,7 +242,7 @@ pub fn summarize(
         seeds: seeds.iter().map(|s| s.key.seed).collect(),
         final_window: seeds.iter().map(|s| s.final_window).min().unwrap_or(0),
         mean: stats::mean(&values),
-        median: stats::percentile(&values, 50.0),
+        median: band::quantile(&values, 0.5),
         p25,
         p75,
         iqr: p75 - p25,
@@ -251,7 +252,7 @@ pub fn summarize(
             stats::iqm_ci(&values)
         },
         best_roll_mean: stats::mean(&best),
-        best_roll_median: stats::percentile(&best, 50.0),
+        best_roll_median: band::quantile(&best, 0.5),
         best_roll_max: best.iter().copied().fold(f64::NAN, f64::max),
         values,
     })

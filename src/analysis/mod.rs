@@ -3,10 +3,12 @@
 //!
 //! [`load`] builds one polars frame of every run (ours and, on request, the original runs each
 //! cell is compared with: [`original`]); [`curves`], [`final_perf`] and [`audit`] compute
-//! from it; [`verdict`] says per cell whether ours reproduce the original and [`claims`]
+//! from it, with the curve statistics (across-seed bands, rolling means) from polars
+//! ([`band`]) and the tests' statistics from [`stats`]; [`verdict`] says per cell whether ours reproduce the original and [`claims`]
 //! tests the paper's claims on both; [`analyse`] does all of it; [`import`] reads the
 //! original logs for the store.
 pub mod audit;
+pub mod band;
 pub mod claims;
 pub mod curves;
 pub mod final_perf;

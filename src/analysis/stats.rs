@@ -295,7 +295,8 @@ fn next_combination(idx: &mut [usize], n: usize) -> bool {
 
 /// Trailing rolling mean over `window` values with at least one value (pandas'
 /// `rolling(window, min_periods=1).mean()`). Each window is summed afresh, so a non-finite
-/// value spoils only the windows that hold it.
+/// value spoils only the windows that hold it. The oracle of [`super::band::rolling_mean`],
+/// which the analysis uses.
 pub fn rolling_mean(x: &[f64], window: usize) -> Vec<f64> {
     (0..x.len())
         .map(|i| mean(&x[(i + 1).saturating_sub(window)..=i]))
@@ -304,7 +305,7 @@ pub fn rolling_mean(x: &[f64], window: usize) -> Vec<f64> {
 
 /// The largest mean of `window` consecutive values (pandas'
 /// `rolling(window).mean().max()`): NaN when there are fewer values than `window`, and
-/// windows with a NaN are skipped.
+/// windows with a NaN are skipped. The oracle of [`super::band::max_rolling_mean`].
 pub fn max_rolling_mean(x: &[f64], window: usize) -> f64 {
     if window == 0 || x.len() < window {
         return f64::NAN;

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::figure::{ChartSpec, Dash, Series, line_chart};
 use super::style::{arch_color, dash};
-use crate::analysis::stats::rolling_mean;
+use crate::analysis::band::rolling_mean;
 use crate::analysis::{Analysis, ReportCell, Source, Verdict};
 use crate::arch::Arch;
 use crate::env::Robot;

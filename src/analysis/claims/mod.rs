@@ -172,7 +172,7 @@ fn smoothed_mean_curve(series: &[&[(u32, f64, f64)]], epochs: u32) -> Vec<f64> {
             stats::mean(&at)
         })
         .collect();
-    stats::rolling_mean(&mean, CURVE_SMOOTHING)
+    crate::analysis::band::rolling_mean(&mean, CURVE_SMOOTHING)
 }
 
 fn evaluate_side(
