@@ -1,6 +1,7 @@
-//! `wsrl store pack|unpack|migrate`: a store's finished results as a read-only folder to
-//! commit, and back (the rules are in `store/pack.rs`); an older release's store renamed to
-//! today's cell identities (`store/migrate.rs`).
+//! `wsrl store pack|unpack|migrate|prune`: a store's finished results as a read-only folder
+//! to commit, and back (the rules are in `store/pack.rs`); an older release's store renamed
+//! to today's cell identities (`store/migrate.rs`); the disk of packed runs given back
+//! (`store/prune.rs`).
 
 use std::path::PathBuf;
 
@@ -23,6 +24,27 @@ pub enum StoreCmd {
     /// included the epochs (before runs could be extended) to today's hashes. Nothing is
     /// recomputed; runs of one cell at two budgets merge when one is the other's prefix.
     Migrate(MigrateArgs),
+    /// Give back the disk of done runs that are safely packed: delete the final checkpoint
+    /// and replay segments of each done run of STORE that DIR holds with the same records
+    /// (and policy). Manifests, records and policies stay; such a run still extends, by
+    /// recomputing from its start to the same bits.
+    Prune(PruneArgs),
+}
+
+/// Arguments of `wsrl store prune`.
+#[derive(Debug, Args)]
+pub struct PruneArgs {
+    /// The store whose done runs' checkpoints are deleted.
+    pub store: PathBuf,
+    /// The packed folder that must hold each pruned run with identical records.
+    #[arg(long, value_name = "DIR")]
+    pub packed_in: PathBuf,
+    /// Show what would be deleted, delete nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// One JSON document instead of the text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `wsrl store migrate`.
@@ -250,6 +272,34 @@ pub fn run(cmd: StoreCmd) -> Result<i32, CliError> {
                 r.into.display(),
                 r.runs,
                 r.cells
+            );
+            Ok(0)
+        }
+        StoreCmd::Prune(args) => {
+            let store = Store::open(&args.store).map_err(store_error)?;
+            let r =
+                store::prune_packed(&store, &args.packed_in, args.dry_run).map_err(store_error)?;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).map_err(CliError::other)?
+                );
+                return Ok(0);
+            }
+            let verb = if args.dry_run { "would free" } else { "freed" };
+            for (name, bytes) in &r.pruned {
+                println!("  {verb} {} of {name}", human_bytes(*bytes));
+            }
+            for (name, why) in &r.kept {
+                println!("  kept {name}: {why}");
+            }
+            println!(
+                "{}: {} runs' checkpoints and replay segments {}, {} {verb}; {} kept",
+                store.root().display(),
+                r.pruned.len(),
+                if args.dry_run { "to delete" } else { "deleted" },
+                human_bytes(r.freed_bytes),
+                r.kept.len()
             );
             Ok(0)
         }
