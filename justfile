@@ -97,10 +97,11 @@ verdict-run ONLY: build
 paper-report: build
     {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile paper --store results/paper-1000 --compare original --out reports/paper
 
-# One part of the paper-scale grid into STORE (outside the clone: its checkpoints outlive a session), starting only runs that end within WITHIN, then its done runs (with their policies) into results/paper-1000/: `just paper-run "env=Ant-v2 seed=0,1" 2h30m`.
+# One part of the paper-scale grid into STORE (outside the clone: its checkpoints outlive a session), starting only runs that end within WITHIN, then its done runs (with their policies) into results/paper-1000/, whose final checkpoints (0.9-3.1 GB a run) are then deleted from STORE: `just paper-run "env=Ant-v2 seed=0,1" 2h30m`.
 paper-run ONLY WITHIN="2h30m" STORE=paper_store: build
     {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile paper --store {{STORE}} --finish-within {{WITHIN}} $(printf -- '--only %s ' {{ONLY}})
     {{bin}} store pack {{STORE}} results/paper-1000 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile paper $(printf -- '--only %s ' {{ONLY}})
+    {{bin}} store prune {{STORE}} --packed-in results/paper-1000
 
 # Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
 reference CSV="../shared/reference/original-runs.csv": build
