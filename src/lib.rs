@@ -2,7 +2,8 @@
 //! Continuous Control".
 //!
 //! Data flows one way: [`spec`] -> [`grid`] (plan, run) -> [`store`] -> [`analysis`] ->
-//! [`report`]. [`env`] and [`nn`] know nothing of experiments; [`ddpg`] knows nothing of files.
+//! [`report`]. [`env`] and [`nn`] know nothing of experiments; the algorithms ([`ddpg`],
+//! [`sac`], [`ppo`]) are siblings on the shared [`run`] layer and know nothing of files.
 pub mod analysis;
 pub mod arch;
 pub mod bench;
@@ -15,6 +16,7 @@ pub mod nn;
 pub mod ppo;
 pub mod render;
 pub mod report;
+pub mod run;
 pub mod sac;
 pub mod spec;
 pub mod store;

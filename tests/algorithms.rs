@@ -6,7 +6,7 @@
 use std::process::Stdio;
 use std::time::Duration;
 
-use wsrl::ddpg::EpochRecord;
+use wsrl::run::EpochRecord;
 use wsrl::spec::resolve_file;
 
 mod common;

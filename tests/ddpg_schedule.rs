@@ -16,8 +16,9 @@ use std::sync::OnceLock;
 
 use wsrl::analysis::import;
 use wsrl::arch::Arch;
-use wsrl::ddpg::{DdpgConfig, MemorySink, RunSetup, Trainer, rng::original_seed};
+use wsrl::ddpg::{DdpgConfig, Trainer};
 use wsrl::env::Robot;
+use wsrl::run::{MemorySink, RunSetup, rng::original_seed};
 use wsrl::store::ExternalRun;
 
 /// sigma = 0.2 * 1.01^k: returns k, asserting it is an integer.

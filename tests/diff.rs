@@ -13,8 +13,9 @@
 use std::path::Path;
 use std::process::Command;
 
-use wsrl::ddpg::{MemorySink, RunSetup, Trainer};
+use wsrl::ddpg::Trainer;
 use wsrl::diff::{SeedStatus, Side, Verdict};
+use wsrl::run::{MemorySink, RunSetup};
 use wsrl::spec::{Cell, resolve_file};
 use wsrl::store::Store;
 use wsrl::store::manifest::param_digest;

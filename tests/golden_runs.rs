@@ -24,7 +24,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use wsrl::ddpg::{EpochRecord, MemorySink, RunSetup, Trainer};
+use wsrl::ddpg::Trainer;
+use wsrl::run::{EpochRecord, MemorySink, RunSetup};
 use wsrl::spec::{Cell, resolve_str};
 use wsrl::store::manifest::param_digest;
 use wsrl::store::{RunState, Store};

@@ -7,8 +7,9 @@ use std::collections::BTreeMap;
 
 use wsrl::analysis::import;
 use wsrl::arch::Arch;
-use wsrl::ddpg::{DdpgConfig, MemorySink, RunSetup, Trainer, rng::original_seed};
+use wsrl::ddpg::{DdpgConfig, Trainer};
 use wsrl::env::Robot;
+use wsrl::run::{MemorySink, RunSetup, rng::original_seed};
 use wsrl::store::ExternalRun;
 
 const SEEDS: [u32; 3] = [0, 1, 2];

@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 
 /// The top-level modules from the bottom up: a module may use only those before it.
 const LAYERS: &[&str] = &[
-    "nn", "env", "arch", "ddpg", "sac", "ppo", "spec", "store", "grid", "analysis", "render",
-    "report", "diff", "bench", "cli",
+    "nn", "env", "arch", "run", "ddpg", "sac", "ppo", "spec", "store", "grid", "analysis",
+    "render", "report", "diff", "bench", "cli",
 ];
 
 const BEGIN: &str =

@@ -11,8 +11,8 @@ use std::process::Command;
 
 use wsrl::analysis::{self, Analysis};
 use wsrl::arch::Arch;
-use wsrl::ddpg::EpochRecord;
 use wsrl::env::Robot;
+use wsrl::run::EpochRecord;
 use wsrl::spec::{Experiment, resolve_str};
 use wsrl::store::{
     CodeVersion, ExternalEpoch, ExternalRun, ExternalSource, PACKED_FILE, PackOptions, RunState,

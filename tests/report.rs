@@ -8,9 +8,9 @@ use std::process::Command;
 
 use wsrl::analysis::{self, Analysis, Source, Verdict, stats};
 use wsrl::arch::Arch;
-use wsrl::ddpg::EpochRecord;
 use wsrl::env::Robot;
 use wsrl::report::{self, ExperimentInfo};
+use wsrl::run::EpochRecord;
 use wsrl::spec::{Experiment, resolve_file, resolve_str};
 
 mod common;

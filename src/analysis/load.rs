@@ -258,7 +258,7 @@ impl FrameBuilder {
     }
 }
 
-/// Whether a failure reason is the trainer's divergence stop (`ddpg::TrainError::Diverged`
+/// Whether a failure reason is the trainer's divergence stop (`run::TrainError::Diverged`
 /// stores its reason: "... not finite").
 fn is_divergence(reason: &str) -> bool {
     let r = reason.to_ascii_lowercase();

@@ -8,8 +8,9 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use crate::arch::Arch;
-use crate::ddpg::{DdpgConfig, Flow, RunSetup, RunSink, TrainError, Trainer};
+use crate::ddpg::{DdpgConfig, Trainer};
 use crate::env::Robot;
+use crate::run::{EpochRecord, Flow, RunSetup, RunSink, TrainError};
 
 /// What `bench train` measured.
 #[derive(Clone, Debug, Serialize)]
@@ -38,7 +39,7 @@ const PEAK_TIME: Duration = Duration::from_millis(300);
 
 struct Count;
 impl RunSink<Trainer> for Count {
-    fn on_epoch(&mut self, _: &Trainer, _: &crate::ddpg::EpochRecord) -> Flow {
+    fn on_epoch(&mut self, _: &Trainer, _: &EpochRecord) -> Flow {
         Flow::Continue
     }
 }

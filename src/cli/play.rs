@@ -9,7 +9,7 @@ use clap::Args;
 use serde::Serialize;
 
 use super::CliError;
-use crate::ddpg::{EpochRecord, TrainedPolicy};
+use crate::run::{EpochRecord, TrainedPolicy};
 use crate::store::{self, Manifest, POLICY_FILE, policy};
 
 /// Arguments of `wsrl play`.

@@ -6,8 +6,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::arch::Arch;
-use crate::ddpg::{DdpgConfig, EpochRecord, Flow, RunSetup, RunSink, Trainer, rng::original_seed};
+use crate::ddpg::{DdpgConfig, Trainer};
 use crate::env::Robot;
+use crate::run::{EpochRecord, Flow, RunSetup, RunSink, rng::original_seed};
 
 /// Arguments of `wsrl train`.
 #[derive(Debug, Args)]

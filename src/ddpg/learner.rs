@@ -4,10 +4,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::DdpgConfig;
-use super::memory::Batch;
 use crate::nn::{
     Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, add_l2_grad, l2_loss, soft_update,
 };
+use crate::run::memory::Batch;
 
 /// Parameters and optimiser state: everything of the learner a checkpoint must hold.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -10,24 +10,24 @@ use std::time::Instant;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::agent::{Agent, Flow, RunSetup, RunSink, TrainError};
-use super::eval::evaluate;
 use super::learner::{Learner, LearnerState, UpdateStats};
-use super::memory::{Batch, ReplayMemory};
 use super::noise::{AdaptiveParamNoise, action_distance};
-use super::normalizer::ObsNormalizer;
-use super::policy::Policy;
-use super::rng::{self, Purpose, StreamPos};
-use super::trained::{ActionRule, TrainedPolicy};
-use super::{DdpgConfig, EpochRecord, NoiseRefresh};
+use super::{DdpgConfig, NoiseRefresh};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, Critic};
+use crate::run::eval::evaluate;
+use crate::run::memory::{Batch, ReplayMemory};
+use crate::run::normalizer::ObsNormalizer;
+use crate::run::policy::Policy;
+use crate::run::rng::{self, Purpose, StreamPos};
+use crate::run::trained::{ActionRule, TrainedPolicy};
+use crate::run::{Agent, EpochRecord, RunSetup, RunSink, TrainError};
 
 /// Everything but the replay memory needed to continue a run bit-identically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainerSnapshot {
     /// The run this belongs to.
-    pub setup: RunSetup,
+    pub setup: RunSetup<DdpgConfig>,
     /// Epochs completed.
     pub epoch: u32,
     /// Training env steps done.
@@ -58,7 +58,7 @@ pub struct TrainerSnapshot {
 
 /// One run's complete mutable state.
 pub struct Trainer {
-    setup: RunSetup,
+    setup: RunSetup<DdpgConfig>,
     learner: Learner,
     perturbed: Vec<f32>,
     adaptive: Vec<f32>,
@@ -94,7 +94,7 @@ struct Buffers {
     adapt_mu: Vec<f32>,
 }
 
-fn networks(setup: &RunSetup) -> Result<(Actor, Critic), TrainError> {
+fn networks(setup: &RunSetup<DdpgConfig>) -> Result<(Actor, Critic), TrainError> {
     let cfg = &setup.cfg;
     let layout = crate::arch::layout(setup.arch, setup.robot, cfg.actor_width)
         .map_err(|e| TrainError::Layout(e.to_string()))?;
@@ -113,7 +113,7 @@ fn networks(setup: &RunSetup) -> Result<(Actor, Critic), TrainError> {
 impl Trainer {
     /// A fresh run: initial weights from the run seed, targets equal to the online nets, the
     /// behaviour actor perturbed with the initial sigma, the training env reset.
-    pub fn new(setup: RunSetup) -> Result<Self, TrainError> {
+    pub fn new(setup: RunSetup<DdpgConfig>) -> Result<Self, TrainError> {
         let (actor, critic) = networks(&setup)?;
         let mut init = rng::stream(setup.seed, Purpose::Init);
         let actor_params = actor.init_params(&mut init);
@@ -173,7 +173,7 @@ impl Trainer {
         Ok(t)
     }
 
-    fn assemble(setup: RunSetup, learner: Learner) -> Result<Self, TrainError> {
+    fn assemble(setup: RunSetup<DdpgConfig>, learner: Learner) -> Result<Self, TrainError> {
         let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
         let cfg = &setup.cfg;
         let seed = setup.seed;
@@ -215,7 +215,7 @@ impl Trainer {
     }
 
     /// The run this trainer executes.
-    pub fn setup(&self) -> &RunSetup {
+    pub fn setup(&self) -> &RunSetup<DdpgConfig> {
         &self.setup
     }
 
@@ -473,13 +473,13 @@ impl Agent for Trainer {
     type Config = DdpgConfig;
     type Snapshot = TrainerSnapshot;
 
-    fn start(setup: RunSetup) -> Result<Self, TrainError> {
+    fn start(setup: RunSetup<DdpgConfig>) -> Result<Self, TrainError> {
         Trainer::new(setup)
     }
     fn resume(snap: TrainerSnapshot, replay_log: &Batch) -> Result<Self, TrainError> {
         Trainer::from_snapshot(snap, replay_log)
     }
-    fn snapshot_setup(snap: &mut TrainerSnapshot) -> &mut RunSetup {
+    fn snapshot_setup(snap: &mut TrainerSnapshot) -> &mut RunSetup<DdpgConfig> {
         &mut snap.setup
     }
     fn snapshot_replay_total(snap: &TrainerSnapshot) -> u64 {
@@ -535,16 +535,49 @@ impl Agent for Trainer {
     }
 }
 
-/// A sink that keeps the records in memory (tests, `wsrl train`).
-#[derive(Debug, Default)]
-pub struct MemorySink {
-    /// Every record received, in order.
-    pub records: Vec<EpochRecord>,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arch::Arch;
+    use crate::env::{Physics, Robot};
+    use crate::run::MemorySink;
 
-impl<A: ?Sized> RunSink<A> for MemorySink {
-    fn on_epoch(&mut self, _: &A, record: &EpochRecord) -> Flow {
-        self.records.push(record.clone());
-        Flow::Continue
+    #[test]
+    fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
+        let cfg = DdpgConfig {
+            cycles_per_epoch: 2,
+            eval_episodes: 2,
+            ..Default::default()
+        };
+        let setup = RunSetup {
+            robot: Robot::HALF_CHEETAH,
+            arch: Arch::COMMANDER2_CONTROLLER2,
+            cfg,
+            seed: 7,
+            physics: Physics::default(),
+        };
+        let mut t = Trainer::new(setup).unwrap();
+        let mut sink = MemorySink::default();
+        t.train_to(3, &mut sink).unwrap();
+        let p = Trainer::trained_policy(&t.take_snapshot()).expect("DDPG exports its policy");
+        assert_eq!(p.epoch, 3);
+        // Epoch 0 means the policy's own epoch, whose evaluation it replays.
+        let rec = &sink.records[2];
+        let r = p.evaluate(0, 2, &Physics::default()).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&r.returns), bits(&rec.eval_returns));
+        assert_eq!(r.lengths, rec.eval_lengths);
+        // The first action is the trainer's own policy's.
+        let obs: Vec<f64> = (0..Robot::HALF_CHEETAH.obs_dim())
+            .map(|i| (i as f64 * 0.37).sin())
+            .collect();
+        let ours = p.act(&obs).unwrap();
+        let actor = p.actor().unwrap();
+        let mut direct = Policy::new(&actor, Robot::HALF_CHEETAH.action_high());
+        let snap = t.take_snapshot();
+        let mut norm = snap.normalizer.clone();
+        norm.refresh();
+        direct.act(&actor, t.actor_params(), &norm, &obs);
+        assert_eq!(ours, direct.env_action());
     }
 }

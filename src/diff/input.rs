@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::arch::Arch;
-use crate::ddpg::EpochRecord;
 use crate::env::Robot;
+use crate::run::EpochRecord;
 use crate::spec::CellHash;
 use crate::store::{Manifest, RunState, Session, SpecRuns, Store};
 

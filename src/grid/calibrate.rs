@@ -15,9 +15,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::arch::Arch;
-use crate::ddpg::{Agent, RunSetup, Trainer};
+use crate::ddpg::Trainer;
 use crate::env::{Physics, Robot};
 use crate::ppo::PpoTrainer;
+use crate::run::{Agent, RunSetup};
 use crate::sac::{SacConfig, SacTrainer};
 use crate::spec::Algorithm;
 use crate::store::HostInfo;

@@ -352,7 +352,7 @@ pub fn run_plan(
         }
         let line = progress.start_run(label.clone(), cell.epochs, r.epochs_done());
         let steps_per_epoch = cell.spec.algorithm.steps_per_epoch() as u64;
-        let on_epoch = |rec: &crate::ddpg::EpochRecord| {
+        let on_epoch = |rec: &crate::run::EpochRecord| {
             line.epoch(rec.epoch, rec.eval_return);
             progress.advance(steps_per_epoch);
         };

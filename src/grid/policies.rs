@@ -6,7 +6,8 @@
 
 use serde::Serialize;
 
-use crate::ddpg::{Agent, Trainer, TrainerSnapshot};
+use crate::ddpg::{Trainer, TrainerSnapshot};
+use crate::run::Agent;
 use crate::spec::Algorithm;
 use crate::store::{POLICY_FILE, RunState, Store, StoreError, policy};
 

@@ -3,9 +3,10 @@
 //! sink that checkpoints every N epochs, on interruption and at the last epoch, then mark the
 //! run done or failed. The only place where the trainer meets the store.
 
-use crate::ddpg::memory::Batch;
-use crate::ddpg::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError, Trainer};
+use crate::ddpg::Trainer;
 use crate::ppo::PpoTrainer;
+use crate::run::memory::Batch;
+use crate::run::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError};
 use crate::sac::SacTrainer;
 use crate::spec::{Algorithm, CellSpec};
 use crate::store::{ReplayChunk, ReplayColumns, RunHandle, Store, StoreError};

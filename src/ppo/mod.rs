@@ -5,7 +5,8 @@
 //!
 //! The normaliser ([`normalize`]), the learner (clipped surrogate, value network, GAE:
 //! [`learner`]), the loop ([`trainer`]); the defaults are rl-zoo's ([`PpoConfig`]). Random
-//! streams, records and the runner's interface ([`crate::ddpg::Agent`]) are DDPG's.
+//! streams, records and the runner's interface ([`crate::run::Agent`]) are the shared
+//! [`crate::run`] layer's.
 
 mod config;
 pub mod learner;

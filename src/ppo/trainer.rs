@@ -14,12 +14,12 @@ use serde::{Deserialize, Serialize};
 use super::PpoConfig;
 use super::learner::{PpoLearner, PpoState, PpoStats, Rollout, gae};
 use super::normalize::VecNormalize;
-use crate::ddpg::eval::run_episodes;
-use crate::ddpg::memory::Batch;
-use crate::ddpg::rng::{self, Purpose, StreamPos};
-use crate::ddpg::{Agent, EpochRecord, RunSetup, TrainError};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorOutput, ActorWorkspace, ValueNet, ValueWorkspace, torch_init_params};
+use crate::run::eval::run_episodes;
+use crate::run::memory::Batch;
+use crate::run::rng::{self, Purpose, StreamPos};
+use crate::run::{Agent, EpochRecord, RunSetup, TrainError};
 
 /// Everything needed to continue a PPO run bit-identically (it keeps no replay memory: the
 /// rollout in progress is part of the snapshot).

@@ -3,8 +3,8 @@
 
 use serde::Serialize;
 
-use crate::ddpg::{PlayError, TrainedPolicy};
 use crate::env::{Physics, Robot};
+use crate::run::{PlayError, TrainedPolicy};
 
 /// An episode's states, one per env step (the reset state first).
 #[derive(Clone, Debug)]

@@ -22,8 +22,8 @@ use serde::{Deserialize, Serialize};
 
 use super::SacConfig;
 use super::squashed::{self, SquashedDraw};
-use crate::ddpg::memory::Batch;
 use crate::nn::{Actor, ActorWorkspace, Adam, ValueNet, ValueWorkspace, soft_update};
+use crate::run::memory::Batch;
 
 /// Parameters and optimiser state: everything of the learner a checkpoint must hold.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -5,7 +5,7 @@
 //! The policy ([`squashed`]) over a Gaussian head ([`crate::nn::ActorLayout::gaussian`]), the
 //! learner (twin critics, learned entropy coefficient: [`learner`]), the loop ([`trainer`]);
 //! the defaults are rl-zoo's ([`SacConfig`]). Replay memory, random streams, records and the
-//! runner's interface ([`crate::ddpg::Agent`]) are DDPG's.
+//! runner's interface ([`crate::run::Agent`]) are the shared [`crate::run`] layer's.
 
 mod config;
 pub mod learner;

@@ -14,12 +14,12 @@ use serde::{Deserialize, Serialize};
 
 use super::SacConfig;
 use super::learner::{SacLearner, SacState, SacStats};
-use crate::ddpg::eval::run_episodes;
-use crate::ddpg::memory::{Batch, ReplayMemory};
-use crate::ddpg::rng::{self, Purpose, StreamPos};
-use crate::ddpg::{Agent, EpochRecord, RunSetup, TrainError};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, ValueNet, torch_init_params};
+use crate::run::eval::run_episodes;
+use crate::run::memory::{Batch, ReplayMemory};
+use crate::run::rng::{self, Purpose, StreamPos};
+use crate::run::{Agent, EpochRecord, RunSetup, TrainError};
 
 /// Everything but the replay memory needed to continue a SAC run bit-identically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

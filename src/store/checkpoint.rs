@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::atomic;
 use super::error::{StoreError, io};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 
 const BLOB_MAGIC: &[u8; 8] = b"WSRLCKPT";
 const SEGMENT_MAGIC: &[u8; 8] = b"WSRLSEGM";

@@ -55,7 +55,7 @@ pub use state::{RunState, RunSummary, read_run};
 pub use submission::SUBMISSIONS_DIR;
 pub use unpack::unpack;
 
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 use crate::spec::{Cell, CellHash, CellSpec};
 use error::io;
 

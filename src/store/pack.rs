@@ -76,7 +76,7 @@ use super::pack_source::{Action, collect_externals, collect_runs, external_actio
 use super::packed::{Census, PACKED_FILE, PackEntry, census, external_names, new_marker};
 use super::policy::POLICY_FILE;
 use super::{CellFile, Store, checkpoint, records};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 
 /// How to pack.
 #[derive(Clone, Debug, Default)]

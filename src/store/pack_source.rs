@@ -15,7 +15,7 @@ use super::layout::{self, CELL_FILE, MANIFEST_FILE, RECORDS_FILE};
 use super::manifest::{Manifest, RunStatus};
 use super::policy::POLICY_FILE;
 use super::{CellFile, EXTERNAL_DIR, RunState, Store, checkpoint, records};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 
 /// A run of the store that was not packed, and why.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]

@@ -15,8 +15,8 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use super::atomic;
 use super::error::{StoreError, io};
-use crate::ddpg::{ActionRule, TrainedPolicy};
 use crate::nn::{Actor, ActorLayout};
+use crate::run::{ActionRule, TrainedPolicy};
 
 /// A run's policy file.
 pub const POLICY_FILE: &str = "policy.safetensors";

@@ -10,7 +10,7 @@ use polars::prelude::*;
 
 use super::atomic;
 use super::error::{StoreError, io};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 
 /// The columns, in file order; equal to `EpochRecord`'s field names (pinned by a test).
 pub const COLUMNS: [&str; 15] = [

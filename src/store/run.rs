@@ -12,7 +12,7 @@ use super::layout::{MANIFEST_FILE, RECORDS_FILE};
 use super::lock::{LockInfo, RunLock};
 use super::manifest::{self, Manifest, RunStatus};
 use super::{Loaded, Resume, atomic, records};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 use crate::spec::CellSpec;
 
 /// A session on one run, holding its lock (released on drop).
@@ -452,7 +452,7 @@ impl RunHandle {
     /// [`RunHandle::finish`]: what a packed run ships and `wsrl play` replays.
     pub fn write_policy(
         &self,
-        policy: &crate::ddpg::TrainedPolicy,
+        policy: &crate::run::TrainedPolicy,
         eval_return: f64,
     ) -> Result<(), StoreError> {
         let origin = super::policy::PolicyOrigin {

@@ -8,7 +8,7 @@ use super::error::StoreError;
 use super::layout::MANIFEST_FILE;
 use super::manifest::{Manifest, RunStatus};
 use super::{checkpoint, error, lock, read_json};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 
 /// Where a run stands, as listings report it.
 #[derive(Clone, Debug, PartialEq, Eq)]

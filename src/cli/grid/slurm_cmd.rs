@@ -229,7 +229,7 @@ pub(super) fn run_one(args: &RunOneArgs) -> Result<i32, CliError> {
     let epochs = args.epochs;
     let label = format!("{} {} seed {}", cell.env, cell.arch, args.seed);
     eprintln!("wsrl: {label} (cell {}), {epochs} epochs", hash.short());
-    let on_epoch = |rec: &crate::ddpg::EpochRecord| {
+    let on_epoch = |rec: &crate::run::EpochRecord| {
         eprintln!(
             "epoch {}/{epochs}: eval return {:.2} ({:.1} s)",
             rec.epoch, rec.eval_return, rec.wall_s

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Body, SegmentRef};
-use crate::ddpg::EpochRecord;
+use crate::run::EpochRecord;
 
 /// [`Body`] as version 1 laid it out: the same fields, the records without the two.
 #[derive(Serialize, Deserialize)]

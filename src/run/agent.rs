@@ -1,27 +1,28 @@
 //! What the grid's runner needs of an algorithm's trainer, whichever the algorithm: build a
 //! run, resume it from a snapshot and its replay log, train it epoch by epoch, snapshot it.
-//! DDPG's [`super::Trainer`] was the first; SAC's ([`crate::sac::SacTrainer`]) is the second.
-//! The runner, the store and the CLI are written against this, so a run's files, resumption
-//! and records are the same for every algorithm.
+//! DDPG's trainer was the first, SAC's and PPO's came beside it. The runner, the store and the
+//! CLI are written against this, so a run's files, resumption and records are the same for
+//! every algorithm.
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+use super::EpochRecord;
 use super::memory::Batch;
-use super::{DdpgConfig, EpochRecord};
+use super::trained::TrainedPolicy;
 use crate::arch::Arch;
 use crate::env::{EnvError, Physics, Robot};
 
-/// What one run is: robot, architecture, hyperparameters (`C`: DDPG's by default) and seed.
+/// What one run is: robot, architecture, the algorithm's hyperparameters `C`, and seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunSetup<C = DdpgConfig> {
+pub struct RunSetup<C> {
     /// The robot.
     pub robot: Robot,
     /// The actor architecture.
     pub arch: Arch,
     /// All hyperparameters.
     pub cfg: C,
-    /// The seed every stream derives from (see [`rng::original_seed`]).
+    /// The seed every stream derives from (see [`super::rng::original_seed`]).
     pub seed: u64,
     /// Model-level physics options of the robot (default: MuJoCo 3.17 as it is).
     ///
@@ -96,7 +97,7 @@ pub trait Agent: Sized {
     fn named_params(&self) -> Vec<(String, &[f32])>;
     /// The policy a snapshot holds, as evaluation runs it (what a packed run ships); `None`
     /// for an algorithm that does not export one yet.
-    fn trained_policy(_snap: &Self::Snapshot) -> Option<super::trained::TrainedPolicy> {
+    fn trained_policy(_snap: &Self::Snapshot) -> Option<TrainedPolicy> {
         None
     }
 
@@ -109,5 +110,19 @@ pub trait Agent: Sized {
             }
         }
         Ok(self.epochs_done())
+    }
+}
+
+/// A sink that keeps the records in memory (tests, `wsrl train`).
+#[derive(Debug, Default)]
+pub struct MemorySink {
+    /// Every record received, in order.
+    pub records: Vec<EpochRecord>,
+}
+
+impl<A: ?Sized> RunSink<A> for MemorySink {
+    fn on_epoch(&mut self, _: &A, record: &EpochRecord) -> Flow {
+        self.records.push(record.clone());
+        Flow::Continue
     }
 }

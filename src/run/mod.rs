@@ -1,0 +1,24 @@
+//! The shared run layer: what every algorithm's trainer stands on and what the stages above
+//! (grid, store, analysis) know of a run, whichever algorithm trained it.
+//!
+//! - the runner's interface ([`agent`]): a run's setup ([`RunSetup`]), the trainer the grid
+//!   drives ([`Agent`]), the sink its records go to ([`RunSink`], [`MemorySink`]);
+//! - the per-epoch [`record`] the store writes;
+//! - the replay [`memory`] and the run's random streams ([`rng`]);
+//! - evaluation ([`eval`]) of a deterministic actor ([`policy`], [`normalizer`]), and the
+//!   trained policy a finished run publishes and `wsrl play` replays ([`trained`]).
+//!
+//! The algorithms (`ddpg`, `sac`, `ppo`) are siblings above it; none imports another, and
+//! nothing here names one.
+pub mod agent;
+pub mod eval;
+pub mod memory;
+pub mod normalizer;
+pub mod policy;
+mod record;
+pub mod rng;
+pub mod trained;
+
+pub use agent::{Agent, Flow, MemorySink, RunSetup, RunSink, TrainError};
+pub use record::EpochRecord;
+pub use trained::{ActionRule, PlayError, TrainedPolicy};
