@@ -22,6 +22,16 @@ const LAYERS: &[&str] = &[
     "render", "report", "diff", "bench", "cli",
 ];
 
+/// The algorithms: siblings on the shared run layer (`run`), none importing another.
+const ALGORITHMS: &[&str] = &["ddpg", "sac", "ppo"];
+
+/// The only modules that may name an algorithm's module: `spec`, the one place that lists the
+/// algorithms (`spec::algorithm` maps each to its config and trainer, the stored cell form and
+/// the spec reader read each config by name), and `cli`, for the commands that are one
+/// algorithm's own (`wsrl train`, `wsrl arch`, `wsrl bench update`). Every stage (store,
+/// grid, analysis, render, report, diff, bench) goes through `spec::Algorithm`.
+const NAME_ALGORITHMS: &[&str] = &["spec", "cli"];
+
 const BEGIN: &str =
     "<!-- module-graph:begin (drawn by tests/module_graph.rs; `just module-graph` redraws it) -->";
 const END: &str = "<!-- module-graph:end -->";
@@ -594,6 +604,29 @@ fn no_circle_and_every_arrow_points_down() {
             "docs/architecture.md's module graph is stale: `just module-graph` redraws it"
         );
     }
+}
+
+#[test]
+fn only_the_spec_and_the_cli_name_an_algorithm() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let edges = graph(&root.join("src"));
+    let mut named = Vec::new();
+    for (m, uses) in &edges {
+        let Some(from) = m.first() else { continue };
+        for algorithm in ALGORITHMS {
+            let uses_it = uses
+                .iter()
+                .any(|u| u.first().is_some_and(|x| x == algorithm));
+            if uses_it && from != algorithm && !NAME_ALGORITHMS.contains(&from.as_str()) {
+                named.push(format!("{} -> {algorithm}", name(m)));
+            }
+        }
+    }
+    assert!(
+        named.is_empty(),
+        "files outside {NAME_ALGORITHMS:?} that import an algorithm (go through \
+         `spec::Algorithm` and `run::WithAgent` instead): {named:#?}"
+    );
 }
 
 #[test]

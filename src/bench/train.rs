@@ -1,6 +1,6 @@
-//! Training throughput: env steps per second of the full DDPG schedule (rollouts of the
-//! perturbed actor, 25 gradient steps per 50-step cycle, noise adaptation), evaluation left
-//! out, on one thread. The core's multiply-add peak is measured just before and after, so the
+//! Training throughput: env steps per second of the default algorithm's full schedule (DDPG's:
+//! rollouts of the perturbed actor, 25 gradient steps per 50-step cycle, noise adaptation),
+//! evaluation left out, on one thread. The core's multiply-add peak is measured just before and after, so the
 //! figure can be read against the speed of the core it ran on ([`super::peak`]).
 
 use std::time::{Duration, Instant};
@@ -8,9 +8,9 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use crate::arch::Arch;
-use crate::ddpg::{DdpgConfig, Trainer};
 use crate::env::Robot;
-use crate::run::{EpochRecord, Flow, RunSetup, RunSink, TrainError};
+use crate::run::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError, WithAgent};
+use crate::spec::Algorithm;
 
 /// What `bench train` measured.
 #[derive(Clone, Debug, Serialize)]
@@ -38,35 +38,54 @@ pub struct TrainBench {
 const PEAK_TIME: Duration = Duration::from_millis(300);
 
 struct Count;
-impl RunSink<Trainer> for Count {
-    fn on_epoch(&mut self, _: &Trainer, _: &EpochRecord) -> Flow {
+impl<A> RunSink<A> for Count {
+    fn on_epoch(&mut self, _: &A, _: &EpochRecord) -> Flow {
         Flow::Continue
     }
 }
 
-/// Trains `robot` x `arch` for about `steps` env steps with evaluation switched off and
-/// reports the rate. One warm-up epoch (memory fill, page faults) is not timed.
+/// One untimed warm-up epoch, the core's peak, `epochs` timed epochs, the peak again:
+/// (peak before, seconds, peak after), for whichever trainer the algorithm has.
+struct Timed {
+    robot: Robot,
+    arch: Arch,
+    epochs: u32,
+}
+
+impl WithAgent for Timed {
+    type Output = Result<(Option<f64>, f64, Option<f64>), TrainError>;
+    fn with<A: Agent>(self, cfg: &A::Config) -> Self::Output {
+        let mut t = A::start(RunSetup {
+            robot: self.robot,
+            arch: self.arch,
+            cfg: cfg.clone(),
+            seed: 0,
+            physics: Default::default(),
+        })?;
+        t.train_to(1, &mut Count)?;
+        let before = super::peak::fma_peak(PEAK_TIME);
+        let start = Instant::now();
+        t.train_to(1 + self.epochs, &mut Count)?;
+        let seconds = start.elapsed().as_secs_f64();
+        let after = super::peak::fma_peak(PEAK_TIME);
+        Ok((before, seconds, after))
+    }
+}
+
+/// Trains `robot` x `arch` with the default algorithm (DDPG) for about `steps` env steps
+/// with evaluation switched off and reports the rate. One warm-up epoch (memory fill, page
+/// faults) is not timed.
 pub fn bench_train(robot: Robot, arch: Arch, steps: u64) -> Result<TrainBench, TrainError> {
-    let cfg = DdpgConfig {
-        eval_episodes: 0,
-        ..DdpgConfig::default()
-    };
-    let per_epoch = cfg.steps_per_epoch() as u64;
-    let updates_per_epoch = (cfg.train_steps * cfg.cycles_per_epoch) as f64;
+    let algorithm = Algorithm::default().with_eval_episodes(0);
+    let per_epoch = algorithm.steps_per_epoch() as u64;
+    let updates_per_epoch =
+        (algorithm.updates_per_kilostep() * algorithm.steps_per_epoch() / 1000) as f64;
     let epochs = steps.div_ceil(per_epoch).max(1) as u32;
-    let mut t = Trainer::new(RunSetup {
+    let (before, seconds, after) = algorithm.with_agent(Timed {
         robot,
         arch,
-        cfg,
-        seed: 0,
-        physics: Default::default(),
+        epochs,
     })?;
-    t.train(1, &mut Count)?;
-    let before = super::peak::fma_peak(PEAK_TIME);
-    let start = Instant::now();
-    t.train(1 + epochs, &mut Count)?;
-    let seconds = start.elapsed().as_secs_f64();
-    let after = super::peak::fma_peak(PEAK_TIME);
     let timed = u64::from(epochs) * per_epoch;
     Ok(TrainBench {
         env: robot.id().into(),

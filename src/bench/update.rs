@@ -14,10 +14,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::arch::{Arch, ArchError, layout};
-use crate::ddpg::DdpgConfig;
 use crate::env::Robot;
 use crate::nn::gemm::{self, MatMut, MatRef};
 use crate::nn::{Actor, ActorWorkspace, Adam, Critic, CriticWorkspace, add_l2_grad};
+use crate::spec::Algorithm;
 
 /// A sampled minibatch, row-major.
 #[derive(Clone, Debug)]
@@ -88,17 +88,36 @@ pub struct UpdateState {
     y: Vec<f32>,
     d_q: Vec<f32>,
     d_act: Vec<f32>,
-    cfg: DdpgConfig,
+    batch: usize,
+    gamma: f32,
+    tau: f32,
+    critic_l2: f32,
+    critic_l2_output: bool,
+}
+
+/// Why the update could not be benchmarked.
+#[derive(Debug, thiserror::Error)]
+pub enum UpdateBenchError {
+    /// The architecture does not fit the robot.
+    #[error(transparent)]
+    Arch(#[from] ArchError),
+    /// The update written here is DDPG's.
+    #[error("the update benchmark times DDPG's update, not {0}'s")]
+    NotDdpg(&'static str),
 }
 
 impl UpdateState {
-    /// Fresh networks for `arch` on `robot` with `cfg`'s widths and rates.
+    /// Fresh networks for `arch` on `robot` with the widths and rates of `algorithm`, which
+    /// must be DDPG (the update written here is DDPG's).
     pub fn new(
         arch: Arch,
         robot: Robot,
-        cfg: &DdpgConfig,
+        algorithm: &Algorithm,
         rng: &mut impl Rng,
-    ) -> Result<Self, ArchError> {
+    ) -> Result<Self, UpdateBenchError> {
+        let cfg = algorithm
+            .ddpg()
+            .ok_or(UpdateBenchError::NotDdpg(algorithm.name()))?;
         let eps = cfg.layer_norm_eps as f32;
         let actor = Actor::new(layout(arch, robot, cfg.actor_width)?, cfg.layer_norm, eps);
         let critic = Critic::new(
@@ -127,7 +146,11 @@ impl UpdateState {
             critic,
             actor_p,
             critic_p,
-            cfg: cfg.clone(),
+            batch: b,
+            gamma: cfg.gamma as f32,
+            tau: cfg.tau as f32,
+            critic_l2: cfg.critic_l2 as f32,
+            critic_l2_output: cfg.critic_l2_output,
         })
     }
 
@@ -136,7 +159,7 @@ impl UpdateState {
     /// without L2, actor loss).
     pub fn update(&mut self, mb: &Minibatch) -> (f32, f32) {
         let n = mb.n;
-        let (gamma, tau) = (self.cfg.gamma as f32, self.cfg.tau as f32);
+        let (gamma, tau) = (self.gamma, self.tau);
         self.y.resize(n, 0.0);
         self.d_q.resize(n, 0.0);
         self.d_act.resize(n * self.actor.act_dim(), 0.0);
@@ -183,8 +206,8 @@ impl UpdateState {
             self.critic.params_info(),
             &self.critic_p,
             &mut self.grads_c,
-            self.cfg.critic_l2 as f32,
-            self.cfg.critic_l2_output,
+            self.critic_l2,
+            self.critic_l2_output,
         );
         // (3b) actor: L = −mean Q(s, μ(s)), through the online (pre-update) critic
         let a = self
@@ -274,19 +297,21 @@ fn time_per_call(secs: f64, mut f: impl FnMut()) -> f64 {
     }
 }
 
-/// Benchmarks one DDPG update of `arch` on `robot` with `cfg` (batch `cfg.batch_size`):
+/// Benchmarks one DDPG update of `arch` on `robot` with `algorithm`'s hyperparameters (DDPG's;
+/// batch `batch_size`):
 /// `rounds` rounds of ~`secs_per_round` of updates, each followed by the same time of plain
 /// sgemm, so both see the same machine load.
 pub fn bench_update(
     arch: Arch,
     robot: Robot,
-    cfg: &DdpgConfig,
+    algorithm: &Algorithm,
     rounds: usize,
     secs_per_round: f64,
-) -> Result<UpdateBench, ArchError> {
+) -> Result<UpdateBench, UpdateBenchError> {
     let mut rng = ChaCha8Rng::seed_from_u64(0x5eed);
-    let mut st = UpdateState::new(arch, robot, cfg, &mut rng)?;
-    let mb = Minibatch::random(cfg.batch_size, robot.obs_dim(), robot.act_dim(), &mut rng);
+    let mut st = UpdateState::new(arch, robot, algorithm, &mut rng)?;
+    let batch = st.batch;
+    let mb = Minibatch::random(batch, robot.obs_dim(), robot.act_dim(), &mut rng);
     for _ in 0..10 {
         st.update(&mb);
     }
@@ -326,7 +351,7 @@ pub fn bench_update(
     Ok(UpdateBench {
         env: robot.id().into(),
         arch: arch.id().into(),
-        batch: cfg.batch_size,
+        batch,
         actor_params: st.actor.num_params(),
         critic_params: st.critic.num_params(),
         rounds: rounds.max(1),
@@ -435,13 +460,14 @@ pub fn compare_backends(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ddpg::DdpgConfig;
 
     #[test]
     fn update_runs_and_learns_a_fixed_batch() {
-        let cfg = DdpgConfig {
+        let cfg = Algorithm::Ddpg(DdpgConfig {
             batch_size: 16,
             ..DdpgConfig::default()
-        };
+        });
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut st = UpdateState::new(
             Arch::COMMANDER2_CONTROLLER2,

@@ -7,6 +7,7 @@ use crate::arch::Arch;
 use crate::bench::update::{bench_update, compare_backends};
 use crate::ddpg::DdpgConfig;
 use crate::env::Robot;
+use crate::spec::Algorithm;
 
 /// Arguments of `wsrl bench update`.
 #[derive(Debug, Args)]
@@ -40,11 +41,11 @@ pub fn run(args: BenchUpdateArgs) -> i32 {
         eprintln!("error: --batch and --secs must be positive");
         return EXIT_BAD_INPUT;
     }
-    let cfg = DdpgConfig {
+    let algorithm = Algorithm::Ddpg(DdpgConfig {
         batch_size: args.batch,
         ..DdpgConfig::default()
-    };
-    let b = match bench_update(args.arch, args.env, &cfg, args.rounds, args.secs) {
+    });
+    let b = match bench_update(args.arch, args.env, &algorithm, args.rounds, args.secs) {
         Ok(b) => b,
         Err(e) => {
             eprintln!("error: {e}");

@@ -472,6 +472,7 @@ impl Trainer {
 impl Agent for Trainer {
     type Config = DdpgConfig;
     type Snapshot = TrainerSnapshot;
+    const EXPORTS_POLICY: bool = true;
 
     fn start(setup: RunSetup<DdpgConfig>) -> Result<Self, TrainError> {
         Trainer::new(setup)

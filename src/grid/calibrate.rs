@@ -15,11 +15,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::arch::Arch;
-use crate::ddpg::Trainer;
 use crate::env::{Physics, Robot};
-use crate::ppo::PpoTrainer;
-use crate::run::{Agent, RunSetup};
-use crate::sac::{SacConfig, SacTrainer};
+use crate::run::{Agent, RunSetup, WithAgent};
 use crate::spec::Algorithm;
 use crate::store::HostInfo;
 
@@ -103,39 +100,37 @@ impl Rates {
         algorithm: &Algorithm,
         physics: Physics,
     ) -> Result<f64, String> {
-        fn time_epoch<A: Agent>(setup: RunSetup<A::Config>) -> Result<f64, String> {
-            let mut t = A::start(setup).map_err(|e| e.to_string())?;
-            let start = Instant::now();
-            t.next_epoch().map_err(|e| e.to_string())?;
-            Ok(start.elapsed().as_secs_f64().max(1e-6))
+        /// One epoch of seed 0, timed, for whichever trainer the algorithm has.
+        struct TimeEpoch {
+            robot: Robot,
+            arch: Arch,
+            physics: Physics,
         }
-        let setup = |cfg| RunSetup {
+        impl WithAgent for TimeEpoch {
+            type Output = Result<f64, String>;
+            fn with<A: Agent>(self, cfg: &A::Config) -> Self::Output {
+                let mut t = A::start(RunSetup {
+                    robot: self.robot,
+                    arch: self.arch,
+                    cfg: cfg.clone(),
+                    seed: 0,
+                    physics: self.physics,
+                })
+                .map_err(|e| e.to_string())?;
+                let start = Instant::now();
+                t.next_epoch().map_err(|e| e.to_string())?;
+                Ok(start.elapsed().as_secs_f64().max(1e-6))
+            }
+        }
+        let mut timed = algorithm.clone();
+        if let Algorithm::Sac(c) = &mut timed {
+            c.learning_starts = 0;
+        }
+        let seconds = timed.with_agent(TimeEpoch {
             robot,
             arch,
-            cfg,
-            seed: 0,
             physics,
-        };
-        let seconds = match algorithm {
-            Algorithm::Ddpg(c) => time_epoch::<Trainer>(setup(c.clone()))?,
-            Algorithm::Sac(c) => time_epoch::<SacTrainer>(RunSetup {
-                robot,
-                arch,
-                cfg: SacConfig {
-                    learning_starts: 0,
-                    ..c.clone()
-                },
-                seed: 0,
-                physics,
-            })?,
-            Algorithm::Ppo(c) => time_epoch::<PpoTrainer>(RunSetup {
-                robot,
-                arch,
-                cfg: c.clone(),
-                seed: 0,
-                physics,
-            })?,
-        };
+        })?;
         let rate = algorithm.steps_per_epoch() as f64 / seconds;
         self.cached.insert(self.key(robot, arch, algorithm), rate);
         self.save();

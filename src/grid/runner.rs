@@ -3,12 +3,9 @@
 //! sink that checkpoints every N epochs, on interruption and at the last epoch, then mark the
 //! run done or failed. The only place where the trainer meets the store.
 
-use crate::ddpg::Trainer;
-use crate::ppo::PpoTrainer;
 use crate::run::memory::Batch;
-use crate::run::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError};
-use crate::sac::SacTrainer;
-use crate::spec::{Algorithm, CellSpec};
+use crate::run::{Agent, EpochRecord, Flow, RunSetup, RunSink, TrainError, WithAgent};
+use crate::spec::CellSpec;
 use crate::store::{ReplayChunk, ReplayColumns, RunHandle, Store, StoreError};
 
 use super::Interrupt;
@@ -174,10 +171,19 @@ pub fn run_one(
         on_epoch,
         warn,
     };
-    match &cell.algorithm {
-        Algorithm::Ddpg(c) => run_with::<Trainer>(handle, c.clone(), &ctx),
-        Algorithm::Sac(c) => run_with::<SacTrainer>(handle, c.clone(), &ctx),
-        Algorithm::Ppo(c) => run_with::<PpoTrainer>(handle, c.clone(), &ctx),
+    cell.algorithm.with_agent(RunWith { handle, ctx: &ctx })
+}
+
+/// [`run_with`] as work for whichever trainer the cell's algorithm has.
+struct RunWith<'a> {
+    handle: RunHandle,
+    ctx: &'a RunCtx<'a>,
+}
+
+impl WithAgent for RunWith<'_> {
+    type Output = Result<RunOutcome, RunError>;
+    fn with<A: Agent>(self, cfg: &A::Config) -> Self::Output {
+        run_with::<A>(self.handle, cfg.clone(), self.ctx)
     }
 }
 

@@ -95,6 +95,9 @@ pub trait Agent: Sized {
     fn replay_after(&self, since: u64) -> Batch;
     /// The final parameters by name, whose digests a finished run's manifest keeps.
     fn named_params(&self) -> Vec<(String, &[f32])>;
+    /// Whether [`Agent::trained_policy`] gives the policy (else it is `None` for every
+    /// snapshot, and nothing need decode one to find out).
+    const EXPORTS_POLICY: bool = false;
     /// The policy a snapshot holds, as evaluation runs it (what a packed run ships); `None`
     /// for an algorithm that does not export one yet.
     fn trained_policy(_snap: &Self::Snapshot) -> Option<TrainedPolicy> {
@@ -111,6 +114,17 @@ pub trait Agent: Sized {
         }
         Ok(self.epochs_done())
     }
+}
+
+/// Work to do with a run's trainer, written once for every algorithm: the one place that
+/// lists the algorithms (`spec::Algorithm::with_agent`) calls [`WithAgent::with`] with the
+/// cell's trainer type and hyperparameters, so that the grid and the benchmarks run any cell
+/// without naming an algorithm.
+pub trait WithAgent {
+    /// What the work gives.
+    type Output;
+    /// Does the work with trainer `A` and the cell's hyperparameters `cfg`.
+    fn with<A: Agent>(self, cfg: &A::Config) -> Self::Output;
 }
 
 /// A sink that keeps the records in memory (tests, `wsrl train`).

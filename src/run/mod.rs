@@ -19,6 +19,6 @@ mod record;
 pub mod rng;
 pub mod trained;
 
-pub use agent::{Agent, Flow, MemorySink, RunSetup, RunSink, TrainError};
+pub use agent::{Agent, Flow, MemorySink, RunSetup, RunSink, TrainError, WithAgent};
 pub use record::EpochRecord;
 pub use trained::{ActionRule, PlayError, TrainedPolicy};

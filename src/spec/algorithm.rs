@@ -4,13 +4,18 @@
 //! algorithm's config. In a cell's canonical form the config sits under the algorithm's name
 //! (`"ddpg": {...}`, `"sac": {...}`), so a DDPG cell's form, and hash, is what it was before
 //! there was a choice.
+//!
+//! This is the one place that lists the algorithms: each variant's config, and the trainer
+//! that runs it ([`Algorithm::with_agent`]). The grid, store, analysis and benchmarks go
+//! through it and name no algorithm's module; adding one is a folder and a variant here.
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::ddpg::DdpgConfig;
-use crate::ppo::PpoConfig;
-use crate::sac::SacConfig;
+use crate::ddpg::{DdpgConfig, Trainer};
+use crate::ppo::{PpoConfig, PpoTrainer};
+use crate::run::WithAgent;
+use crate::sac::{SacConfig, SacTrainer};
 
 /// The algorithm of a cell, with every hyperparameter.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -24,6 +29,13 @@ pub enum Algorithm {
     Ppo(PpoConfig),
 }
 
+/// A spec that names no `algorithm` trains DDPG, the paper's.
+impl Default for Algorithm {
+    fn default() -> Self {
+        Algorithm::Ddpg(DdpgConfig::default())
+    }
+}
+
 /// The names `algorithm` accepts.
 pub const ALGORITHMS: [&str; 3] = ["ddpg", "sac", "ppo"];
 
@@ -34,6 +46,15 @@ impl Algorithm {
             Algorithm::Ddpg(_) => "ddpg",
             Algorithm::Sac(_) => "sac",
             Algorithm::Ppo(_) => "ppo",
+        }
+    }
+    /// Does `work` with this algorithm's trainer and config: the map from an algorithm to
+    /// the trainer that runs it.
+    pub fn with_agent<W: WithAgent>(&self, work: W) -> W::Output {
+        match self {
+            Algorithm::Ddpg(c) => work.with::<Trainer>(c),
+            Algorithm::Sac(c) => work.with::<SacTrainer>(c),
+            Algorithm::Ppo(c) => work.with::<PpoTrainer>(c),
         }
     }
     /// The DDPG config, for what only DDPG has (parameter noise, the original runs).
@@ -74,6 +95,16 @@ impl Algorithm {
             Algorithm::Sac(c) => c.eval_episodes,
             Algorithm::Ppo(c) => c.eval_episodes,
         }
+    }
+    /// The same with `n` evaluation episodes per epoch (0: none, as the training benchmark
+    /// times it).
+    pub fn with_eval_episodes(mut self, n: usize) -> Self {
+        match &mut self {
+            Algorithm::Ddpg(c) => c.eval_episodes = n,
+            Algorithm::Sac(c) => c.eval_episodes = n,
+            Algorithm::Ppo(c) => c.eval_episodes = n,
+        }
+        self
     }
 }
 
