@@ -91,8 +91,14 @@ fn same_bits_at_any_jobs_and_after_kill_9(body: &str, algorithm: &str, a_param: 
             // Each epoch keeps the algorithm's own exploration scale, and only its own.
             type Field = fn(&EpochRecord) -> f64;
             let (kept, other): (Field, Field) = match algorithm {
-                "sac" => (|r: &EpochRecord| r.ent_coef, |r: &EpochRecord| r.action_std),
-                _ => (|r: &EpochRecord| r.action_std, |r: &EpochRecord| r.ent_coef),
+                "sac" => (
+                    |r: &EpochRecord| r.diagnostic("ent_coef"),
+                    |r: &EpochRecord| r.diagnostic("action_std"),
+                ),
+                _ => (
+                    |r: &EpochRecord| r.diagnostic("action_std"),
+                    |r: &EpochRecord| r.diagnostic("ent_coef"),
+                ),
             };
             assert!(
                 recs.iter()

@@ -82,8 +82,8 @@ fn sigma_follows_the_original_adaptation_schedule_on_every_robot() {
         let mut sink = MemorySink::default();
         trainer.train(2, &mut sink).expect("two epochs train");
         let (s1, s2) = (
-            sink.records[0].param_noise_sigma,
-            sink.records[1].param_noise_sigma,
+            sink.records[0].diagnostic("param_noise_sigma"),
+            sink.records[1].diagnostic("param_noise_sigma"),
         );
         let (k1, k2) = (exponent(s1), exponent(s2));
         eprintln!("{robot}: sigma after epochs 1, 2 = {s1:.8}, {s2:.8} (0.2 * 1.01^{k1}, ^{k2})");

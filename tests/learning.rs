@@ -61,7 +61,7 @@ fn ours(robot: Robot, arch: Arch) -> Vec<f64> {
             let rec = sink.records.last().expect("records");
             eprintln!(
                 "  {robot} {arch} seed {i}: epochs 51-100 mean {r:.1}; final sigma {:.4}, q_mean {:.1}, critic loss {:.2}, {:.0} steps/s",
-                rec.param_noise_sigma,
+                rec.diagnostic("param_noise_sigma"),
                 rec.q_mean,
                 rec.critic_loss,
                 rec.step as f64 / rec.wall_s

@@ -11,8 +11,9 @@ use std::process::Command;
 
 use wsrl::analysis::{self, Analysis};
 use wsrl::arch::Arch;
+use wsrl::ddpg::{PARAM_NOISE_DISTANCE, PARAM_NOISE_SIGMA};
 use wsrl::env::Robot;
-use wsrl::run::EpochRecord;
+use wsrl::run::{Diagnostics, EpochRecord};
 use wsrl::spec::{Experiment, resolve_str};
 use wsrl::store::{
     CodeVersion, ExternalEpoch, ExternalRun, ExternalSource, PACKED_FILE, PackOptions, RunState,
@@ -59,10 +60,10 @@ fn curve(epochs: u32, seed: u32, salt: u64) -> Vec<EpochRecord> {
                 actor_loss: -t * (1.0 + 0.1 * noise()),
                 critic_loss: 0.5 + 0.1 * noise(),
                 q_mean: t + noise(),
-                param_noise_sigma: 0.2 * (1.0 + 0.5 * noise()),
-                param_noise_distance: 0.19 * (1.0 + 0.5 * noise()),
-                ent_coef: f64::NAN,
-                action_std: f64::NAN,
+                diagnostics: Diagnostics::new([
+                    (&PARAM_NOISE_SIGMA, 0.2 * (1.0 + 0.5 * noise())),
+                    (&PARAM_NOISE_DISTANCE, 0.19 * (1.0 + 0.5 * noise())),
+                ]),
                 wall_s: 3.7 * t + noise(),
             }
         })

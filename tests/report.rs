@@ -8,9 +8,10 @@ use std::process::Command;
 
 use wsrl::analysis::{self, Analysis, Source, Verdict, stats};
 use wsrl::arch::Arch;
+use wsrl::ddpg::{PARAM_NOISE_DISTANCE, PARAM_NOISE_SIGMA};
 use wsrl::env::Robot;
 use wsrl::report::{self, ExperimentInfo};
-use wsrl::run::EpochRecord;
+use wsrl::run::{Diagnostics, EpochRecord};
 use wsrl::spec::{Experiment, resolve_file, resolve_str};
 
 mod common;
@@ -105,10 +106,10 @@ fn curve(epochs: u32, target: f64, seed: u32, collapse_at: Option<u32>) -> Vec<E
                 actor_loss: -1.0,
                 critic_loss: 0.5,
                 q_mean: 1.0,
-                param_noise_sigma: 0.2,
-                param_noise_distance: 0.19,
-                ent_coef: f64::NAN,
-                action_std: f64::NAN,
+                diagnostics: Diagnostics::new([
+                    (&PARAM_NOISE_SIGMA, 0.2),
+                    (&PARAM_NOISE_DISTANCE, 0.19),
+                ]),
                 wall_s: 10.0 * t,
             }
         })

@@ -9,7 +9,8 @@ use serde::Serialize;
 use super::{import, original};
 use crate::arch::Arch;
 use crate::env::Robot;
-use crate::spec::{CellHash, CellSpec, Experiment};
+use crate::run::{Diagnostic, Since};
+use crate::spec::{Algorithm, CellHash, CellSpec, Experiment};
 use crate::store::{ExternalRun, ExternalSource, Manifest, RunState, Store, StoreError};
 
 /// Each run's `(epoch, step, eval return)` by epoch, keyed by (source, run name).
@@ -169,9 +170,10 @@ pub struct Dataset {
     /// Every run, ours first, by cell and seed.
     pub runs: Vec<RunInfo>,
     /// One row per (run, epoch): `source, cell, env, arch, seed, run, epoch, step,
-    /// eval_return, rollout_return, actor_loss, critic_loss, q_mean, param_noise_sigma,
-    /// param_noise_distance, ent_coef, action_std, wall_s, partial`. Diagnostics the original
-    /// did not log, another algorithm has not, or an older record did not keep are null.
+    /// eval_return, rollout_return, actor_loss, critic_loss, q_mean`, each algorithm's
+    /// diagnostics (`param_noise_sigma, param_noise_distance, ent_coef, action_std`), `wall_s,
+    /// partial`. Diagnostics the original did not log, or (added later) another algorithm has
+    /// not or an older record did not keep, are null.
     pub frame: DataFrame,
     /// The original runs' provenance, when compared with and found (imported or shipped).
     pub original: Option<ExternalSource>,
@@ -210,15 +212,20 @@ struct FrameBuilder {
     actor_loss: Vec<Option<f64>>,
     critic_loss: Vec<Option<f64>>,
     q_mean: Vec<Option<f64>>,
-    param_noise_sigma: Vec<f64>,
-    param_noise_distance: Vec<Option<f64>>,
-    ent_coef: Vec<Option<f64>>,
-    action_std: Vec<Option<f64>>,
+    /// Each algorithm's diagnostic columns ([`Algorithm::diagnostics`]), in order.
+    diagnostics: Vec<(&'static Diagnostic, Vec<Option<f64>>)>,
     wall_s: Vec<f64>,
     partial: Vec<bool>,
 }
 
 impl FrameBuilder {
+    fn new() -> Self {
+        FrameBuilder {
+            diagnostics: Algorithm::diagnostics().map(|d| (d, Vec::new())).collect(),
+            ..FrameBuilder::default()
+        }
+    }
+
     fn key(&mut self, info: &RunInfo) {
         self.source.push(info.key.source.as_str());
         self.cell.push(info.key.cell.clone());
@@ -231,9 +238,13 @@ impl FrameBuilder {
 
     fn finish(self) -> PolarsResult<DataFrame> {
         let n = self.epoch.len();
+        let diagnostics = self
+            .diagnostics
+            .into_iter()
+            .map(|(d, values)| Column::new(d.name.into(), values));
         DataFrame::new(
             n,
-            vec![
+            [
                 Column::new("source".into(), self.source),
                 Column::new("cell".into(), self.cell),
                 Column::new("env".into(), self.env),
@@ -247,13 +258,14 @@ impl FrameBuilder {
                 Column::new("actor_loss".into(), self.actor_loss),
                 Column::new("critic_loss".into(), self.critic_loss),
                 Column::new("q_mean".into(), self.q_mean),
-                Column::new("param_noise_sigma".into(), self.param_noise_sigma),
-                Column::new("param_noise_distance".into(), self.param_noise_distance),
-                Column::new("ent_coef".into(), self.ent_coef),
-                Column::new("action_std".into(), self.action_std),
+            ]
+            .into_iter()
+            .chain(diagnostics)
+            .chain([
                 Column::new("wall_s".into(), self.wall_s),
                 Column::new("partial".into(), self.partial),
-            ],
+            ])
+            .collect(),
         )
     }
 }
@@ -409,13 +421,14 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
                 fb.actor_loss.push(Some(r.actor_loss));
                 fb.critic_loss.push(Some(r.critic_loss));
                 fb.q_mean.push(Some(r.q_mean));
-                fb.param_noise_sigma.push(r.param_noise_sigma);
-                fb.param_noise_distance.push(Some(r.param_noise_distance));
-                // NaN there means not kept (see EpochRecord::same_diagnostic): null here.
-                fb.ent_coef
-                    .push((!r.ent_coef.is_nan()).then_some(r.ent_coef));
-                fb.action_std
-                    .push((!r.action_std.is_nan()).then_some(r.action_std));
+                for (d, column) in &mut fb.diagnostics {
+                    let v = r.diagnostic(d.name);
+                    // A later column's NaN means not kept (see `Since::Later`): null here.
+                    column.push(match d.since {
+                        Since::First => Some(v),
+                        Since::Later => (!v.is_nan()).then_some(v),
+                    });
+                }
                 fb.wall_s.push(r.wall_s);
             }
         }
@@ -467,10 +480,9 @@ fn original_run(cell: &ReportCell, r: &ExternalRun, fb: &mut FrameBuilder) -> Ru
         fb.actor_loss.push(None);
         fb.critic_loss.push(None);
         fb.q_mean.push(None);
-        fb.param_noise_sigma.push(e.param_noise_sigma);
-        fb.param_noise_distance.push(None);
-        fb.ent_coef.push(None);
-        fb.action_std.push(None);
+        for (d, column) in &mut fb.diagnostics {
+            column.push(e.diagnostic(d.name));
+        }
         fb.wall_s.push(e.wall_s);
     }
     info
@@ -512,7 +524,7 @@ pub fn load(
     compare_original: bool,
 ) -> Result<Dataset, LoadError> {
     let cells = cells_of(experiments, compare_original);
-    let mut fb = FrameBuilder::default();
+    let mut fb = FrameBuilder::new();
     let mut runs = Vec::new();
     let mut warnings = Vec::new();
     for c in &cells {

@@ -6,7 +6,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::arch::Arch;
-use crate::ddpg::{DdpgConfig, Trainer};
+use crate::ddpg::{DdpgConfig, PARAM_NOISE_SIGMA, Trainer};
 use crate::env::Robot;
 use crate::run::{EpochRecord, Flow, RunSetup, RunSink, rng::original_seed};
 
@@ -46,7 +46,9 @@ impl RunSink<Trainer> for CliSink {
         self.bar.set_position(u64::from(r.epoch));
         self.bar.set_message(format!(
             "eval {:.1}  sigma {:.4}  q {:.1}",
-            r.eval_return, r.param_noise_sigma, r.q_mean
+            r.eval_return,
+            r.diagnostic(PARAM_NOISE_SIGMA.name),
+            r.q_mean
         ));
         if let Some(dir) = &self.out
             && let Err(e) =
@@ -101,7 +103,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
                 r.step,
                 r.eval_return,
                 r.rollout_return,
-                r.param_noise_sigma,
+                r.diagnostic(PARAM_NOISE_SIGMA.name),
                 r.q_mean,
                 r.critic_loss
             );

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::learner::{Learner, LearnerState, UpdateStats};
 use super::noise::{AdaptiveParamNoise, action_distance};
-use super::{DdpgConfig, NoiseRefresh};
+use super::{DdpgConfig, NoiseRefresh, PARAM_NOISE_DISTANCE, PARAM_NOISE_SIGMA};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, Critic};
 use crate::run::eval::evaluate;
@@ -21,7 +21,7 @@ use crate::run::normalizer::ObsNormalizer;
 use crate::run::policy::Policy;
 use crate::run::rng::{self, Purpose, StreamPos};
 use crate::run::trained::{ActionRule, TrainedPolicy};
-use crate::run::{Agent, EpochRecord, RunSetup, RunSink, TrainError};
+use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, RunSink, TrainError};
 
 /// Everything but the replay memory needed to continue a run bit-identically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -445,16 +445,17 @@ impl Trainer {
             actor_loss: sum.actor_loss / k,
             critic_loss: sum.critic_loss / k,
             q_mean: sum.q_mean / k,
-            param_noise_sigma: self.noise.sigma,
-            param_noise_distance: if last_cycle_distances.is_empty() {
-                f64::NAN
-            } else {
-                last_cycle_distances.iter().sum::<f64>() / last_cycle_distances.len() as f64
-            },
-            // DDPG explores by parameter noise (the sigma above), not by an entropy term or a
-            // Gaussian of its own.
-            ent_coef: f64::NAN,
-            action_std: f64::NAN,
+            diagnostics: Diagnostics::new([
+                (&PARAM_NOISE_SIGMA, self.noise.sigma),
+                (
+                    &PARAM_NOISE_DISTANCE,
+                    if last_cycle_distances.is_empty() {
+                        f64::NAN
+                    } else {
+                        last_cycle_distances.iter().sum::<f64>() / last_cycle_distances.len() as f64
+                    },
+                ),
+            ]),
             wall_s: self.wall_s(),
         })
     }
@@ -472,6 +473,7 @@ impl Trainer {
 impl Agent for Trainer {
     type Config = DdpgConfig;
     type Snapshot = TrainerSnapshot;
+    const DIAGNOSTICS: &'static [Diagnostic] = super::DIAGNOSTICS;
     const EXPORTS_POLICY: bool = true;
 
     fn start(setup: RunSetup<DdpgConfig>) -> Result<Self, TrainError> {

@@ -13,7 +13,8 @@ use serde::{Deserialize, Serialize};
 use crate::arch::Arch;
 use crate::env::Robot;
 use crate::run::EpochRecord;
-use crate::spec::CellHash;
+use crate::run::record::{Since, same_diagnostic};
+use crate::spec::{Algorithm, CellHash};
 use crate::store::{Manifest, RunState, Session, SpecRuns, Store};
 
 /// Version of the [`Side`] format.
@@ -443,10 +444,12 @@ fn short_hex(f: &[u8; 32]) -> String {
 }
 
 /// BLAKE3 of every value of an epoch's record except `wall_s` (the one volatile field) and
-/// the exploration diagnostics `ent_coef` and `action_std` (records of older releases lack
-/// them, and a change to either moves the actor loss and the returns, which are in):
-/// integers little-endian, floats by their bits (every NaN as one canonical NaN), lists
-/// prefixed by their length. Fingerprints of older records and reports stay comparable.
+/// the diagnostics added later (`Since::Later`: SAC's `ent_coef`, PPO's `action_std`;
+/// records of older releases lack them, and a change to one moves the losses and the
+/// returns, which are in): integers little-endian, floats by their bits (every NaN as one
+/// canonical NaN), lists prefixed by their length; the first-format diagnostics (DDPG's
+/// parameter noise) in column order, NaN where the run's algorithm has none. Fingerprints of
+/// older records and reports stay comparable.
 pub fn epoch_fingerprint(r: &EpochRecord) -> [u8; 32] {
     // Destructured in full so that a new field of EpochRecord cannot be left out silently.
     let EpochRecord {
@@ -460,10 +463,7 @@ pub fn epoch_fingerprint(r: &EpochRecord) -> [u8; 32] {
         actor_loss,
         critic_loss,
         q_mean,
-        param_noise_sigma,
-        param_noise_distance,
-        ent_coef: _,
-        action_std: _,
+        diagnostics: _,
         wall_s: _,
     } = r;
     let mut h = blake3::Hasher::new();
@@ -488,13 +488,13 @@ pub fn epoch_fingerprint(r: &EpochRecord) -> [u8; 32] {
     }
     f(&mut h, *rollout_return);
     h.update(&rollout_episodes.to_le_bytes());
-    for x in [
-        *actor_loss,
-        *critic_loss,
-        *q_mean,
-        *param_noise_sigma,
-        *param_noise_distance,
-    ] {
+    let first = Algorithm::diagnostics()
+        .filter(|d| d.since == Since::First)
+        .map(|d| r.diagnostic(d.name));
+    for x in [*actor_loss, *critic_loss, *q_mean]
+        .into_iter()
+        .chain(first)
+    {
         f(&mut h, x);
     }
     *h.finalize().as_bytes()
@@ -531,22 +531,14 @@ pub fn differing_fields(a: &EpochRecord, b: &EpochRecord) -> Vec<&'static str> {
     check("actor_loss", same(a.actor_loss, b.actor_loss));
     check("critic_loss", same(a.critic_loss, b.critic_loss));
     check("q_mean", same(a.q_mean, b.q_mean));
-    check(
-        "param_noise_sigma",
-        same(a.param_noise_sigma, b.param_noise_sigma),
-    );
-    check(
-        "param_noise_distance",
-        same(a.param_noise_distance, b.param_noise_distance),
-    );
-    check(
-        "ent_coef",
-        EpochRecord::same_diagnostic(a.ent_coef, b.ent_coef),
-    );
-    check(
-        "action_std",
-        EpochRecord::same_diagnostic(a.action_std, b.action_std),
-    );
+    for d in Algorithm::diagnostics() {
+        let (x, y) = (a.diagnostic(d.name), b.diagnostic(d.name));
+        let eq = match d.since {
+            Since::First => same(x, y),
+            Since::Later => same_diagnostic(x, y),
+        };
+        check(d.name, eq);
+    }
     out
 }
 
@@ -569,6 +561,12 @@ mod nan_as_null {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::records::diagnostics;
+
+    fn set(r: &mut EpochRecord, name: &str, v: f64) {
+        let d = Algorithm::diagnostic(name).expect("a declared diagnostic");
+        r.diagnostics.set(d, v);
+    }
 
     fn record() -> EpochRecord {
         EpochRecord {
@@ -582,10 +580,11 @@ mod tests {
             actor_loss: -0.1,
             critic_loss: 0.2,
             q_mean: 0.3,
-            param_noise_sigma: 0.2,
-            param_noise_distance: f64::NAN,
-            ent_coef: 0.5,
-            action_std: f64::NAN,
+            diagnostics: diagnostics(&[
+                ("param_noise_sigma", 0.2),
+                ("param_noise_distance", f64::NAN),
+                ("ent_coef", 0.5),
+            ]),
             wall_s: 1.0,
         }
     }
@@ -603,7 +602,7 @@ mod tests {
             ("eval_returns", |r| r.eval_returns.push(0.0)),
             ("critic_loss", |r| r.critic_loss = -0.2),
             ("rollout_return", |r| r.rollout_return = 0.0),
-            ("param_noise_sigma", |r| r.param_noise_sigma = 0.21),
+            ("param_noise_sigma", |r| set(r, "param_noise_sigma", 0.21)),
         ];
         for (field, edit) in edits {
             let mut x = r.clone();
@@ -614,11 +613,11 @@ mod tests {
         // The diagnostics: outside the fingerprint (older records lack them), named as a
         // difference where both sides kept them, and none where one side did not.
         let mut x = r.clone();
-        x.ent_coef = 0.25;
+        set(&mut x, "ent_coef", 0.25);
         assert_eq!(epoch_fingerprint(&r), epoch_fingerprint(&x));
         assert_eq!(differing_fields(&r, &x), vec!["ent_coef"]);
-        x.ent_coef = f64::NAN;
-        x.action_std = 0.1;
+        set(&mut x, "ent_coef", f64::NAN);
+        set(&mut x, "action_std", 0.1);
         assert!(differing_fields(&r, &x).is_empty());
         assert_eq!(epoch_fingerprint(&r), epoch_fingerprint(&x));
     }

@@ -16,3 +16,18 @@ pub mod trainer;
 pub use config::PpoConfig;
 pub use learner::{PpoLearner, PpoState, PpoStats, Rollout};
 pub use trainer::{PpoSnapshot, PpoTrainer};
+
+use crate::run::{Diagnostic, Since};
+
+/// PPO's Gaussian standard deviation at the end of the epoch, the mean over the action
+/// dimensions of exp(log-std), as SB3 logs `train/std`: how widely the training policy still
+/// explores.
+pub const ACTION_STD: Diagnostic = Diagnostic {
+    name: "action_std",
+    doc: "PPO's Gaussian standard deviation at the end of the epoch, the mean over the action \
+          dimensions of exp(log-std) (SB3's train/std): how widely the policy still explores",
+    since: Since::Later,
+};
+
+/// PPO's diagnostics, in records-file order.
+pub const DIAGNOSTICS: &[Diagnostic] = &[ACTION_STD];

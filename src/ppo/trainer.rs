@@ -11,15 +11,15 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::PpoConfig;
 use super::learner::{PpoLearner, PpoState, PpoStats, Rollout, gae};
 use super::normalize::VecNormalize;
+use super::{ACTION_STD, PpoConfig};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorOutput, ActorWorkspace, ValueNet, ValueWorkspace, torch_init_params};
 use crate::run::eval::run_episodes;
 use crate::run::memory::Batch;
 use crate::run::rng::{self, Purpose, StreamPos};
-use crate::run::{Agent, EpochRecord, RunSetup, TrainError};
+use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, TrainError};
 
 /// Everything needed to continue a PPO run bit-identically (it keeps no replay memory: the
 /// rollout in progress is part of the snapshot).
@@ -342,11 +342,7 @@ impl PpoTrainer {
             actor_loss: per(sum.policy_loss),
             critic_loss: per(sum.value_loss),
             q_mean: per(sum.value_mean),
-            // No parameter noise in PPO: it explores by its Gaussian.
-            param_noise_sigma: f64::NAN,
-            param_noise_distance: f64::NAN,
-            ent_coef: f64::NAN,
-            action_std: self.learner.action_std(),
+            diagnostics: Diagnostics::new([(&ACTION_STD, self.learner.action_std())]),
             wall_s: self.wall_s(),
         })
     }
@@ -373,6 +369,7 @@ impl PpoTrainer {
 impl Agent for PpoTrainer {
     type Config = PpoConfig;
     type Snapshot = PpoSnapshot;
+    const DIAGNOSTICS: &'static [Diagnostic] = super::DIAGNOSTICS;
 
     fn start(setup: RunSetup<PpoConfig>) -> Result<Self, TrainError> {
         PpoTrainer::new(setup)

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::EpochRecord;
 use super::memory::Batch;
+use super::record::Diagnostic;
 use super::trained::TrainedPolicy;
 use crate::arch::Arch;
 use crate::env::{EnvError, Physics, Robot};
@@ -95,6 +96,9 @@ pub trait Agent: Sized {
     fn replay_after(&self, since: u64) -> Batch;
     /// The final parameters by name, whose digests a finished run's manifest keeps.
     fn named_params(&self) -> Vec<(String, &[f32])>;
+    /// The algorithm's own diagnostic columns of the record, beside the common ones (its
+    /// [`EpochRecord::diagnostics`] have values of these and no others).
+    const DIAGNOSTICS: &'static [Diagnostic];
     /// Whether [`Agent::trained_policy`] gives the policy (else it is `None` for every
     /// snapshot, and nothing need decode one to find out).
     const EXPORTS_POLICY: bool = false;

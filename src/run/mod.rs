@@ -15,10 +15,10 @@ pub mod eval;
 pub mod memory;
 pub mod normalizer;
 pub mod policy;
-mod record;
+pub mod record;
 pub mod rng;
 pub mod trained;
 
 pub use agent::{Agent, Flow, MemorySink, RunSetup, RunSink, TrainError, WithAgent};
-pub use record::EpochRecord;
+pub use record::{Diagnostic, Diagnostics, EpochRecord, Since};
 pub use trained::{ActionRule, PlayError, TrainedPolicy};

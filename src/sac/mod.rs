@@ -15,3 +15,17 @@ pub mod trainer;
 pub use config::SacConfig;
 pub use learner::{SacLearner, SacState, SacStats};
 pub use trainer::{SacSnapshot, SacTrainer};
+
+use crate::run::{Diagnostic, Since};
+
+/// SAC's entropy coefficient alpha at the end of the epoch, as SB3 logs `train/ent_coef`: how
+/// much of the actor's objective is entropy, the first thing to read when a SAC seed stalls.
+pub const ENT_COEF: Diagnostic = Diagnostic {
+    name: "ent_coef",
+    doc: "SAC's entropy coefficient alpha at the end of the epoch (SB3's train/ent_coef): how \
+          much of the actor's objective is entropy",
+    since: Since::Later,
+};
+
+/// SAC's diagnostics, in records-file order.
+pub const DIAGNOSTICS: &[Diagnostic] = &[ENT_COEF];

@@ -12,14 +12,14 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use super::SacConfig;
 use super::learner::{SacLearner, SacState, SacStats};
+use super::{ENT_COEF, SacConfig};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, ValueNet, torch_init_params};
 use crate::run::eval::run_episodes;
 use crate::run::memory::{Batch, ReplayMemory};
 use crate::run::rng::{self, Purpose, StreamPos};
-use crate::run::{Agent, EpochRecord, RunSetup, TrainError};
+use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, TrainError};
 
 /// Everything but the replay memory needed to continue a SAC run bit-identically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -357,11 +357,7 @@ impl SacTrainer {
             actor_loss: nan_if_none(sum.actor_loss),
             critic_loss: nan_if_none(sum.critic_loss),
             q_mean: nan_if_none(sum.q_mean),
-            // No parameter noise in SAC: its exploration is the policy's own entropy.
-            param_noise_sigma: f64::NAN,
-            param_noise_distance: f64::NAN,
-            ent_coef: self.learner.ent_coef(),
-            action_std: f64::NAN,
+            diagnostics: Diagnostics::new([(&ENT_COEF, self.learner.ent_coef())]),
             wall_s: self.wall_s(),
         })
     }
@@ -385,6 +381,7 @@ impl SacTrainer {
 impl Agent for SacTrainer {
     type Config = SacConfig;
     type Snapshot = SacSnapshot;
+    const DIAGNOSTICS: &'static [Diagnostic] = super::DIAGNOSTICS;
 
     fn start(setup: RunSetup<SacConfig>) -> Result<Self, TrainError> {
         SacTrainer::new(setup)

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ddpg::{DdpgConfig, Trainer};
 use crate::ppo::{PpoConfig, PpoTrainer};
-use crate::run::WithAgent;
+use crate::run::{Agent, Diagnostic, WithAgent};
 use crate::sac::{SacConfig, SacTrainer};
 
 /// The algorithm of a cell, with every hyperparameter.
@@ -56,6 +56,22 @@ impl Algorithm {
             Algorithm::Sac(c) => work.with::<SacTrainer>(c),
             Algorithm::Ppo(c) => work.with::<PpoTrainer>(c),
         }
+    }
+    /// Every algorithm's own diagnostic columns of the record, in records-file order (DDPG's,
+    /// SAC's, PPO's): the columns a records file and the report's frame have between the
+    /// common ones and `wall_s`.
+    pub fn diagnostics() -> impl Iterator<Item = &'static Diagnostic> {
+        [
+            <Trainer as Agent>::DIAGNOSTICS,
+            <SacTrainer as Agent>::DIAGNOSTICS,
+            <PpoTrainer as Agent>::DIAGNOSTICS,
+        ]
+        .into_iter()
+        .flatten()
+    }
+    /// The diagnostic column `name`, whichever algorithm declares it.
+    pub fn diagnostic(name: &str) -> Option<&'static Diagnostic> {
+        Self::diagnostics().find(|d| d.name == name)
     }
     /// The DDPG config, for what only DDPG has (parameter noise, the original runs).
     pub fn ddpg(&self) -> Option<&DdpgConfig> {

@@ -8,7 +8,8 @@
 //! - `checkpoint-<epoch>.bin`: header `WSRLCKPT`, version, reserved, payload length (u64);
 //!   payload = bincode (serde, standard config) of [`Body`]: the trainer's state, the records
 //!   up to that epoch, and the list of replay segments (with their checksums) it covers.
-//!   Version 2; version 1 (records without the exploration diagnostics) is still read (`v1`).
+//!   Version 2 (the records laid out as `record::RecordV2`); version 1 (records without the
+//!   exploration diagnostics) is still read (`v1`).
 //! - `replay-<start>-<end>.seg`: header `WSRLSEGM`, version, obs_dim, act_dim, reserved,
 //!   start, count (u64 each); payload = the transitions `start..end` as raw little-endian
 //!   blocks: obs0 `[count x obs_dim]` f32, actions `[count x act_dim]` f32, rewards `[count]`
@@ -181,7 +182,8 @@ pub(crate) struct Body<S> {
     pub replay_total: u64,
     /// Segments covering the last `min(replay_total, memory_limit)` transitions, oldest first.
     pub segments: Vec<SegmentRef>,
-    /// Records of epochs `1..=epoch`.
+    /// Records of epochs `1..=epoch`, in the layout of [`record::RecordV2`].
+    #[serde(with = "record")]
     pub records: Vec<EpochRecord>,
     pub state: S,
 }
@@ -258,7 +260,7 @@ pub(crate) fn read_blob<S: DeserializeOwned>(path: &Path) -> Result<Body<S>, Str
     let (body, used): (Body<S>, usize) = if version == 1 {
         let (b, used): (v1::BodyV1<S>, usize) =
             bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?;
-        (b.into(), used)
+        (b.into_body()?, used)
     } else {
         bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?
     };
@@ -552,6 +554,7 @@ pub(crate) fn list_dir(dir: &Path) -> Result<Vec<(String, PathBuf)>, StoreError>
     Ok(out)
 }
 
+mod record;
 #[cfg(test)]
 pub(crate) mod tests;
 mod v1;

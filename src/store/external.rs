@@ -67,6 +67,15 @@ pub struct ExternalEpoch {
     pub wall_s: f64,
 }
 
+impl ExternalEpoch {
+    /// The value the external log has of the record's diagnostic column `name`: the
+    /// parameter-noise sigma, under its column's name (the original runs are DDPG's); `None`
+    /// for any other.
+    pub fn diagnostic(&self, name: &str) -> Option<f64> {
+        (name == "param_noise_sigma").then_some(self.param_noise_sigma)
+    }
+}
+
 /// One external run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExternalRun {

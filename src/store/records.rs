@@ -1,7 +1,9 @@
-//! `records.parquet`: one row per epoch, one column per [`EpochRecord`] field, named exactly
-//! as the field. NaN is stored as NaN (not null); a null read back in a float column becomes
-//! NaN, anywhere else it is an error. Files written before the exploration diagnostics
-//! ([`OPTIONAL_COLUMNS`]) were kept read back with NaN in them.
+//! `records.parquet`: one row per epoch: the common columns of [`EpochRecord`], named as its
+//! fields, then one column per diagnostic any algorithm declares ([`Algorithm::diagnostics`],
+//! NaN in a run of another algorithm), then `wall_s`. NaN is stored as NaN (not null); a null
+//! read back in a float column becomes NaN, anywhere else it is an error. A diagnostic added
+//! after results were published ([`Since::Later`]) may be absent from a file: it reads as
+//! NaN, "not kept".
 
 use std::fs::File;
 use std::path::Path;
@@ -10,10 +12,11 @@ use polars::prelude::*;
 
 use super::atomic;
 use super::error::{StoreError, io};
-use crate::run::EpochRecord;
+use crate::run::{Diagnostics, EpochRecord, Since};
+use crate::spec::Algorithm;
 
-/// The columns, in file order; equal to `EpochRecord`'s field names (pinned by a test).
-pub const COLUMNS: [&str; 15] = [
+/// The columns every algorithm has, in file order before the diagnostics; `wall_s` is last.
+pub const COMMON_COLUMNS: [&str; 10] = [
     "epoch",
     "step",
     "eval_return",
@@ -24,22 +27,22 @@ pub const COLUMNS: [&str; 15] = [
     "actor_loss",
     "critic_loss",
     "q_mean",
-    "param_noise_sigma",
-    "param_noise_distance",
-    "ent_coef",
-    "action_std",
-    "wall_s",
 ];
 
-/// The columns a records file may lack: added after stores of results were published
-/// (SAC's alpha and PPO's standard deviation); absent, they read as NaN ("not kept").
-pub const OPTIONAL_COLUMNS: [&str; 2] = ["ent_coef", "action_std"];
+/// Every column, in file order: [`COMMON_COLUMNS`], each algorithm's diagnostics, `wall_s`.
+pub fn columns() -> Vec<&'static str> {
+    COMMON_COLUMNS
+        .into_iter()
+        .chain(Algorithm::diagnostics().map(|d| d.name))
+        .chain(["wall_s"])
+        .collect()
+}
 
 fn f64_col(name: &str, records: &[EpochRecord], f: impl Fn(&EpochRecord) -> f64) -> Column {
     Column::new(name.into(), records.iter().map(f).collect::<Vec<f64>>())
 }
 
-/// The records as a DataFrame with the [`COLUMNS`] schema.
+/// The records as a DataFrame with the [`columns`] schema.
 pub fn records_frame(records: &[EpochRecord]) -> PolarsResult<DataFrame> {
     let n = records.len();
     let mut returns = ListPrimitiveChunkedBuilder::<Float64Type>::new(
@@ -58,7 +61,7 @@ pub fn records_frame(records: &[EpochRecord]) -> PolarsResult<DataFrame> {
         returns.append_slice(&r.eval_returns);
         lengths.append_slice(&r.eval_lengths);
     }
-    let columns = vec![
+    let mut columns = vec![
         Column::new(
             "epoch".into(),
             records.iter().map(|r| r.epoch).collect::<Vec<u32>>(),
@@ -81,12 +84,11 @@ pub fn records_frame(records: &[EpochRecord]) -> PolarsResult<DataFrame> {
         f64_col("actor_loss", records, |r| r.actor_loss),
         f64_col("critic_loss", records, |r| r.critic_loss),
         f64_col("q_mean", records, |r| r.q_mean),
-        f64_col("param_noise_sigma", records, |r| r.param_noise_sigma),
-        f64_col("param_noise_distance", records, |r| r.param_noise_distance),
-        f64_col("ent_coef", records, |r| r.ent_coef),
-        f64_col("action_std", records, |r| r.action_std),
-        f64_col("wall_s", records, |r| r.wall_s),
     ];
+    for d in Algorithm::diagnostics() {
+        columns.push(f64_col(d.name, records, |r| r.diagnostic(d.name)));
+    }
+    columns.push(f64_col("wall_s", records, |r| r.wall_s));
     DataFrame::new(n, columns)
 }
 
@@ -153,7 +155,7 @@ fn f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
     Ok(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
 }
 
-/// An [`OPTIONAL_COLUMNS`] column: NaN throughout when the file predates it.
+/// A [`Since::Later`] diagnostic's column: NaN throughout when the file predates it.
 fn optional_f64s(df: &DataFrame, name: &str) -> Result<Vec<f64>, String> {
     if df.column(name).is_err() {
         return Ok(vec![f64::NAN; df.height()]);
@@ -187,7 +189,8 @@ fn lists<T>(
         .collect()
 }
 
-/// The records of a DataFrame with the [`COLUMNS`] schema.
+/// The records of a DataFrame with the [`columns`] schema. A diagnostic's value is kept where
+/// it is not NaN (a record's missing value reads as NaN: the same record).
 pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
     let epoch = u32s(df, "epoch")?;
     let step = {
@@ -218,10 +221,15 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
     let actor_loss = f64s(df, "actor_loss")?;
     let critic_loss = f64s(df, "critic_loss")?;
     let q_mean = f64s(df, "q_mean")?;
-    let param_noise_sigma = f64s(df, "param_noise_sigma")?;
-    let param_noise_distance = f64s(df, "param_noise_distance")?;
-    let ent_coef = optional_f64s(df, "ent_coef")?;
-    let action_std = optional_f64s(df, "action_std")?;
+    let diagnostics = Algorithm::diagnostics()
+        .map(|d| {
+            let values = match d.since {
+                Since::First => f64s(df, d.name)?,
+                Since::Later => optional_f64s(df, d.name)?,
+            };
+            Ok((d, values))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
     let wall_s = f64s(df, "wall_s")?;
     let mut out = Vec::with_capacity(df.height());
     let mut returns = eval_returns.into_iter();
@@ -238,10 +246,12 @@ pub fn frame_records(df: &DataFrame) -> Result<Vec<EpochRecord>, String> {
             actor_loss: actor_loss[i],
             critic_loss: critic_loss[i],
             q_mean: q_mean[i],
-            param_noise_sigma: param_noise_sigma[i],
-            param_noise_distance: param_noise_distance[i],
-            ent_coef: ent_coef[i],
-            action_std: action_std[i],
+            diagnostics: Diagnostics::new(
+                diagnostics
+                    .iter()
+                    .map(|(d, v)| (*d, v[i]))
+                    .filter(|(_, v)| v.to_bits() != f64::NAN.to_bits()),
+            ),
             wall_s: wall_s[i],
         });
     }
@@ -275,13 +285,26 @@ pub(crate) fn sample_records(n: u32) -> Vec<EpochRecord> {
             actor_loss: -0.1 * f64::from(e),
             critic_loss: 1e-300,
             q_mean: f64::INFINITY,
-            param_noise_sigma: 0.2 / f64::from(e),
-            param_noise_distance: if e % 2 == 0 { f64::NAN } else { 0.19 },
-            ent_coef: 0.9_f64.powi(e as i32),
-            action_std: f64::NAN,
+            diagnostics: diagnostics(&[
+                ("param_noise_sigma", 0.2 / f64::from(e)),
+                (
+                    "param_noise_distance",
+                    if e % 2 == 0 { f64::NAN } else { 0.19 },
+                ),
+                ("ent_coef", 0.9_f64.powi(e as i32)),
+            ]),
             wall_s: 16.77 * f64::from(e),
         })
         .collect()
+}
+
+/// Diagnostics by column name, for tests.
+#[cfg(test)]
+pub(crate) fn diagnostics(values: &[(&str, f64)]) -> Diagnostics {
+    Diagnostics::new(values.iter().map(|&(name, v)| {
+        let d = Algorithm::diagnostic(name).unwrap_or_else(|| panic!("no diagnostic `{name}`"));
+        (d, v)
+    }))
 }
 
 #[cfg(test)]
@@ -289,17 +312,45 @@ mod tests {
     use super::*;
 
     #[test]
-    fn columns_are_the_record_fields() {
+    fn columns_are_the_published_ones_and_the_record_fields() {
+        // The columns of every published records file, in order: a change here is a change
+        // of the on-disk format.
+        assert_eq!(
+            columns(),
+            [
+                "epoch",
+                "step",
+                "eval_return",
+                "eval_returns",
+                "eval_lengths",
+                "rollout_return",
+                "rollout_episodes",
+                "actor_loss",
+                "critic_loss",
+                "q_mean",
+                "param_noise_sigma",
+                "param_noise_distance",
+                "ent_coef",
+                "action_std",
+                "wall_s",
+            ]
+        );
+        let mut unique = columns();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), columns().len(), "a column named twice");
+        // Every record field is a column (the diagnostics: those the record has a value of).
         let r = &sample_records(1)[0];
         let v = serde_json::to_value(r).unwrap();
-        let mut fields: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
-        let mut cols = COLUMNS.to_vec();
-        fields.sort();
-        cols.sort();
-        assert_eq!(fields, cols);
+        assert!(
+            v.as_object()
+                .unwrap()
+                .keys()
+                .all(|k| columns().contains(&k.as_str()))
+        );
         let df = records_frame(&sample_records(2)).unwrap();
         let names: Vec<&str> = df.get_column_names().iter().map(|s| s.as_str()).collect();
-        assert_eq!(names, COLUMNS);
+        assert_eq!(names, columns());
     }
 
     #[test]
@@ -314,7 +365,8 @@ mod tests {
             assert_eq!(a, b);
         }
         assert!(back[0].rollout_return.is_nan());
-        assert!(back[1].param_noise_distance.is_nan());
+        assert!(back[1].diagnostic("param_noise_distance").is_nan());
+        assert!(back[0].diagnostic("action_std").is_nan());
     }
 
     /// Writes any frame as a records file (to make files this release would not write).
@@ -337,21 +389,46 @@ mod tests {
         let p = d.path().join("records.parquet");
         let records = sample_records(3);
         let mut df = records_frame(&records).unwrap();
-        for c in OPTIONAL_COLUMNS {
+        let later: Vec<&str> = Algorithm::diagnostics()
+            .filter(|d| d.since == Since::Later)
+            .map(|d| d.name)
+            .collect();
+        assert_eq!(later, ["ent_coef", "action_std"]);
+        for c in &later {
             df = df.drop(c).unwrap();
         }
         write_frame(&p, &mut df);
         let back = read_records(&p).unwrap();
         assert!(
             back.iter()
-                .all(|r| r.ent_coef.is_nan() && r.action_std.is_nan())
+                .all(|r| r.diagnostic("ent_coef").is_nan() && r.diagnostic("action_std").is_nan())
         );
         // An older file's record still matches the same epoch recomputed by this release.
         assert!(back.iter().zip(&records).all(|(a, b)| a.same_result(b)));
-        assert!(records[0].ent_coef.is_finite());
+        let alpha = records[0].diagnostic("ent_coef");
+        assert!(alpha.is_finite());
         let mut other = records[0].clone();
-        other.ent_coef *= 1.0 + f64::EPSILON;
+        other.diagnostics = diagnostics(&[
+            (
+                "param_noise_sigma",
+                records[0].diagnostic("param_noise_sigma"),
+            ),
+            (
+                "param_noise_distance",
+                records[0].diagnostic("param_noise_distance"),
+            ),
+            ("ent_coef", alpha * (1.0 + f64::EPSILON)),
+        ]);
         assert!(!records[0].same_result(&other), "a kept alpha is compared");
+        // A first-format column cannot be missing.
+        let mut df = records_frame(&records).unwrap();
+        df = df.drop("param_noise_sigma").unwrap();
+        write_frame(&p, &mut df);
+        let e = read_records(&p).unwrap_err();
+        assert!(
+            e.to_string().contains("no column `param_noise_sigma`"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -209,7 +209,12 @@ fn a_version_1_checkpoint_still_reads_its_records_without_the_diagnostics() {
     assert_eq!(back.records.len(), 2);
     let r = &back.records[1];
     assert_eq!((r.epoch, r.step, r.q_mean), (2, 2000, 1.5));
-    assert!(r.ent_coef.is_nan() && r.action_std.is_nan() && r.rollout_return.is_nan());
+    assert!(
+        r.diagnostic("ent_coef").is_nan()
+            && r.diagnostic("action_std").is_nan()
+            && r.rollout_return.is_nan()
+    );
+    assert_eq!(r.diagnostic("param_noise_sigma"), 0.2);
 
     // A version this wsrl does not know is refused by name.
     bytes[8..12].copy_from_slice(&7u32.to_le_bytes());

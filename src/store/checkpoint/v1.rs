@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::record::RecordV2;
 use super::{Body, SegmentRef};
 use crate::run::EpochRecord;
 
@@ -40,41 +41,50 @@ pub(crate) struct RecordV1 {
     pub wall_s: f64,
 }
 
-impl From<RecordV1> for EpochRecord {
-    fn from(r: RecordV1) -> Self {
-        EpochRecord {
-            epoch: r.epoch,
-            step: r.step,
-            eval_return: r.eval_return,
-            eval_returns: r.eval_returns,
-            eval_lengths: r.eval_lengths,
-            rollout_return: r.rollout_return,
-            rollout_episodes: r.rollout_episodes,
-            actor_loss: r.actor_loss,
-            critic_loss: r.critic_loss,
-            q_mean: r.q_mean,
-            param_noise_sigma: r.param_noise_sigma,
-            param_noise_distance: r.param_noise_distance,
-            ent_coef: f64::NAN,
-            action_std: f64::NAN,
-            wall_s: r.wall_s,
+impl RecordV1 {
+    /// The record, its two later diagnostics NaN ("not kept").
+    fn into_record(self) -> Result<EpochRecord, String> {
+        RecordV2 {
+            epoch: self.epoch,
+            step: self.step,
+            eval_return: self.eval_return,
+            eval_returns: self.eval_returns,
+            eval_lengths: self.eval_lengths,
+            rollout_return: self.rollout_return,
+            rollout_episodes: self.rollout_episodes,
+            actor_loss: self.actor_loss,
+            critic_loss: self.critic_loss,
+            q_mean: self.q_mean,
+            diagnostics: [
+                self.param_noise_sigma,
+                self.param_noise_distance,
+                f64::NAN,
+                f64::NAN,
+            ],
+            wall_s: self.wall_s,
         }
+        .into_record()
     }
 }
 
-impl<S> From<BodyV1<S>> for Body<S> {
-    fn from(b: BodyV1<S>) -> Self {
-        Body {
-            cell_hash: b.cell_hash,
-            seed_index: b.seed_index,
-            epoch: b.epoch,
-            state_type: b.state_type,
-            obs_dim: b.obs_dim,
-            act_dim: b.act_dim,
-            replay_total: b.replay_total,
-            segments: b.segments,
-            records: b.records.into_iter().map(EpochRecord::from).collect(),
-            state: b.state,
-        }
+impl<S> BodyV1<S> {
+    /// The body as this release holds it.
+    pub(crate) fn into_body(self) -> Result<Body<S>, String> {
+        Ok(Body {
+            cell_hash: self.cell_hash,
+            seed_index: self.seed_index,
+            epoch: self.epoch,
+            state_type: self.state_type,
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            replay_total: self.replay_total,
+            segments: self.segments,
+            records: self
+                .records
+                .into_iter()
+                .map(RecordV1::into_record)
+                .collect::<Result<_, _>>()?,
+            state: self.state,
+        })
     }
 }
