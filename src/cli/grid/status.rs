@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use clap::Args;
 
 use crate::cli::CliError;
+use crate::diff::input as diff_input;
 use crate::grid;
 use crate::grid::slurm;
 use crate::spec;
@@ -31,14 +32,12 @@ pub struct StatusArgs {
     pub no_slurm: bool,
 }
 
-/// A digest of a run's records with the wall times zeroed: bincode keeps every float's bits.
+/// A digest of a run's records, wall times left out: the one `wsrl diff` compares (every
+/// epoch's fingerprint, in order).
 fn records_digest(store: &Store, hash: &spec::CellHash, seed: u32) -> Option<String> {
-    let mut recs = store.read_records(hash, seed).ok()?;
-    for r in &mut recs {
-        r.wall_s = 0.0;
-    }
-    let bytes = bincode::serde::encode_to_vec(&recs, bincode::config::standard()).ok()?;
-    Some(blake3::hash(&bytes).to_hex().to_string())
+    let recs = store.read_records(hash, seed).ok()?;
+    let fingerprints: Vec<[u8; 32]> = recs.iter().map(diff_input::epoch_fingerprint).collect();
+    Some(diff_input::records_digest(&fingerprints))
 }
 
 /// A digest of a run's final parameter digests (actor, critic and their targets).
