@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use super::checkpoint::{is_segment_name, list_dir, parse_blob_name};
 use super::layout::{RECORDS_FILE, seed_dir_name};
+use super::pack_source::read_bytes as read;
 use super::{POLICY_FILE, RunLock, RunState, Store, StoreError, atomic};
 
 /// What [`prune_packed`] did (or, dry, would do), run by run (`<cell>/seed-<i>`).
@@ -98,15 +99,6 @@ pub fn prune_packed(
 
 /// Why the run at `ours` is not safely packed at `there` (None: it is).
 fn not_packed(ours: &Path, there: &Path) -> Result<Option<String>, StoreError> {
-    let read = |p: &Path| match fs::read(p) {
-        Ok(b) => Ok(Some(b)),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(source) => Err(StoreError::Io {
-            path: p.to_path_buf(),
-            op: "read",
-            source,
-        }),
-    };
     let records = read(&ours.join(RECORDS_FILE))?;
     match read(&there.join(RECORDS_FILE))? {
         None => return Ok(Some("not in the packed folder".into())),
