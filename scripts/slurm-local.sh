@@ -10,7 +10,8 @@
 #
 # Everything (state, spool, logs, pid files, the job completion log) lives in DIR. The node
 # is called `localhost` whatever the host name; slurmctld and slurmd listen on ports
-# 16817/16818 of 127.0.0.1. See /work/shared/notes/slurm.md for where each setting comes from.
+# 16817/16818 of 127.0.0.1, or the next free pair when another cluster (another DIR: a
+# long grid's while `just test` starts its own) holds those. See /work/shared/notes/slurm.md for where each setting comes from.
 set -euo pipefail
 # The daemons (munged, slurmctld, slurmd) and runuser live in sbin, which a minimal PATH
 # (a CI runner's, `env -i`) may lack.
@@ -73,8 +74,19 @@ start_munge() {
     exit 1
 }
 
+# Is something listening on 127.0.0.1 port $1?
+port_taken() { (exec 3<>"/dev/tcp/127.0.0.1/$1") 2>/dev/null; }
+
 write_conf() {
-    local cpus mem
+    local cpus mem port=16817
+    while port_taken "$port" || port_taken "$((port + 1))"; do
+        port=$((port + 2))
+        if [ "$port" -gt 16999 ]; then
+            log "no free pair of ports in 16817-17000 on 127.0.0.1"
+            exit 1
+        fi
+    done
+    [ "$port" = 16817 ] || log "ports 16817/16818 are taken (another cluster?): using $port/$((port + 1))"
     cpus=$(nproc)
     # RealMemory a bit under what is free, in MB.
     mem=$(awk '/MemAvailable/ {print int($2 / 1024 * 0.8)}' /proc/meminfo)
@@ -83,8 +95,8 @@ write_conf() {
 # Written by scripts/slurm-local.sh: a one-node cluster on 127.0.0.1.
 ClusterName=wsrl-local
 SlurmctldHost=localhost(127.0.0.1)
-SlurmctldPort=16817
-SlurmdPort=16818
+SlurmctldPort=$port
+SlurmdPort=$((port + 1))
 SlurmUser=root
 SlurmdUser=root
 AuthType=auth/munge
