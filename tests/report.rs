@@ -589,22 +589,29 @@ fn report_json_of_the_smoke_grid_matches_the_golden_snapshot() {
 // Statistics against scipy and rliable.
 
 const STATS_PY: &str = r#"
-import itertools, json, sys
+# The reference statistics, one sample or pair per task over the cores: the bootstraps
+# (rliable's, 10,000 resamples each) and the exact permutation tests are independent and
+# each seeds its own random stream, so the numbers do not depend on how they are spread.
+# rliable 1.2.0's StratifiedBootstrap draws its indices from numpy's global stream
+# (`np.random.choice` in `_get_indices`) whatever `random_state` says, so each of its calls
+# is preceded by `np.random.seed(0)`: without it the reference bounds moved by a few % of
+# the width from one run to the next.
+import itertools, json, os, sys
+from multiprocessing import Pool
 import numpy as np
 import scipy.stats as st
-out = {"rliable": True}
 try:
     from rliable import library as rly, metrics
+    RLIABLE, RLIABLE_ERROR = True, None
 except Exception as e:  # fall back to the definitions rliable uses
-    out["rliable"] = False
-    out["rliable_error"] = str(e)
-d = json.load(open(sys.argv[1]))
-res = []
-for x in d["samples"]:
+    RLIABLE, RLIABLE_ERROR = False, str(e)
+
+def sample_stats(x):
     x = np.array(x)
     r = {"p25": np.percentile(x, 25), "p50": np.percentile(x, 50), "p75": np.percentile(x, 75),
          "iqm": st.trim_mean(x, 0.25)}
-    if out["rliable"]:
+    if RLIABLE:
+        np.random.seed(0)
         _, ci = rly.get_interval_estimates({"a": x[:, None]}, lambda s: np.array([metrics.aggregate_iqm(s)]),
                                            reps=10000, random_state=np.random.RandomState(0))
         r["iqm_lo"], r["iqm_hi"] = float(ci["a"][0][0]), float(ci["a"][1][0])
@@ -612,10 +619,10 @@ for x in d["samples"]:
         rs = np.random.RandomState(0)
         b = [st.trim_mean(x[rs.randint(0, len(x), len(x))], 0.25) for _ in range(10000)]
         r["iqm_lo"], r["iqm_hi"] = np.percentile(b, 2.5), np.percentile(b, 97.5)
-    res.append(r)
-pairs = []
-for x, y in d["pairs"]:
-    x, y = np.array(x), np.array(y)
+    return r
+
+def pair_stats(pair):
+    x, y = np.array(pair[0]), np.array(pair[1])
     w = st.ttest_ind(x, y, equal_var=False)
     r = {"t": float(w.statistic), "p": float(w.pvalue)}
     if len(x) == len(y):
@@ -630,8 +637,9 @@ for x, y in d["pairs"]:
             m = np.zeros(len(pooled), bool); m[list(idx)] = True
             hits += abs(pooled[m].mean() - pooled[~m].mean()) >= obs * (1 - 1e-9); n += 1
         r["perm_p"] = hits / n
-    if out["rliable"]:
+    if RLIABLE:
         r["poi"] = float(metrics.probability_of_improvement(x[:, None], y[:, None]))
+        np.random.seed(0)
         _, ci = rly.get_interval_estimates({"p": [x[:, None], y[:, None]]},
                                            lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
                                            reps=10000, random_state=np.random.RandomState(0))
@@ -644,9 +652,18 @@ for x, y in d["pairs"]:
         rs = np.random.RandomState(0)
         b = [poi(x[rs.randint(0, len(x), len(x))], y[rs.randint(0, len(y), len(y))]) for _ in range(10000)]
         r["poi_lo"], r["poi_hi"] = np.percentile(b, 2.5), np.percentile(b, 97.5)
-    pairs.append(r)
-out["samples"], out["pairs"] = res, pairs
-print(json.dumps(out))
+    return r
+
+if __name__ == "__main__":
+    d = json.load(open(sys.argv[1]))
+    out = {"rliable": RLIABLE}
+    if not RLIABLE:
+        out["rliable_error"] = RLIABLE_ERROR
+    with Pool(min(len(os.sched_getaffinity(0)), 4)) as pool:
+        samples = pool.map_async(sample_stats, d["samples"], chunksize=1)
+        pairs = pool.map_async(pair_stats, d["pairs"], chunksize=1)
+        out["samples"], out["pairs"] = samples.get(), pairs.get()
+    print(json.dumps(out))
 "#;
 
 #[test]
@@ -974,13 +991,15 @@ fn the_importer_reads_the_original_csv_and_reproduces_its_table() {
 // The reproduction verdict's statistics against scipy, and its rule re-implemented in Python.
 
 const VERDICT_PY: &str = r#"
-import itertools, json, sys
+# One pair per task over the cores (the exact permutation tests are most of the time); each
+# bootstrap seeds its own generator, so the numbers do not depend on how they are spread.
+import itertools, json, os, sys
+from multiprocessing import Pool
 import numpy as np
 import scipy.stats as st
-d = json.load(open(sys.argv[1]))
-rows, ps = [], []
-for x, y in d["pairs"]:
-    x, y = np.array(x), np.array(y)
+
+def pair_stats(pair):
+    x, y = np.array(pair[0]), np.array(pair[1])
     r = {}
     for conf in (0.90, 0.95):
         b = st.bootstrap((x, y), lambda a, b, axis=-1: np.mean(a, axis=axis) - np.mean(b, axis=axis),
@@ -1002,22 +1021,28 @@ for x, y in d["pairs"]:
             hits += abs(pooled[m].mean() - pooled[~m].mean()) >= obs * (1 - 1e-9); n += 1
         r["p"] = hits / n
     r["sd_y"] = float(np.std(y, ddof=1))
-    ps.append(r["p"]); rows.append(r)
-# Holm step-down, written out independently of the Rust.
-m, order = len(ps), sorted(range(len(ps)), key=lambda i: ps[i])
-adj, running = [0.0] * m, 0.0
-for k, i in enumerate(order):
-    running = max(running, min(1.0, (m - k) * ps[i])); adj[i] = running
-for r, a, (x, y) in zip(rows, adj, d["pairs"]):
-    r["p_holm"] = a
-    margin = r["sd_y"]
-    if r["lo90"] > -margin and r["hi90"] < margin and min(len(x), len(y)) >= 5:
-        r["label"] = "consistent"
-    elif a < 0.05:
-        r["label"] = "differs"
-    else:
-        r["label"] = f"inconclusive at n = {len(x)}"
-print(json.dumps(rows))
+    return r
+
+if __name__ == "__main__":
+    d = json.load(open(sys.argv[1]))
+    with Pool(min(len(os.sched_getaffinity(0)), 4)) as pool:
+        rows = pool.map(pair_stats, d["pairs"], chunksize=1)
+    ps = [r["p"] for r in rows]
+    # Holm step-down, written out independently of the Rust.
+    m, order = len(ps), sorted(range(len(ps)), key=lambda i: ps[i])
+    adj, running = [0.0] * m, 0.0
+    for k, i in enumerate(order):
+        running = max(running, min(1.0, (m - k) * ps[i])); adj[i] = running
+    for r, a, (x, y) in zip(rows, adj, d["pairs"]):
+        r["p_holm"] = a
+        margin = r["sd_y"]
+        if r["lo90"] > -margin and r["hi90"] < margin and min(len(x), len(y)) >= 5:
+            r["label"] = "consistent"
+        elif a < 0.05:
+            r["label"] = "differs"
+        else:
+            r["label"] = f"inconclusive at n = {len(x)}"
+    print(json.dumps(rows))
 "#;
 
 #[test]
