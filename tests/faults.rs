@@ -157,6 +157,10 @@ fn a_waiting_grid_resumes_a_run_whose_holder_was_killed() {
         wait_for_checkpoint(&store, Duration::from_secs(120)),
         "the first grid checkpoints"
     );
+    // Freeze the holder at once: alive, its lock held, it cannot finish the run while the
+    // second grid looks (on a fast machine it did, within the 1.5 s below).
+    // SAFETY: kill(2) on the pid of a child this test spawned and has not yet waited for.
+    unsafe { libc::kill(first.id() as i32, libc::SIGSTOP) };
     let second = spawn_grid(
         &s,
         &store,
@@ -165,7 +169,7 @@ fn a_waiting_grid_resumes_a_run_whose_holder_was_killed() {
     );
     // Let the second grid find the run held, then take its holder away.
     std::thread::sleep(Duration::from_millis(1500));
-    let _ = first.kill(); // SIGKILL: the lock stays behind, its pid dead
+    let _ = first.kill(); // SIGKILL (a stopped process too): the lock stays behind, its pid dead
     let _ = first.wait();
     let out = second.wait_with_output().expect("second grid ends");
     let err = String::from_utf8_lossy(&out.stderr);
