@@ -52,14 +52,22 @@ report-shot DIR="reports/demo":
     chromium --headless --no-sandbox --disable-gpu --disable-background-networking --disable-component-update --disable-sync --no-first-run --user-data-dir="$(mktemp -d)" --screenshot={{DIR}}/shot.png --window-size=1400,4000 "file://$(realpath {{DIR}})/index.html" 2>/dev/null
     @echo "screenshot: {{DIR}}/shot.png"
 
-# The whole default test suite (unit, integration, parity, golden snapshots), built in the release profile so that it reuses `just build`'s (and `just demo`'s) compiled dependencies.
-test: setup-venv
-    @echo "== test 1/3: build the tests (release profile: reuses the demo's and build's compiled dependencies)"
+# The whole default test suite (unit, integration, parity, golden snapshots, Slurm), built in the release profile so that it reuses `just build`'s (and `just demo`'s) compiled dependencies. The parity venv's downloads and Slurm's packages install beside the test build: the build uses the cores, they mostly the network.
+test: setup
+    #!/usr/bin/env bash
+    set -euo pipefail
+    logs=$(mktemp -d)
+    echo "== test 1/3: build the tests (release profile: reuses the demo's compiled dependencies); beside it, the parity venv and Slurm's packages"
+    python3 scripts/setup.py --venv >"$logs/venv.log" 2>&1 & venv=$!
+    scripts/slurm-local.sh install >"$logs/slurm.log" 2>&1 & slurm=$!
     cargo test --release --no-run
-    @echo "== test 2/3: the suite (unit, integration, parity against gymnasium, golden snapshots; several minutes)"
+    wait "$venv" || { cat "$logs/venv.log" >&2; echo "test: the parity venv failed to build" >&2; exit 1; }
+    wait "$slurm" || { cat "$logs/slurm.log" >&2; echo "test: Slurm's packages failed to install" >&2; exit 1; }
+    cat "$logs/venv.log" "$logs/slurm.log" >&2
+    echo "== test 2/3: the suite (unit, integration, parity against gymnasium, golden snapshots; several minutes)"
     cargo test --release --quiet --no-fail-fast 2>&1
-    @echo "== test 3/3: Slurm, against a real one-node Slurm on this machine"
-    just test-slurm
+    echo "== test 3/3: Slurm, against a real one-node Slurm on this machine"
+    scripts/slurm-test.sh {{bin}}
 
 # The study itself: every experiment in experiments/paper/ at PROFILE (default: paper scale), against the shipped original runs.
 reproduce PROFILE="paper": build

@@ -7,23 +7,20 @@
 #                                      be idle. Then: export SLURM_CONF=DIR/slurm.conf
 #   scripts/slurm-local.sh stop DIR    cancel what is left of the jobs, stop the daemons this
 #                                      script started, by the pids in their pid files
+#   scripts/slurm-local.sh install     only install slurm-wlm + munge if missing (what `just
+#                                      test` does beside its build, to overlap the two)
 #
 # Everything (state, spool, logs, pid files, the job completion log) lives in DIR. The node
 # is called `localhost` whatever the host name; slurmctld and slurmd listen on ports
 # 16817/16818 of 127.0.0.1, or the next free pair when another cluster (another DIR: a
-# long grid's while `just test` starts its own) holds those. See /work/shared/notes/slurm.md for where each setting comes from.
+# long grid's while `just test` starts its own) holds those. See /work/shared/notes/slurm.md
+# for where each setting comes from.
 set -euo pipefail
 # The daemons (munged, slurmctld, slurmd) and runuser live in sbin, which a minimal PATH
 # (a CI runner's, `env -i`) may lack.
 export PATH="$PATH:/usr/sbin:/sbin"
 
-cmd=${1:?usage: slurm-local.sh start|stop DIR}
-dir=${2:?usage: slurm-local.sh start|stop DIR}
-mkdir -p "$dir"
-dir=$(cd "$dir" && pwd)
-conf=$dir/slurm.conf
-export SLURM_CONF=$conf
-
+cmd=${1:?usage: slurm-local.sh start|stop DIR | install}
 log() { echo "slurm-local: $*" >&2; }
 
 install_packages() {
@@ -200,11 +197,21 @@ stop() {
     log "stopped ($dir)"
 }
 
+if [ "$cmd" = install ]; then
+    install_packages
+    exit 0
+fi
+dir=${2:?usage: slurm-local.sh start|stop DIR | install}
+mkdir -p "$dir"
+dir=$(cd "$dir" && pwd)
+conf=$dir/slurm.conf
+export SLURM_CONF=$conf
+
 case $cmd in
 start) start ;;
 stop) stop ;;
 *)
-    echo "usage: slurm-local.sh start|stop DIR" >&2
+    echo "usage: slurm-local.sh start|stop DIR | install" >&2
     exit 2
     ;;
 esac
