@@ -4,7 +4,8 @@
 #   scripts/slurm-test.sh WSRL_BINARY
 #
 # Starts a one-node cluster (scripts/slurm-local.sh; installs slurm-wlm and munge when missing,
-# as root), then, on a tiny grid (HalfCheetah, 2 architectures x 2 seeds x 3 epochs):
+# as root), then, on a tiny grid (HalfCheetah, 2 architectures x 2 seeds x 3 epochs; for
+# the cancel, the same grid with epochs enough for runs of about 8 s on this machine):
 #   1. `grid run` locally: the reference results;
 #   2. `grid submit --slurm`, wait: every task COMPLETED and the store holds bit-identical
 #      results (records minus wall times, final parameter digests); submitting again submits
@@ -108,9 +109,18 @@ EOF
 }
 
 step "local reference: grid run"
-t0=$SECONDS
+t0=$(date +%s.%N)
 "$bin" grid run "$spec" --store "$work/local" --jobs 2 --quiet
-echo "local grid run: $((SECONDS - t0)) s"
+t1=$(date +%s.%N)
+# The cancel test needs runs that train for several seconds, whatever this machine's speed
+# (3 epochs took 5 s on one machine, 0.5 s on another, and the cancel came too late): its
+# grid's epochs are set so that a run lasts about 8 s, by this run's epoch time
+# (4 runs x 3 epochs on 2 workers).
+read -r epoch_s cancel_epochs < <(python3 -c "
+import math, sys
+e = max(($t1 - $t0) * 2 / 12, 0.01)
+print(f'{e:.3f}', min(max(3, math.ceil(8 / e)), 200))")
+echo "local grid run: $(python3 -c "print(f'{$t1 - $t0:.1f}')") s, ${epoch_s} s an epoch"
 
 step "submit the grid to Slurm"
 t0=$SECONDS
@@ -156,7 +166,7 @@ EOF
     [ -n "$victim" ] || sleep 0.2
 done
 read -r vjob vcell vseed <<<"$victim"
-# Into its first epoch (about 1.7 s each here), well before the last one ends.
+# Into its first epochs, well before the last one ends (a run lasts about 8 s).
 sleep 0.5
 t_cancel=$(date +%s.%N)
 scancel "$vjob"
@@ -180,14 +190,14 @@ EOF
 )
 echo "cancelled run: state $vstate, Slurm $vsl, task says $voutcome"
 case $vstate in
-partial_at_epoch_[12]_of_3) ;;
+partial_at_epoch_*_of_"$cancel_epochs") ;;
 done_*)
     # The signal reached the task after its last epoch (Slurm's delivery lags under load):
     # nothing was tested, so the caller tries again on a fresh store.
     echo "the cancel landed after the run's last epoch; trying again"
     return 1
     ;;
-*) fail "the cancelled run is $vstate, not partial at epoch 1 or 2" ;;
+*) fail "the cancelled run is $vstate, not partial before epoch $cancel_epochs" ;;
 esac
 [ "$vsl" = CANCELLED ] || fail "Slurm says $vsl for the cancelled task"
 case $voutcome in interrupted*) ;; *) fail "the task did not checkpoint on SIGTERM: $voutcome" ;; esac
@@ -202,6 +212,11 @@ return 0
 }
 
 step "submit, then scancel one task while it trains"
+# The same cells with $cancel_epochs epochs (a run of about 8 s), and their local reference.
+spec=$work/tiny-long.toml
+sed "s/^epochs = 3$/epochs = $cancel_epochs/" "$work/tiny.toml" >"$spec"
+"$bin" grid run "$spec" --store "$work/local-long" --jobs 2 --quiet
+echo "cancel grid: $cancel_epochs epochs a run; its local reference in $((SECONDS - t_start)) s"
 for attempt in 1 2 3; do
     b=$work/b$attempt
     cancel_one "$b" && break
@@ -238,7 +253,7 @@ grep -q "done (resumed from epoch" "$log" || fail "the run did not resume from i
 sessions=$(python3 -c 'import json,sys; print(len(json.load(open(sys.argv[1]))["sessions"]))' "$vdir/manifest.json")
 [ "$sessions" = 2 ] || fail "the cancelled run has $sessions sessions, not 2"
 ok "the stale lock of the ended job was broken and the run resumed from its checkpoint"
-same_results "$work/local" "$b" || fail "results after cancel + resubmit differ from the local run"
+same_results "$work/local-long" "$b" || fail "results after cancel + resubmit differ from the local run"
 ok "after scancel + resubmit the store is identical to the local run"
 
 step "done"
