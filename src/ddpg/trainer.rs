@@ -20,7 +20,7 @@ use crate::run::memory::{Batch, ReplayMemory};
 use crate::run::normalizer::ObsNormalizer;
 use crate::run::policy::Policy;
 use crate::run::rng::{self, Purpose, StreamPos};
-use crate::run::trained::{ActionRule, TrainedPolicy};
+use crate::run::trained::{ActionRule, ObsNorm, TrainedPolicy};
 use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, RunSink, TrainError};
 
 /// Everything but the replay memory needed to continue a run bit-identically.
@@ -513,10 +513,12 @@ impl Agent for Trainer {
             layer_norm: s.cfg.layer_norm,
             ln_eps: s.cfg.layer_norm_eps as f32,
             params: snap.learner.actor.clone(),
-            normalize: normalizer.enabled(),
-            obs_mean: normalizer.mean().to_vec(),
-            obs_std: normalizer.std().to_vec(),
-            obs_clip: normalizer.clip(),
+            obs_norm: ObsNorm::MeanStd {
+                enabled: normalizer.enabled(),
+                mean: normalizer.mean().to_vec(),
+                std: normalizer.std().to_vec(),
+                clip: normalizer.clip(),
+            },
             action_rule: ActionRule::ClipTanh,
             action_high: s.robot.action_high(),
             seed: s.seed,

@@ -15,7 +15,9 @@ use super::init;
 use super::params::{Layer, ParamInfo, ParamTableBuilder};
 use super::real::Real;
 
-pub use super::actor_layout::{ActorHead, ActorLayout, ActorOutput, ControllerLayout};
+pub use super::actor_layout::{
+    ActorHead, ActorLayout, ActorOutput, ControllerLayout, gaussian_means,
+};
 
 #[derive(Clone, Debug)]
 struct Ctrl<T> {

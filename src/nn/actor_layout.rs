@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::params::ParamInfo;
+
 /// A declarative actor: trunk widths, then either one output layer or a list of
 /// weight-sharing controllers. Built from an architecture by [`crate::arch::layout`].
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -102,6 +104,16 @@ impl ActorLayout {
         }
     }
 
+    /// The deterministic actor of a Gaussian head's means alone: this layout (the one
+    /// [`ActorLayout::gaussian`] doubles) with linear outputs, one per joint. Its parameters
+    /// are [`gaussian_means`] of the Gaussian head's: what SAC's evaluation uses of it.
+    pub fn means(&self) -> ActorLayout {
+        ActorLayout {
+            output: ActorOutput::Linear,
+            ..self.clone()
+        }
+    }
+
     /// Checks the layout: positive widths, equal-length non-empty groups, indices in range,
     /// and every action index written by at least one group (as the original asserts).
     pub fn validate(&self) -> Result<(), String> {
@@ -162,4 +174,40 @@ impl ActorLayout {
         }
         counts
     }
+}
+
+/// The parameters of an actor of [`ActorLayout::means`] (variables `means`) taken from
+/// `params`, those of the actor of [`ActorLayout::gaussian`] (variables `gaussian`) of the
+/// same layout: every variable as it is, but the output layers' kernels and biases, whose
+/// first half of columns (the means; the second half is the log-stds) it keeps. Each output
+/// is its own column of its layer and is scattered into the joints in the same order, so the
+/// means' actor computes the Gaussian head's means bit for bit.
+pub fn gaussian_means(
+    gaussian: &[ParamInfo],
+    means: &[ParamInfo],
+    params: &[f32],
+) -> Result<Vec<f32>, String> {
+    let mut out = Vec::with_capacity(means.iter().map(|m| m.len).sum());
+    for m in means {
+        let g = gaussian
+            .iter()
+            .find(|g| g.name == m.name)
+            .ok_or_else(|| format!("the Gaussian head has no variable '{}'", m.name))?;
+        let src = params
+            .get(g.range())
+            .ok_or_else(|| format!("'{}' lies past the parameters' end", g.name))?;
+        let (mut gs, mut ms) = (g.shape.clone(), m.shape.clone());
+        let (gw, mw) = (gs.pop().unwrap_or(1), ms.pop().unwrap_or(1));
+        if gs != ms || (gw != mw && gw != 2 * mw) {
+            return Err(format!(
+                "'{}' is {:?} in the Gaussian head and {:?} in its means",
+                m.name, g.shape, m.shape
+            ));
+        }
+        // Row-major: each row's first `mw` of `gw` columns.
+        for row in src.chunks_exact(gw) {
+            out.extend_from_slice(&row[..mw]);
+        }
+    }
+    Ok(out)
 }

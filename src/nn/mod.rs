@@ -31,7 +31,7 @@ mod tests;
 
 pub use actor::{
     Actor, ActorHead, ActorLayout, ActorOf, ActorOutput, ActorWorkspace, ActorWorkspaceOf,
-    ControllerLayout,
+    ControllerLayout, gaussian_means,
 };
 pub use adam::Adam;
 pub use critic::{Critic, CriticOf, CriticWorkspace, CriticWorkspaceOf};

@@ -6,7 +6,11 @@
 
 use serde::{Deserialize, Serialize};
 
-const EPS: f64 = 1e-8;
+use crate::run::normalizer::normalize_mean_var;
+
+/// Added to the variance under the root (SB3's `VecNormalize` `epsilon`); a PPO policy file
+/// carries it.
+pub const EPS: f64 = 1e-8;
 
 /// SB3's `RunningMeanStd`: Chan et al.'s parallel update with batches of one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -79,11 +83,7 @@ impl VecNormalize {
     /// `obs` normalised with the current statistics, in f32 (what the networks read).
     pub fn normalize_obs(&self, obs: &[f64], out: &mut [f32]) {
         match &self.obs {
-            Some(o) => {
-                for (((y, &x), &m), &v) in out.iter_mut().zip(obs).zip(&o.mean).zip(&o.var) {
-                    *y = ((x - m) / (v + EPS).sqrt()).clamp(-self.clip, self.clip) as f32;
-                }
-            }
+            Some(o) => normalize_mean_var(obs, &o.mean, &o.var, self.clip, EPS, out),
             None => {
                 for (y, &x) in out.iter_mut().zip(obs) {
                     *y = x as f32;

@@ -12,14 +12,17 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::learner::{PpoLearner, PpoState, PpoStats, Rollout, gae};
-use super::normalize::VecNormalize;
+use super::normalize::{self, VecNormalize};
 use super::{ACTION_STD, PpoConfig};
 use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorOutput, ActorWorkspace, ValueNet, ValueWorkspace, torch_init_params};
 use crate::run::eval::run_episodes;
 use crate::run::memory::Batch;
 use crate::run::rng::{self, Purpose, StreamPos};
-use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, TrainError};
+use crate::run::{
+    ActionRule, Agent, Diagnostic, Diagnostics, EpochRecord, ObsNorm, RunSetup, TrainError,
+    TrainedPolicy,
+};
 
 /// Everything needed to continue a PPO run bit-identically (it keeps no replay memory: the
 /// rollout in progress is part of the snapshot).
@@ -87,12 +90,15 @@ struct Bufs {
     high: f64,
 }
 
+/// The actor's layer-norm epsilon (unused: PPO's networks have no layer norm, as SB3's).
+const ACTOR_LN_EPS: f32 = 1e-5;
+
 fn networks(setup: &RunSetup<PpoConfig>) -> Result<(Actor, ValueNet), TrainError> {
     let cfg = &setup.cfg;
     let mut layout = crate::arch::layout(setup.arch, setup.robot, cfg.actor_width)
         .map_err(|e| TrainError::Layout(e.to_string()))?;
     layout.output = ActorOutput::Linear;
-    let actor = Actor::new(layout, false, 1e-5);
+    let actor = Actor::new(layout, false, ACTOR_LN_EPS);
     let w = cfg.value_width;
     let value = ValueNet::new("vf", setup.robot.obs_dim(), &[w, w], false, 1e-5);
     Ok((actor, value))
@@ -357,9 +363,8 @@ impl PpoTrainer {
             |obs, action| {
                 norm.normalize_obs(obs, &mut b.norm);
                 let mean = l.actor.forward(&l.state.actor, &b.norm, 1, &mut b.actor_ws);
-                for (e, &m) in action.iter_mut().zip(mean) {
-                    *e = f64::from(m).clamp(-b.high, b.high);
-                }
+                // The rule a PPO policy file names, so a replay of the file acts the same.
+                ActionRule::ClipMean.apply(mean, b.high, action);
             },
         );
         (r.returns, r.lengths)
@@ -414,6 +419,40 @@ impl Agent for PpoTrainer {
     fn replay_after(&self, _since: u64) -> Batch {
         Batch::default()
     }
+    const EXPORTS_POLICY: bool = true;
+    /// The Gaussian's mean (its state-independent log-std is left out: evaluation does not
+    /// use it) on observations normalised with the training's `VecNormalize` statistics, as
+    /// they are in f64, clipped to the action bounds: the policy of PPO's deterministic
+    /// evaluation.
+    fn trained_policy(snap: &PpoSnapshot) -> Option<TrainedPolicy> {
+        let s = &snap.setup;
+        let (actor, _) = networks(s).ok()?;
+        let n = &snap.normalizer;
+        let obs_norm = match &n.obs {
+            Some(o) => ObsNorm::MeanVar {
+                mean: o.mean.clone(),
+                var: o.var.clone(),
+                clip: n.clip,
+                eps: normalize::EPS,
+            },
+            None => ObsNorm::Raw,
+        };
+        Some(TrainedPolicy {
+            algorithm: "ppo".into(),
+            robot: s.robot,
+            arch: s.arch,
+            layout: actor.layout().clone(),
+            layer_norm: actor.layer_norm(),
+            ln_eps: ACTOR_LN_EPS,
+            params: snap.learner.actor.clone(),
+            obs_norm,
+            action_rule: ActionRule::ClipMean,
+            action_high: s.robot.action_high(),
+            seed: s.seed,
+            epoch: snap.epoch,
+            eval_episodes: s.cfg.eval_episodes,
+        })
+    }
     fn named_params(&self) -> Vec<(String, &[f32])> {
         let st = &self.learner.state;
         vec![
@@ -421,5 +460,61 @@ impl Agent for PpoTrainer {
             ("log_std".to_string(), st.log_std.as_slice()),
             ("value".to_string(), st.value.as_slice()),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arch::Arch;
+    use crate::env::{Physics, Robot};
+    use crate::run::MemorySink;
+
+    #[test]
+    fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
+        let cfg = PpoConfig {
+            n_steps: 150,
+            batch_size: 64,
+            n_epochs: 3,
+            actor_width: 32,
+            value_width: 32,
+            steps_per_epoch: 200,
+            eval_episodes: 1,
+            ..Default::default()
+        };
+        for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER2] {
+            let setup = RunSetup {
+                robot: Robot::HALF_CHEETAH,
+                arch,
+                cfg: cfg.clone(),
+                seed: 7,
+                physics: Physics::default(),
+            };
+            let mut t = PpoTrainer::new(setup).unwrap();
+            let mut sink = MemorySink::default();
+            t.train_to(2, &mut sink).unwrap();
+            let p = PpoTrainer::trained_policy(&t.take_snapshot()).expect("PPO exports");
+            let r = p.evaluate(0, 1, &Physics::default()).unwrap();
+            let rec = &sink.records[1];
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&r.returns), bits(&rec.eval_returns), "{arch:?}");
+            assert_eq!(r.lengths, rec.eval_lengths);
+            // On any observation, the file's action is what the trainer's evaluation takes,
+            // with the training's statistics.
+            let obs: Vec<f64> = (0..Robot::HALF_CHEETAH.obs_dim())
+                .map(|i| (i as f64 * 0.37).sin() * 3.0)
+                .collect();
+            let ours = p.act(&obs).unwrap();
+            let b = &mut t.bufs;
+            t.normalizer.normalize_obs(&obs, &mut b.norm);
+            let l = &t.learner;
+            let mean = l.actor.forward(&l.state.actor, &b.norm, 1, &mut b.actor_ws);
+            let want: Vec<f64> = mean
+                .iter()
+                .map(|&m| f64::from(m).clamp(-b.high, b.high))
+                .collect();
+            assert_eq!(bits(&ours), bits(&want));
+            assert!(ours.iter().any(|a| a.abs() > 1e-3), "a trivial action");
+        }
     }
 }

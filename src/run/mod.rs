@@ -21,4 +21,4 @@ pub mod trained;
 
 pub use agent::{Agent, Flow, MemorySink, RunSetup, RunSink, TrainError, WithAgent};
 pub use record::{Diagnostic, Diagnostics, EpochRecord, Since};
-pub use trained::{ActionRule, PlayError, TrainedPolicy};
+pub use trained::{ActionRule, ObsNorm, PlayError, TrainedPolicy};

@@ -1,4 +1,5 @@
-//! Running mean/std observation normalisation (`mpi_running_mean_std.py`, ddpg-spec §3).
+//! Running mean/std observation normalisation (`mpi_running_mean_std.py`, ddpg-spec §3), and
+//! `VecNormalize`'s formula with fixed statistics ([`normalize_mean_var`]).
 
 use crate::nn::simd::simd_dispatch;
 use serde::{Deserialize, Serialize};
@@ -110,6 +111,23 @@ impl ObsNormalizer {
     /// Current standard deviation (>= 0.1).
     pub fn std(&self) -> &[f32] {
         &self.std
+    }
+}
+
+/// `VecNormalize`'s observation normalisation (Stable-Baselines3, one env) with fixed
+/// statistics: `clip((obs - mean) / sqrt(var + eps), ±clip)` in f64, then cast to f32. PPO's
+/// normaliser (`ppo::normalize`) and a PPO policy file's replay both call it, so the two
+/// cannot round differently.
+pub fn normalize_mean_var(
+    obs: &[f64],
+    mean: &[f64],
+    var: &[f64],
+    clip: f64,
+    eps: f64,
+    out: &mut [f32],
+) {
+    for (((y, &x), &m), &v) in out.iter_mut().zip(obs).zip(mean).zip(var) {
+        *y = ((x - m) / (v + eps).sqrt()).clamp(-clip, clip) as f32;
     }
 }
 

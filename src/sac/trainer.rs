@@ -15,11 +15,14 @@ use serde::{Deserialize, Serialize};
 use super::learner::{SacLearner, SacState, SacStats};
 use super::{ENT_COEF, SacConfig};
 use crate::env::{Env, EnvState, make_env_with};
-use crate::nn::{Actor, ActorWorkspace, ValueNet, torch_init_params};
+use crate::nn::{Actor, ActorWorkspace, ValueNet, gaussian_means, torch_init_params};
 use crate::run::eval::run_episodes;
 use crate::run::memory::{Batch, ReplayMemory};
 use crate::run::rng::{self, Purpose, StreamPos};
-use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, TrainError};
+use crate::run::{
+    ActionRule, Agent, Diagnostic, Diagnostics, EpochRecord, ObsNorm, RunSetup, TrainError,
+    TrainedPolicy,
+};
 
 /// Everything but the replay memory needed to continue a SAC run bit-identically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -84,8 +87,9 @@ struct Acting {
 }
 
 impl Acting {
-    /// The action at `obs`: a squashed draw (`rng` given) or the mean's tanh (evaluation), in
-    /// [-1, 1] into `action` and scaled to the robot's bound into `env_action`.
+    /// The action at `obs`: a squashed draw (`rng` given), in [-1, 1] into `action` and scaled
+    /// to the robot's bound into `env_action`; or (evaluation) the mean's tanh, scaled, into
+    /// `env_action` ([`ActionRule::TanhMean`]).
     fn act(&mut self, actor: &Actor, params: &[f32], obs: &[f64], rng: Option<&mut ChaCha8Rng>) {
         for (o, &x) in self.obs32.iter_mut().zip(obs) {
             *o = x as f32;
@@ -103,9 +107,10 @@ impl Acting {
                 }
             }
             None => {
-                for (o, &m) in self.action.iter_mut().zip(mean) {
-                    *o = m.tanh();
-                }
+                // Evaluation: the rule a SAC policy file names, so a replay of the file
+                // computes the same action (`action` is left as it was: only rollouts read it).
+                ActionRule::TanhMean.apply(mean, self.high, &mut self.env_action);
+                return;
             }
         }
         for (e, &x) in self.env_action.iter_mut().zip(&self.action) {
@@ -425,6 +430,39 @@ impl Agent for SacTrainer {
     fn replay_after(&self, since: u64) -> Batch {
         self.memory.appended_since(since)
     }
+    const EXPORTS_POLICY: bool = true;
+    /// The Gaussian head's means (the log-std outputs are left out: evaluation does not use
+    /// them), read raw, through tanh and scaled: the policy of SAC's deterministic evaluation.
+    fn trained_policy(snap: &SacSnapshot) -> Option<TrainedPolicy> {
+        let s = &snap.setup;
+        let (gaussian, _) = networks(s).ok()?;
+        let layout = crate::arch::layout(s.arch, s.robot, s.cfg.actor_width)
+            .ok()?
+            .means();
+        let eps = s.cfg.layer_norm_eps as f32;
+        let means = Actor::new(layout.clone(), s.cfg.layer_norm, eps);
+        let params = gaussian_means(
+            gaussian.params_info(),
+            means.params_info(),
+            &snap.learner.actor,
+        )
+        .ok()?;
+        Some(TrainedPolicy {
+            algorithm: "sac".into(),
+            robot: s.robot,
+            arch: s.arch,
+            layout,
+            layer_norm: s.cfg.layer_norm,
+            ln_eps: eps,
+            params,
+            obs_norm: ObsNorm::Raw,
+            action_rule: ActionRule::TanhMean,
+            action_high: s.robot.action_high(),
+            seed: s.seed,
+            epoch: snap.epoch,
+            eval_episodes: s.cfg.eval_episodes,
+        })
+    }
     fn named_params(&self) -> Vec<(String, &[f32])> {
         let st = &self.learner.state;
         let mut v = vec![("actor".to_string(), st.actor.as_slice())];
@@ -433,5 +471,55 @@ impl Agent for SacTrainer {
             v.push((format!("critic_{i}_target"), t.as_slice()));
         }
         v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arch::Arch;
+    use crate::env::{Physics, Robot};
+    use crate::run::MemorySink;
+
+    #[test]
+    fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
+        let cfg = SacConfig {
+            learning_starts: 150,
+            batch_size: 32,
+            actor_width: 32,
+            critic_width: 32,
+            steps_per_epoch: 200,
+            eval_episodes: 1,
+            ..Default::default()
+        };
+        for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER2] {
+            let setup = RunSetup {
+                robot: Robot::HALF_CHEETAH,
+                arch,
+                cfg: cfg.clone(),
+                seed: 7,
+                physics: Physics::default(),
+            };
+            let mut t = SacTrainer::new(setup).unwrap();
+            let mut sink = MemorySink::default();
+            t.train_to(2, &mut sink).unwrap();
+            let p = SacTrainer::trained_policy(&t.take_snapshot()).expect("SAC exports");
+            // The means only: the output layers lose their log-std half.
+            assert!(p.params.len() < t.learner.state.actor.len());
+            let r = p.evaluate(0, 1, &Physics::default()).unwrap();
+            let rec = &sink.records[1];
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&r.returns), bits(&rec.eval_returns), "{arch:?}");
+            assert_eq!(r.lengths, rec.eval_lengths);
+            // On any observation, the file's action is the trainer's evaluation's.
+            let obs: Vec<f64> = (0..Robot::HALF_CHEETAH.obs_dim())
+                .map(|i| (i as f64 * 0.37).sin() * 3.0)
+                .collect();
+            let ours = p.act(&obs).unwrap();
+            let l = &t.learner;
+            t.act.act(&l.actor, &l.state.actor, &obs, None);
+            assert_eq!(bits(&ours), bits(&t.act.env_action));
+            assert!(ours.iter().any(|a| a.abs() > 1e-3), "a trivial action");
+        }
     }
 }
