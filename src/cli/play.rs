@@ -62,7 +62,8 @@ pub(super) fn open_run(dir: &Path, purpose: &str) -> Result<OpenedRun, CliError>
     if !path.exists() {
         return Err(CliError::bad_input(format!(
             "{}: this run has no policy file {purpose}: it was packed before runs kept their \
-             policy (or by an algorithm that exports none yet); `wsrl store pack` takes one \
+             policy (from a store without its final checkpoint), or trained by an algorithm that \
+             exports none; `wsrl store pack` takes one \
              from a run's final checkpoint where the store still keeps it",
             path.display()
         )));

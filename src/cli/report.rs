@@ -111,7 +111,8 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
         if !g.without_policy.is_empty() {
             eprintln!(
                 "note: {} runs the Gaits section would show have no policy file (packed before \
-                 runs kept one, or of an algorithm that exports none yet)",
+                 runs kept one and without a final checkpoint to take it from, or of an algorithm \
+                 that exports none)",
                 g.without_policy.len()
             );
         }

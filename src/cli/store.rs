@@ -153,7 +153,7 @@ fn print_report(verb: &str, r: &PackReport) {
     if !r.without_policy.is_empty() {
         println!(
             "written without a policy file: {} runs (done before runs kept one and without a \
-             final checkpoint to take it from, or of an algorithm that exports none yet)",
+             final checkpoint to take it from, or of an algorithm that exports none)",
             r.without_policy.len()
         );
     }

@@ -178,7 +178,8 @@ pub fn section(g: &Gallery) -> String {
         let _ = write!(
             h,
             "<div class=\"note\">{} runs the section would show have no policy file (packed \
-             before runs kept one, or trained by an algorithm that exports none yet: SAC, PPO): \
+             before runs kept one and without a final checkpoint to take it from, or of an \
+             algorithm that exports none): \
              {}.</div>",
             g.without_policy.len(),
             esc(&g.without_policy.join(", "))
