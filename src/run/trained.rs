@@ -211,23 +211,24 @@ impl<'p> Acting<'p> {
     /// The env action for `obs`, as the training's evaluation computed it.
     fn act(&mut self, obs: &[f64]) -> &[f64] {
         let p = self.policy;
-        match (&p.obs_norm, &self.normalizer) {
-            (ObsNorm::MeanStd { .. }, Some(n)) => {
+        match (&self.normalizer, &p.obs_norm) {
+            // DDPG's: the cast, then its f32 normaliser (`Some` exactly for `MeanStd`).
+            (Some(n), _) => {
                 for (o, &x) in self.obs32.iter_mut().zip(obs) {
                     *o = x as f32;
                 }
                 n.normalize(&self.obs32, &mut self.input);
             }
             (
+                None,
                 ObsNorm::MeanVar {
                     mean,
                     var,
                     clip,
                     eps,
                 },
-                _,
             ) => normalize_mean_var(obs, mean, var, *clip, *eps, &mut self.input),
-            _ => {
+            (None, _) => {
                 for (o, &x) in self.input.iter_mut().zip(obs) {
                     *o = x as f32;
                 }
