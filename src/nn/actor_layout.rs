@@ -211,3 +211,48 @@ pub fn gaussian_means(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arch::{Arch, layout};
+    use crate::env::Robot;
+    use crate::nn::Actor;
+
+    #[test]
+    fn the_means_actor_computes_the_gaussian_heads_means_bit_for_bit() {
+        for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER2] {
+            let base = layout(arch, Robot::ANT, 16).unwrap();
+            let gaussian = Actor::new(base.gaussian(), true, 1e-5);
+            let means = Actor::new(base.means(), true, 1e-5);
+            let params: Vec<f32> = (0..gaussian.num_params())
+                .map(|i| (i as f32 * 0.618).sin() * 0.3)
+                .collect();
+            let mine =
+                gaussian_means(gaussian.params_info(), means.params_info(), &params).expect("fits");
+            assert_eq!(mine.len(), means.num_params());
+            let obs: Vec<f32> = (0..base.obs_dim).map(|i| (i as f32 * 0.37).cos()).collect();
+            let a = base.act_dim;
+            let head = gaussian.forward(&params, &obs, 1, &mut gaussian.workspace(1))[..a].to_vec();
+            let out = means
+                .forward(&mine, &obs, 1, &mut means.workspace(1))
+                .to_vec();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&head), "{arch:?}");
+        }
+        // Another architecture's variables do not fit: an error naming the variable.
+        let g = Actor::new(
+            layout(Arch::BASELINE, Robot::ANT, 16).unwrap().gaussian(),
+            false,
+            1e-5,
+        );
+        let m = Actor::new(
+            layout(Arch::BASELINE, Robot::ANT, 32).unwrap().means(),
+            false,
+            1e-5,
+        );
+        let err = gaussian_means(g.params_info(), m.params_info(), &vec![0.0; g.num_params()])
+            .unwrap_err();
+        assert!(err.contains("actor/dense_0/kernel"), "{err}");
+    }
+}
