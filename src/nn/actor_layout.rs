@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::params::ParamInfo;
+
 /// A declarative actor: trunk widths, then either one output layer or a list of
 /// weight-sharing controllers. Built from an architecture by [`crate::arch::layout`].
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -102,6 +104,16 @@ impl ActorLayout {
         }
     }
 
+    /// The deterministic actor of a Gaussian head's means alone: this layout (the one
+    /// [`ActorLayout::gaussian`] doubles) with linear outputs, one per joint. Its parameters
+    /// are [`gaussian_means`] of the Gaussian head's: what SAC's evaluation uses of it.
+    pub fn means(&self) -> ActorLayout {
+        ActorLayout {
+            output: ActorOutput::Linear,
+            ..self.clone()
+        }
+    }
+
     /// Checks the layout: positive widths, equal-length non-empty groups, indices in range,
     /// and every action index written by at least one group (as the original asserts).
     pub fn validate(&self) -> Result<(), String> {
@@ -161,5 +173,86 @@ impl ActorLayout {
             }
         }
         counts
+    }
+}
+
+/// The parameters of an actor of [`ActorLayout::means`] (variables `means`) taken from
+/// `params`, those of the actor of [`ActorLayout::gaussian`] (variables `gaussian`) of the
+/// same layout: every variable as it is, but the output layers' kernels and biases, whose
+/// first half of columns (the means; the second half is the log-stds) it keeps. Each output
+/// is its own column of its layer and is scattered into the joints in the same order, so the
+/// means' actor computes the Gaussian head's means bit for bit.
+pub fn gaussian_means(
+    gaussian: &[ParamInfo],
+    means: &[ParamInfo],
+    params: &[f32],
+) -> Result<Vec<f32>, String> {
+    let mut out = Vec::with_capacity(means.iter().map(|m| m.len).sum());
+    for m in means {
+        let g = gaussian
+            .iter()
+            .find(|g| g.name == m.name)
+            .ok_or_else(|| format!("the Gaussian head has no variable '{}'", m.name))?;
+        let src = params
+            .get(g.range())
+            .ok_or_else(|| format!("'{}' lies past the parameters' end", g.name))?;
+        let (mut gs, mut ms) = (g.shape.clone(), m.shape.clone());
+        let (gw, mw) = (gs.pop().unwrap_or(1), ms.pop().unwrap_or(1));
+        if gs != ms || (gw != mw && gw != 2 * mw) {
+            return Err(format!(
+                "'{}' is {:?} in the Gaussian head and {:?} in its means",
+                m.name, g.shape, m.shape
+            ));
+        }
+        // Row-major: each row's first `mw` of `gw` columns.
+        for row in src.chunks_exact(gw) {
+            out.extend_from_slice(&row[..mw]);
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arch::{Arch, layout};
+    use crate::env::Robot;
+    use crate::nn::Actor;
+
+    #[test]
+    fn the_means_actor_computes_the_gaussian_heads_means_bit_for_bit() {
+        for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER2] {
+            let base = layout(arch, Robot::ANT, 16).unwrap();
+            let gaussian = Actor::new(base.gaussian(), true, 1e-5);
+            let means = Actor::new(base.means(), true, 1e-5);
+            let params: Vec<f32> = (0..gaussian.num_params())
+                .map(|i| (i as f32 * 0.618).sin() * 0.3)
+                .collect();
+            let mine =
+                gaussian_means(gaussian.params_info(), means.params_info(), &params).expect("fits");
+            assert_eq!(mine.len(), means.num_params());
+            let obs: Vec<f32> = (0..base.obs_dim).map(|i| (i as f32 * 0.37).cos()).collect();
+            let a = base.act_dim;
+            let head = gaussian.forward(&params, &obs, 1, &mut gaussian.workspace(1))[..a].to_vec();
+            let out = means
+                .forward(&mine, &obs, 1, &mut means.workspace(1))
+                .to_vec();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&head), "{arch:?}");
+        }
+        // Another architecture's variables do not fit: an error naming the variable.
+        let g = Actor::new(
+            layout(Arch::BASELINE, Robot::ANT, 16).unwrap().gaussian(),
+            false,
+            1e-5,
+        );
+        let m = Actor::new(
+            layout(Arch::BASELINE, Robot::ANT, 32).unwrap().means(),
+            false,
+            1e-5,
+        );
+        let err = gaussian_means(g.params_info(), m.params_info(), &vec![0.0; g.num_params()])
+            .unwrap_err();
+        assert!(err.contains("actor/dense_0/kernel"), "{err}");
     }
 }
