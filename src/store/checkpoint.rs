@@ -8,8 +8,9 @@
 //! - `checkpoint-<epoch>.bin`: header `WSRLCKPT`, version, reserved, payload length (u64);
 //!   payload = bincode (serde, standard config) of [`Body`]: the trainer's state, the records
 //!   up to that epoch, and the list of replay segments (with their checksums) it covers.
-//!   Version 2 (the records laid out as `record::RecordV2`); version 1 (records without the
-//!   exploration diagnostics) is still read (`v1`).
+//!   Version 3 (the records laid out as `record::RecordV3`, each diagnostic by name);
+//!   versions 2 (a fixed array of four diagnostics, `v2`) and 1 (records without the
+//!   exploration diagnostics, `v1`) are still read.
 //! - `replay-<start>-<end>.seg`: header `WSRLSEGM`, version, obs_dim, act_dim, reserved,
 //!   start, count (u64 each); payload = the transitions `start..end` as raw little-endian
 //!   blocks: obs0 `[count x obs_dim]` f32, actions `[count x act_dim]` f32, rewards `[count]`
@@ -31,8 +32,9 @@ const BLOB_MAGIC: &[u8; 8] = b"WSRLCKPT";
 const SEGMENT_MAGIC: &[u8; 8] = b"WSRLSEGM";
 /// The replay segments' format version.
 const FORMAT_VERSION: u32 = 1;
-/// The checkpoint blobs' format version (2: the records keep `ent_coef` and `action_std`).
-const BLOB_VERSION: u32 = 2;
+/// The checkpoint blobs' format version (2: the records keep `ent_coef` and `action_std`; 3:
+/// each record's diagnostics by name, so a new algorithm's columns need no new version).
+const BLOB_VERSION: u32 = 3;
 const BLOB_HEADER: usize = 24;
 const SEGMENT_HEADER: usize = 40;
 const CHECKSUM: usize = 32;
@@ -182,7 +184,7 @@ pub(crate) struct Body<S> {
     pub replay_total: u64,
     /// Segments covering the last `min(replay_total, memory_limit)` transitions, oldest first.
     pub segments: Vec<SegmentRef>,
-    /// Records of epochs `1..=epoch`, in the layout of [`record::RecordV2`].
+    /// Records of epochs `1..=epoch`, in the layout of [`record::RecordV3`].
     #[serde(with = "record")]
     pub records: Vec<EpochRecord>,
     pub state: S,
@@ -257,12 +259,18 @@ pub(crate) fn read_blob<S: DeserializeOwned>(path: &Path) -> Result<Body<S>, Str
         )
     };
     let config = bincode::config::standard();
-    let (body, used): (Body<S>, usize) = if version == 1 {
-        let (b, used): (v1::BodyV1<S>, usize) =
-            bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?;
-        (b.into_body()?, used)
-    } else {
-        bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?
+    let (body, used): (Body<S>, usize) = match version {
+        1 => {
+            let (b, used): (v1::BodyV1<S>, usize) =
+                bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?;
+            (b.into_body()?, used)
+        }
+        2 => {
+            let (b, used): (v2::BodyV2<S>, usize) =
+                bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?;
+            (b.into_body()?, used)
+        }
+        _ => bincode::serde::decode_from_slice(payload, config).map_err(undecodable)?,
     };
     if used != payload.len() {
         return Err(format!(
@@ -273,7 +281,7 @@ pub(crate) fn read_blob<S: DeserializeOwned>(path: &Path) -> Result<Body<S>, Str
     Ok(body)
 }
 
-/// Checks magic, version (this one or 1), minimum length and checksum; returns the version
+/// Checks magic, version (1 to this one), minimum length and checksum; returns the version
 /// and the payload.
 fn unframe<'a>(
     bytes: &'a [u8],
@@ -296,9 +304,9 @@ fn unframe<'a>(
     if sum.as_bytes() != &bytes[body_end..] {
         return Err("checksum mismatch (truncated or corrupted)".to_string());
     }
-    if !(version == 1 || version == BLOB_VERSION) {
+    if !(1..=BLOB_VERSION).contains(&version) {
         return Err(format!(
-            "{what} format version {version}, this wsrl reads 1 and {BLOB_VERSION}"
+            "{what} format version {version}, this wsrl reads 1 to {BLOB_VERSION}"
         ));
     }
     Ok((version, &bytes[header..body_end]))
@@ -558,3 +566,4 @@ mod record;
 #[cfg(test)]
 pub(crate) mod tests;
 mod v1;
+mod v2;

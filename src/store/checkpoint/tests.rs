@@ -225,3 +225,32 @@ fn a_version_1_checkpoint_still_reads_its_records_without_the_diagnostics() {
     let e = read_blob::<u64>(&p).err().unwrap();
     assert!(e.contains("format version 7"), "{e}");
 }
+
+#[test]
+fn a_version_2_checkpoint_still_reads_its_records() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join(blob_name(3));
+    let records = crate::store::records::sample_records(3);
+    let body = v2::BodyV2 {
+        cell_hash: "0123456789ab".into(),
+        seed_index: 1,
+        epoch: 3,
+        state_type: "u64".into(),
+        obs_dim: 17,
+        act_dim: 6,
+        replay_total: 0,
+        segments: Vec::new(),
+        records: records.iter().map(v2::RecordV2::of).collect(),
+        state: 7u64,
+    };
+    // Framed as version 2 wrote it.
+    let payload = bincode::serde::encode_to_vec(&body, bincode::config::standard()).unwrap();
+    let mut bytes = blob_header(2, payload.len()).to_vec();
+    bytes.extend_from_slice(&payload);
+    let sum = blake3::hash(&bytes);
+    bytes.extend_from_slice(sum.as_bytes());
+    std::fs::write(&p, &bytes).unwrap();
+    let back: Body<u64> = read_blob(&p).unwrap();
+    assert_eq!((back.state, back.epoch, back.seed_index), (7, 3, 1));
+    assert_eq!(back.records, records);
+}

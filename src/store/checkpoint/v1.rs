@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::record::RecordV2;
+use super::v2::RecordV2;
 use super::{Body, SegmentRef};
 use crate::run::EpochRecord;
 
