@@ -3,7 +3,7 @@
 //!
 //! Data flows one way: [`spec`] -> [`grid`] (plan, run) -> [`store`] -> [`analysis`] ->
 //! [`report`]. [`env`] and [`nn`] know nothing of experiments; the algorithms ([`ddpg`],
-//! [`sac`], [`ppo`]) are siblings on the shared [`run`] layer and know nothing of files.
+//! [`sac`], [`ppo`], [`td3`]) are siblings on the shared [`run`] layer and know nothing of files.
 pub mod analysis;
 pub mod arch;
 pub mod bench;
@@ -20,6 +20,7 @@ pub mod run;
 pub mod sac;
 pub mod spec;
 pub mod store;
+pub mod td3;
 
 /// Cache-line-aligned buffers for the whole process, so the kernels' vector accesses never
 /// straddle two lines (see [`nn::alloc`]).

@@ -1,12 +1,12 @@
-//! SAC and PPO runs through the real binary as DDPG's do: the same bits whatever `--jobs`, and
-//! after a `kill -9` and resume; a resumed run continues its replay memory (SAC) or rollout in
-//! progress and normaliser (PPO), random streams and optimisers exactly. Small networks and
+//! SAC, PPO and TD3 runs through the real binary as DDPG's do: the same bits whatever `--jobs`,
+//! and after a `kill -9` and resume; a resumed run continues its replay memory (SAC, TD3) or
+//! rollout in progress and normaliser (PPO), random streams, optimisers and (TD3) the count
+//! that decides the delayed actor updates exactly. Small networks and
 //! epochs, so that each takes seconds.
 
 use std::process::Stdio;
 use std::time::Duration;
 
-use wsrl::run::EpochRecord;
 use wsrl::spec::resolve_file;
 
 mod common;
@@ -46,6 +46,24 @@ steps_per_epoch = 200
 eval_episodes = 1
 "#;
 
+// Warm-up ends mid-epoch 1, and epochs 1 and 3 end after an odd number of updates: a resumed
+// run must know whether its next update is the actor's.
+const SMALL_TD3: &str = r#"
+algorithm = "td3"
+envs = ["HalfCheetah-v2", "Walker2d-v2"]
+archs = ["baseline", "commander2-controller2"]
+epochs = 4
+seeds = [0, 1]
+
+[hyperparameters]
+learning_starts = 150
+batch_size = 32
+actor_widths = [32, 24]
+critic_widths = [32, 24]
+steps_per_epoch = 201
+eval_episodes = 1
+"#;
+
 #[test]
 fn sac_runs_give_the_same_bits_at_any_jobs_and_after_kill_9() {
     same_bits_at_any_jobs_and_after_kill_9(SMALL_SAC, "sac", "critic_1_target");
@@ -54,6 +72,11 @@ fn sac_runs_give_the_same_bits_at_any_jobs_and_after_kill_9() {
 #[test]
 fn ppo_runs_give_the_same_bits_at_any_jobs_and_after_kill_9() {
     same_bits_at_any_jobs_and_after_kill_9(SMALL_PPO, "ppo", "log_std");
+}
+
+#[test]
+fn td3_runs_give_the_same_bits_at_any_jobs_and_after_kill_9() {
+    same_bits_at_any_jobs_and_after_kill_9(SMALL_TD3, "td3", "actor_target");
 }
 
 fn same_bits_at_any_jobs_and_after_kill_9(body: &str, algorithm: &str, a_param: &str) {
@@ -88,21 +111,18 @@ fn same_bits_at_any_jobs_and_after_kill_9(body: &str, algorithm: &str, a_param: 
                 last.critic_loss.is_finite() && last.actor_loss.is_finite(),
                 "{last:?}"
             );
-            // Each epoch keeps the algorithm's own exploration scale, and only its own.
-            type Field = fn(&EpochRecord) -> f64;
-            let (kept, other): (Field, Field) = match algorithm {
-                "sac" => (
-                    |r: &EpochRecord| r.diagnostic("ent_coef"),
-                    |r: &EpochRecord| r.diagnostic("action_std"),
-                ),
-                _ => (
-                    |r: &EpochRecord| r.diagnostic("action_std"),
-                    |r: &EpochRecord| r.diagnostic("ent_coef"),
-                ),
+            // Each epoch keeps the algorithm's own diagnostic (SAC's and PPO's exploration
+            // scale, TD3's actor updates), and only its own.
+            let (kept, other) = match algorithm {
+                "sac" => ("ent_coef", "action_std"),
+                "ppo" => ("action_std", "ent_coef"),
+                _ => ("actor_updates", "ent_coef"),
             };
             assert!(
-                recs.iter()
-                    .all(|r| kept(r) > 0.0 && kept(r).is_finite() && other(r).is_nan()),
+                recs.iter().all(|r| {
+                    let v = r.diagnostic(kept);
+                    v > 0.0 && v.is_finite() && r.diagnostic(other).is_nan()
+                }),
                 "{recs:?}"
             );
         }

@@ -18,12 +18,12 @@ use std::path::{Path, PathBuf};
 
 /// The top-level modules from the bottom up: a module may use only those before it.
 const LAYERS: &[&str] = &[
-    "nn", "env", "arch", "run", "ddpg", "sac", "ppo", "spec", "store", "grid", "analysis",
+    "nn", "env", "arch", "run", "ddpg", "sac", "ppo", "td3", "spec", "store", "grid", "analysis",
     "render", "report", "diff", "bench", "cli",
 ];
 
 /// The algorithms: siblings on the shared run layer (`run`), none importing another.
-const ALGORITHMS: &[&str] = &["ddpg", "sac", "ppo"];
+const ALGORITHMS: &[&str] = &["ddpg", "sac", "ppo", "td3"];
 
 /// The only modules that may name an algorithm's module: `spec`, the one place that lists the
 /// algorithms (`spec::algorithm` maps each to its config and trainer, the stored cell form and

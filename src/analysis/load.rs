@@ -171,7 +171,8 @@ pub struct Dataset {
     pub runs: Vec<RunInfo>,
     /// One row per (run, epoch): `source, cell, env, arch, seed, run, epoch, step,
     /// eval_return, rollout_return, actor_loss, critic_loss, q_mean`, each algorithm's
-    /// diagnostics (`param_noise_sigma, param_noise_distance, ent_coef, action_std`), `wall_s,
+    /// diagnostics (`param_noise_sigma, param_noise_distance, ent_coef, action_std,
+    /// actor_updates`), `wall_s,
     /// partial`. Diagnostics the original did not log, or (added later) another algorithm has
     /// not or an older record did not keep, are null.
     pub frame: DataFrame,

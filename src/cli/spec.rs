@@ -148,11 +148,10 @@ fn cell_text(c: &Cell) -> String {
     if !matches!(spec.algorithm, Algorithm::Ddpg(_)) {
         s.push_str(&format!("    algorithm = {}\n", spec.algorithm.name()));
     }
-    let config = match &spec.algorithm {
-        Algorithm::Ddpg(c) => serde_json::to_value(c),
-        Algorithm::Sac(c) => serde_json::to_value(c),
-        Algorithm::Ppo(c) => serde_json::to_value(c),
-    };
+    // The algorithm serialises as `{"<name>": {config}}`, whichever it is.
+    let config = serde_json::to_value(&spec.algorithm)
+        .ok()
+        .and_then(|v| v.get(spec.algorithm.name()).cloned());
     let mut hp = Vec::new();
     leaves(&config.unwrap_or(Value::Null), "", &mut hp);
     hp.sort();

@@ -444,7 +444,8 @@ fn short_hex(f: &[u8; 32]) -> String {
 }
 
 /// BLAKE3 of every value of an epoch's record except `wall_s` (the one volatile field) and
-/// the diagnostics added later (`Since::Later`: SAC's `ent_coef`, PPO's `action_std`;
+/// the diagnostics added later (`Since::Later`: SAC's `ent_coef`, PPO's `action_std`, TD3's
+/// `actor_updates`;
 /// records of older releases lack them, and a change to one moves the losses and the
 /// returns, which are in): integers little-endian, floats by their bits (every NaN as one
 /// canonical NaN), lists prefixed by their length; the first-format diagnostics (DDPG's

@@ -81,6 +81,16 @@ impl Rates {
                 c.value_width,
                 c.eval_episodes
             ),
+            Algorithm::Td3(c) => format!(
+                "{}|{r}|{a}|td3|batch={}|width={:?}x{:?}|gradient_steps={}|policy_delay={}|eval_episodes={}",
+                self.machine,
+                c.batch_size,
+                c.actor_widths,
+                c.critic_widths,
+                c.gradient_steps,
+                c.policy_delay,
+                c.eval_episodes
+            ),
         }
     }
 
@@ -91,8 +101,9 @@ impl Rates {
     }
 
     /// Times one epoch of `robot` x `arch` with `algorithm` on this thread and caches the
-    /// rate; returns env steps per second, evaluation included. SAC's epoch is timed with
-    /// training from its first step (its random-action warm-up would time env steps alone).
+    /// rate; returns env steps per second, evaluation included. SAC's and TD3's epochs are timed
+    /// with training from their first step (the random-action warm-up would time env steps
+    /// alone).
     pub fn measure(
         &mut self,
         robot: Robot,
@@ -123,8 +134,10 @@ impl Rates {
             }
         }
         let mut timed = algorithm.clone();
-        if let Algorithm::Sac(c) = &mut timed {
-            c.learning_starts = 0;
+        match &mut timed {
+            Algorithm::Sac(c) => c.learning_starts = 0,
+            Algorithm::Td3(c) => c.learning_starts = 0,
+            Algorithm::Ddpg(_) | Algorithm::Ppo(_) => {}
         }
         let seconds = timed.with_agent(TimeEpoch {
             robot,

@@ -1,6 +1,5 @@
 //! Which algorithm a cell trains with, and its hyperparameters: `algorithm = "ddpg" | "sac" |
-//! "ppo"` at
-//! a spec's top level (default `ddpg`), the `[hyperparameters]` tables then being that
+//! "ppo" | "td3"` at a spec's top level (default `ddpg`), the `[hyperparameters]` tables then being that
 //! algorithm's config. In a cell's canonical form the config sits under the algorithm's name
 //! (`"ddpg": {...}`, `"sac": {...}`), so a DDPG cell's form, and hash, is what it was before
 //! there was a choice.
@@ -16,6 +15,7 @@ use crate::ddpg::{DdpgConfig, Trainer};
 use crate::ppo::{PpoConfig, PpoTrainer};
 use crate::run::{Agent, Diagnostic, WithAgent};
 use crate::sac::{SacConfig, SacTrainer};
+use crate::td3::{Td3Config, Td3Trainer};
 
 /// The algorithm of a cell, with every hyperparameter.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,6 +27,8 @@ pub enum Algorithm {
     Sac(SacConfig),
     /// Proximal Policy Optimisation, as Stable-Baselines3 runs it (rl-zoo defaults).
     Ppo(PpoConfig),
+    /// TD3, as Stable-Baselines3 runs it (rl-zoo defaults).
+    Td3(Td3Config),
 }
 
 /// A spec that names no `algorithm` trains DDPG, the paper's.
@@ -37,7 +39,7 @@ impl Default for Algorithm {
 }
 
 /// The names `algorithm` accepts.
-pub const ALGORITHMS: [&str; 3] = ["ddpg", "sac", "ppo"];
+pub const ALGORITHMS: [&str; 4] = ["ddpg", "sac", "ppo", "td3"];
 
 impl Algorithm {
     /// Its name, as a spec writes it.
@@ -46,6 +48,7 @@ impl Algorithm {
             Algorithm::Ddpg(_) => "ddpg",
             Algorithm::Sac(_) => "sac",
             Algorithm::Ppo(_) => "ppo",
+            Algorithm::Td3(_) => "td3",
         }
     }
     /// Does `work` with this algorithm's trainer and config: the map from an algorithm to
@@ -55,16 +58,18 @@ impl Algorithm {
             Algorithm::Ddpg(c) => work.with::<Trainer>(c),
             Algorithm::Sac(c) => work.with::<SacTrainer>(c),
             Algorithm::Ppo(c) => work.with::<PpoTrainer>(c),
+            Algorithm::Td3(c) => work.with::<Td3Trainer>(c),
         }
     }
     /// Every algorithm's own diagnostic columns of the record, in records-file order (DDPG's,
-    /// SAC's, PPO's): the columns a records file and the report's frame have between the
+    /// SAC's, PPO's, TD3's): the columns a records file and the report's frame have between the
     /// common ones and `wall_s`.
     pub fn diagnostics() -> impl Iterator<Item = &'static Diagnostic> {
         [
             <Trainer as Agent>::DIAGNOSTICS,
             <SacTrainer as Agent>::DIAGNOSTICS,
             <PpoTrainer as Agent>::DIAGNOSTICS,
+            <Td3Trainer as Agent>::DIAGNOSTICS,
         ]
         .into_iter()
         .flatten()
@@ -77,7 +82,7 @@ impl Algorithm {
     pub fn ddpg(&self) -> Option<&DdpgConfig> {
         match self {
             Algorithm::Ddpg(c) => Some(c),
-            Algorithm::Sac(_) | Algorithm::Ppo(_) => None,
+            Algorithm::Sac(_) | Algorithm::Ppo(_) | Algorithm::Td3(_) => None,
         }
     }
     /// Env steps between evaluations (one epoch).
@@ -86,6 +91,7 @@ impl Algorithm {
             Algorithm::Ddpg(c) => c.steps_per_epoch(),
             Algorithm::Sac(c) => c.steps_per_epoch,
             Algorithm::Ppo(c) => c.steps_per_epoch,
+            Algorithm::Td3(c) => c.steps_per_epoch,
         }
     }
     /// Replay capacity in transitions: how much of a run's log a checkpoint must keep.
@@ -94,6 +100,7 @@ impl Algorithm {
             Algorithm::Ddpg(c) => c.memory_limit,
             Algorithm::Sac(c) => c.buffer_size,
             Algorithm::Ppo(_) => 0,
+            Algorithm::Td3(c) => c.buffer_size,
         }
     }
     /// Gradient steps per 1000 env steps: the cost figure estimates and labels use.
@@ -102,6 +109,7 @@ impl Algorithm {
             Algorithm::Ddpg(c) => c.train_steps * c.cycles_per_epoch * 1000 / c.steps_per_epoch(),
             Algorithm::Sac(c) => c.gradient_steps * 1000,
             Algorithm::Ppo(c) => c.n_epochs * c.n_steps.div_ceil(c.batch_size) * 1000 / c.n_steps,
+            Algorithm::Td3(c) => c.gradient_steps * 1000,
         }
     }
     /// Evaluation episodes per epoch.
@@ -110,6 +118,7 @@ impl Algorithm {
             Algorithm::Ddpg(c) => c.eval_episodes,
             Algorithm::Sac(c) => c.eval_episodes,
             Algorithm::Ppo(c) => c.eval_episodes,
+            Algorithm::Td3(c) => c.eval_episodes,
         }
     }
     /// The same with `n` evaluation episodes per epoch (0: none, as the training benchmark
@@ -119,6 +128,7 @@ impl Algorithm {
             Algorithm::Ddpg(c) => c.eval_episodes = n,
             Algorithm::Sac(c) => c.eval_episodes = n,
             Algorithm::Ppo(c) => c.eval_episodes = n,
+            Algorithm::Td3(c) => c.eval_episodes = n,
         }
         self
     }
@@ -186,6 +196,32 @@ impl Hyper for SacConfig {
     }
     fn into_algorithm(self) -> Algorithm {
         Algorithm::Sac(self)
+    }
+}
+
+impl Hyper for Td3Config {
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        Td3Config::check(self)
+    }
+    fn check_cross(&self) -> Result<(), (&'static [&'static str], String)> {
+        if self.batch_size > self.buffer_size {
+            return Err((
+                &["batch_size", "buffer_size"],
+                format!(
+                    "batch_size {} exceeds buffer_size {}",
+                    self.batch_size, self.buffer_size
+                ),
+            ));
+        }
+        Ok(())
+    }
+    /// The first commander width: the layout's fit depends on the form alone, and the
+    /// trainer gives a commander's further layers the further widths.
+    fn actor_width(&self) -> usize {
+        self.actor_widths[0]
+    }
+    fn into_algorithm(self) -> Algorithm {
+        Algorithm::Td3(self)
     }
 }
 

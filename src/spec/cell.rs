@@ -14,6 +14,7 @@ use crate::ddpg::DdpgConfig;
 use crate::env::{Physics, Robot};
 use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
+use crate::td3::Td3Config;
 
 /// Version of the resolved cell form; part of every cell's identity. Bump it when the meaning
 /// of a resolved field changes without its value changing (so old runs stop matching).
@@ -94,6 +95,8 @@ struct CellSpecFields {
     #[serde(default)]
     ppo: Option<PpoConfig>,
     #[serde(default)]
+    td3: Option<Td3Config>,
+    #[serde(default)]
     physics: Physics,
 }
 
@@ -102,12 +105,13 @@ impl TryFrom<CellSpecFields> for CellSpec {
 
     /// A stored cell of a declared architecture declares it (its layers were hashed with it).
     fn try_from(f: CellSpecFields) -> Result<Self, Self::Error> {
-        let algorithm = match (f.ddpg, f.sac, f.ppo) {
-            (Some(c), None, None) => Algorithm::Ddpg(c),
-            (None, Some(c), None) => Algorithm::Sac(c),
-            (None, None, Some(c)) => Algorithm::Ppo(c),
-            (None, None, None) => {
-                return Err("a cell names no algorithm (`ddpg`, `sac` or `ppo`)".into());
+        let algorithm = match (f.ddpg, f.sac, f.ppo, f.td3) {
+            (Some(c), None, None, None) => Algorithm::Ddpg(c),
+            (None, Some(c), None, None) => Algorithm::Sac(c),
+            (None, None, Some(c), None) => Algorithm::Ppo(c),
+            (None, None, None, Some(c)) => Algorithm::Td3(c),
+            (None, None, None, None) => {
+                return Err("a cell names no algorithm (`ddpg`, `sac`, `ppo` or `td3`)".into());
             }
             _ => return Err("a cell names more than one algorithm".into()),
         };

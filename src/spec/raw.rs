@@ -20,8 +20,8 @@ pub(crate) struct RawSpec<H> {
     pub name: Option<String>,
     /// Free text for humans.
     pub description: Option<String>,
-    /// `ddpg` (default) or `sac`: which config the `hyperparameters` tables are (read first,
-    /// on its own: [`crate::spec::algorithm`]).
+    /// `ddpg` (default), `sac`, `ppo` or `td3`: which config the `hyperparameters` tables are
+    /// (read first, on its own: [`crate::spec::algorithm`]).
     #[allow(dead_code)]
     pub algorithm: Option<String>,
     /// Robots, by gym id (`Ant-v2`) or short name (`Ant`).

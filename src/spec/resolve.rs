@@ -27,6 +27,7 @@ use crate::ddpg::DdpgConfig;
 use crate::env::{Physics, Robot};
 use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
+use crate::td3::Td3Config;
 
 /// Epochs of a cell when neither the file nor the profile says (1000 = 1M env steps).
 pub const DEFAULT_EPOCHS: u32 = 1000;
@@ -387,6 +388,7 @@ pub fn resolve_str(
         None | Some(Some("ddpg")) => resolve_as::<DdpgConfig>(&ctx, text, file, profile),
         Some(Some("sac")) => resolve_as::<SacConfig>(&ctx, text, file, profile),
         Some(Some("ppo")) => resolve_as::<PpoConfig>(&ctx, text, file, profile),
+        Some(Some("td3")) => resolve_as::<Td3Config>(&ctx, text, file, profile),
         Some(other) => {
             let got = match other {
                 Some(name) => format!("`{name}`"),

@@ -583,3 +583,31 @@ fn algorithm_errors_name_the_field() {
     );
     assert!(e.contains("env.Ant-v2.hyperparameters.n_steps"), "{e}");
 }
+
+#[test]
+fn algorithm_td3_reads_its_own_hyperparameters_and_its_cells_read_back_with_their_hash() {
+    let text = |extra: &str| {
+        format!(
+            "algorithm = \"td3\"\nenvs = [\"HalfCheetah-v2\"]\narchs = [\"baseline\"]\n\
+             [hyperparameters]\nactor_widths = [64, 32]\n{extra}"
+        )
+    };
+    let e = resolve_str(&text(""), Path::new("t.toml"), None).expect("resolves");
+    let c = &e.cells[0];
+    let Algorithm::Td3(cfg) = &c.spec.algorithm else {
+        panic!("a TD3 cell: {:?}", c.spec.algorithm)
+    };
+    assert_eq!(cfg.actor_widths, [64, 32]);
+    assert_eq!((cfg.learning_starts, cfg.policy_delay), (10_000, 2));
+    assert!(c.spec.canonical_json().contains("\"td3\":{"));
+    let back: CellSpec = serde_json::from_str(&c.spec.canonical_json()).expect("reads back");
+    assert_eq!((&back, back.hash()), (&c.spec, c.hash));
+    // A default spelled out is the same cell; another value another.
+    assert_eq!(one_hash(&text("policy_delay = 2\n")), c.hash);
+    assert_ne!(one_hash(&text("target_noise_clip = 0.4\n")), c.hash);
+    let e = resolve_str(&text("policy_delay = 0\n"), Path::new("t.toml"), None).unwrap_err();
+    assert!(
+        e.to_string().contains("hyperparameters.policy_delay"),
+        "{e}"
+    );
+}

@@ -332,6 +332,7 @@ mod tests {
                 "param_noise_distance",
                 "ent_coef",
                 "action_std",
+                "actor_updates",
                 "wall_s",
             ]
         );
@@ -393,7 +394,7 @@ mod tests {
             .filter(|d| d.since == Since::Later)
             .map(|d| d.name)
             .collect();
-        assert_eq!(later, ["ent_coef", "action_std"]);
+        assert_eq!(later, ["ent_coef", "action_std", "actor_updates"]);
         for c in &later {
             df = df.drop(c).unwrap();
         }
@@ -401,7 +402,7 @@ mod tests {
         let back = read_records(&p).unwrap();
         assert!(
             back.iter()
-                .all(|r| r.diagnostic("ent_coef").is_nan() && r.diagnostic("action_std").is_nan())
+                .all(|r| later.iter().all(|c| r.diagnostic(c).is_nan()))
         );
         // An older file's record still matches the same epoch recomputed by this release.
         assert!(back.iter().zip(&records).all(|(a, b)| a.same_result(b)));
