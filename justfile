@@ -128,7 +128,7 @@ setup-sb3: setup
 sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000": build setup-sb3
     {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells.json
     for env in {{ENVS}}; do for seed in {{SEEDS}}; do \
-      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells.json')); print(next(k for k in ('sac', 'ppo', 'ddpg') if k in d['cells'][0]['spec']))"); \
+      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
       out=results/sb3-reference/$algo/$env-seed$seed.csv; mkdir -p results/sb3-reference/$algo; \
       if [ -f $out ]; then echo "$out: kept"; continue; fi; \
       OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells.json --env $env --seed $seed --steps {{STEPS}} --out $out; \

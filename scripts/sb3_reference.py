@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """One Stable-Baselines3 run on a gymnasium v4 robot, logged as wsrl logs its runs.
 
-The reference side of issue 20's comparisons (`just sb3-compare`): SB3's SAC or PPO with the
-hyperparameters of wsrl's own cell (read from `wsrl spec show --json`, so the two cannot
+The reference side of issue 20's and 38's comparisons (`just sb3-compare`): SB3's SAC, PPO or
+TD3 with the hyperparameters of wsrl's own cell (read from `wsrl spec show --json`, so the two cannot
 drift; or given as JSON), on one thread, evaluated every `--eval-every` env steps with
 `--eval-episodes` deterministic episodes on a separate env, as wsrl evaluates. Writes a CSV of
 `algorithm,env,seed,epoch,step,eval_return,wall_s` (atomically, at the end).
@@ -21,7 +21,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import DDPG, PPO, SAC
+from stable_baselines3 import DDPG, PPO, SAC, TD3
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -75,6 +75,12 @@ def make(env_id):
     return gym.make(env_id, **V2_KWARGS.get(env_id, {}))
 
 
+def baseline_widths(widths):
+    """The baseline's two hidden layers under TD3: its commander layers take `actor_widths` in
+    order, the last repeated (src/td3/config.rs `commander_widths`)."""
+    return [widths[min(i, len(widths) - 1)] for i in range(2)]
+
+
 def from_cells(path, env_id, act_dim):
     """(algorithm, SB3 constructor arguments, VecNormalize arguments, eval every, eval
     episodes) of the baseline cell of our robot `env_id` in a `wsrl spec show --json`
@@ -117,6 +123,23 @@ def from_cells(path, env_id, act_dim):
                     "norm_reward": c["normalize_rewards"], "gamma": c["gamma"],
                     "clip_obs": c["normalize_clip"], "clip_reward": c["normalize_clip"]}
         return "ppo", hp, norm, c["steps_per_epoch"], c["eval_episodes"]
+    if "td3" in spec:
+        c = spec["td3"]
+        if c["timeout_terminal"]:
+            sys.exit(f"{path}: timeout_terminal has no SB3 TD3 equivalent")
+        # SB3's TD3 builds its actor of net_arch["pi"] as our baseline's trunk (the commander
+        # widths of a baseline are actor_widths as they are, two layers: [400, 300]).
+        hp = {"learning_rate": c["learning_rate"], "buffer_size": c["buffer_size"],
+              "learning_starts": c["learning_starts"], "batch_size": c["batch_size"],
+              "tau": c["tau"], "gamma": c["gamma"], "train_freq": 1,
+              "gradient_steps": c["gradient_steps"], "policy_delay": c["policy_delay"],
+              "target_policy_noise": c["target_policy_noise"],
+              "target_noise_clip": c["target_noise_clip"],
+              "action_noise_std": c["action_noise_std"],
+              "policy_kwargs": {"net_arch": {"pi": baseline_widths(c["actor_widths"]),
+                                             "qf": c["critic_widths"]},
+                                "n_critics": c["n_critics"]}}
+        return "td3", hp, {}, c["steps_per_epoch"], c["eval_episodes"]
     if "ddpg" in spec:
         # Only for timing (scripts/sb3_throughput.py): SB3's DDPG has no parameter-space
         # noise, layer norm, observation normalisation or critic L2, so it stands in with
@@ -133,12 +156,12 @@ def from_cells(path, env_id, act_dim):
                                              "qf": width(c["critic_width"])}}}
         steps_per_epoch = c["cycles_per_epoch"] * c["rollout_steps"]
         return "ddpg", hp, {}, steps_per_epoch, c["eval_episodes"]
-    sys.exit(f"{path}: the {OURS[env_id]} cell is not SAC's, PPO's or DDPG's")
+    sys.exit(f"{path}: the {OURS[env_id]} cell is not SAC's, PPO's, TD3's or DDPG's")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--algorithm", choices=["sac", "ppo", "ddpg"])
+    ap.add_argument("--algorithm", choices=["sac", "ppo", "td3", "ddpg"])
     ap.add_argument("--cells", help="`wsrl spec show --json` output: the hyperparameters")
     ap.add_argument("--env", required=True, help="a gymnasium id, e.g. HalfCheetah-v4")
     ap.add_argument("--seed", type=int, required=True)
@@ -171,7 +194,7 @@ def main():
         env = VecNormalize(env, **norm)
     eval_env = make(args.env)
     eval_env.reset(seed=args.seed + 10_000)
-    cls = {"sac": SAC, "ppo": PPO, "ddpg": DDPG}[args.algorithm]
+    cls = {"sac": SAC, "ppo": PPO, "td3": TD3, "ddpg": DDPG}[args.algorithm]
     if "action_noise_std" in hp:
         n = env.action_space.shape[0]
         hp["action_noise"] = NormalActionNoise(np.zeros(n), hp.pop("action_noise_std") * np.ones(n))

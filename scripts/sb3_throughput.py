@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Training throughput of our SAC, PPO or DDPG against Stable-Baselines3's, side by side.
+"""Training throughput of our SAC, PPO, TD3 or DDPG against Stable-Baselines3's, side by side.
 
 The same spec (the algorithm's reference cell on one robot, a short schedule) is run by wsrl
 (`wsrl grid run`, one worker: one thread) and by SB3 (scripts/sb3_reference.py, one torch
@@ -24,17 +24,18 @@ import pandas as pd
 
 GYMNASIUM = {"HalfCheetah-v2": "HalfCheetah-v4", "Walker2d-v2": "Walker2d-v4",
              "Ant-v2": "Ant-v4", "Humanoid-v2": "Humanoid-v4"}
-# A short schedule of the reference settings: SAC trains from its 1001st step (the real
-# networks, batch and update rule; only the warm-up is shorter), PPO as configured.
+# A short schedule of the reference settings: SAC and TD3 train from their 1001st step (the
+# real networks, batch and update rule; only the warm-up is shorter), PPO as configured.
 # DDPG as the paper's cells run it (SB3's stand-in lacks parameter noise, layer norm and
 # observation normalisation: see sb3_reference.py; the ratio is an underestimate).
-SCHEDULE = {"sac": "learning_starts = 1000\n", "ppo": "", "ddpg": ""}
+SCHEDULE = {"sac": "learning_starts = 1000\n", "td3": "learning_starts = 1000\n", "ppo": "",
+            "ddpg": ""}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--wsrl", required=True)
-    ap.add_argument("--algorithm", choices=["sac", "ppo", "ddpg"], required=True)
+    ap.add_argument("--algorithm", choices=["sac", "ppo", "td3", "ddpg"], required=True)
     ap.add_argument("--env", default="HalfCheetah-v2")
     ap.add_argument("--epochs", type=int, default=5, help="of 1000 env steps")
     ap.add_argument("--rounds", type=int, default=2)

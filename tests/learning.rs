@@ -1,7 +1,8 @@
 //! Learning checks: real training, 3 seeds x 100 epochs (100k steps), compared with the
 //! original runs in the shipped `reference/original-runs.parquet`. Long: `just learn-check` runs them
 //! (`--ignored`, release build). Each must reach 40% of the original's across-seed mean of eval
-//! return over epochs 51-100.
+//! return over epochs 51-100. TD3's (no original runs to compare with) must beat a random
+//! policy after a small budget.
 
 use std::collections::BTreeMap;
 
@@ -131,5 +132,60 @@ fn ant_baseline_and_commander2_controller2_side_by_side() {
                 orig.values().collect::<Vec<_>>()
             );
         }
+    }
+}
+
+/// TD3 (issue 38) with rl-zoo's MuJoCo settings (`Td3Config::default()`: 10k warm-up steps,
+/// then one update per step), the baseline on HalfCheetah, 3 seeds x 30 epochs (30k steps,
+/// 20k updates). Every seed's mean eval return over its last 5 epochs must exceed the best of
+/// 20 episodes of a uniformly random policy on the same robot: after 20k updates the actor
+/// runs, a random one does not.
+#[test]
+#[ignore = "long: real training; run with `just learn-check`"]
+fn td3_halfcheetah_baseline_beats_a_random_policy() {
+    use rand::{Rng, SeedableRng};
+    use wsrl::env::make_env_with;
+    use wsrl::run::Agent;
+    use wsrl::td3::{Td3Config, Td3Trainer};
+
+    let robot = Robot::HALF_CHEETAH;
+    let mut env = make_env_with(robot, None, &Default::default()).expect("env");
+    let mut reset_rng = wsrl::run::rng::stream(0, wsrl::run::rng::Purpose::EvalEnv);
+    let mut act_rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let high = robot.action_high();
+    let random = wsrl::run::eval::run_episodes(&mut env, &mut reset_rng, 20, |_, a| {
+        for x in a.iter_mut() {
+            *x = act_rng.random_range(-high..=high);
+        }
+    });
+    let best_random = random.returns.iter().cloned().fold(f64::MIN, f64::max);
+    eprintln!(
+        "random policy: mean {:.1}, best {best_random:.1}",
+        random.mean_return()
+    );
+    for &i in &SEEDS {
+        let setup = RunSetup {
+            robot,
+            arch: Arch::BASELINE,
+            cfg: Td3Config::default(),
+            seed: original_seed(i),
+            physics: Default::default(),
+        };
+        let mut t = Td3Trainer::start(setup).expect("trainer");
+        let mut sink = MemorySink::default();
+        t.train_to(30, &mut sink).expect("training runs");
+        let last = &sink.records[25..];
+        let r = last.iter().map(|r| r.eval_return).sum::<f64>() / last.len() as f64;
+        let rec = sink.records.last().expect("records");
+        eprintln!(
+            "  TD3 {robot} baseline seed {i}: epochs 26-30 mean {r:.1}; q_mean {:.1}, critic loss {:.3}, {:.0} steps/s",
+            rec.q_mean,
+            rec.critic_loss,
+            rec.step as f64 / rec.wall_s
+        );
+        assert!(
+            r > best_random,
+            "seed {i}: {r:.1} does not beat the random policy's best {best_random:.1}"
+        );
     }
 }

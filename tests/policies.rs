@@ -182,3 +182,42 @@ fn the_numpy_snippet_gets_the_same_first_action() {
         "numpy's action differs from ours by {worst:.2e}"
     );
 }
+
+/// A TD3 run ships its actor too (issue 38): tanh outputs times the action bound, raw
+/// observations; `wsrl play --check` on the packed run re-makes its last evaluation's bits.
+/// Small networks and a short warm-up so that the actor has been trained by epoch 2.
+#[test]
+fn a_packed_td3_runs_policy_replays_its_last_evaluation_bit_for_bit() {
+    const TD3: &str = "name = \"td3-policies\"\nalgorithm = \"td3\"\nenvs = [\"HalfCheetah-v2\"]\n\
+                       archs = [\"baseline\", \"commander2-controller2\"]\nepochs = 2\n\
+                       seeds = [0]\n[hyperparameters]\nlearning_starts = 300\nbatch_size = 32\n\
+                       actor_widths = [32, 24]\ncritic_widths = [32, 24]\n\
+                       steps_per_epoch = 400\neval_episodes = 2\n";
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = spec(tmp.path(), "td3-policies", TD3);
+    let runs = tmp.path().join("runs");
+    let out = grid(&spec, &runs, &["--jobs", "2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let packed = tmp.path().join("results");
+    let (code, text, err) = wsrl(&["store", "pack", "{}", "{}"], &[&runs, &packed]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!text.contains("without a policy file"), "{text}");
+    let shipped = policy_files(&packed);
+    assert_eq!(shipped.len(), 2, "{shipped:?}");
+    for p in &shipped {
+        let run = p.parent().expect("run dir");
+        let (code, text, err) = wsrl(&["play", "{}", "--check", "--json"], &[run]);
+        assert_eq!(code, 0, "{}: {text}\n{err}", run.display());
+        let doc: serde_json::Value = serde_json::from_str(&text).expect("json");
+        assert_eq!(doc["same_bits"], true, "{text}");
+        assert_eq!(
+            &doc["evaluations"][0]["returns"], &doc["recorded"]["returns"],
+            "{text}"
+        );
+        assert_eq!(doc["epoch"], 2);
+    }
+}

@@ -122,7 +122,7 @@ pub struct Estimate {
     /// True if any rate came from the store's runs of other actors or robots with the same
     /// algorithm.
     pub uses_borrowed: bool,
-    /// True if any SAC or PPO rate is DDPG's reference rate standing in.
+    /// True if any rate of an algorithm other than DDPG is DDPG's reference rate standing in.
     pub uses_guess: bool,
 }
 

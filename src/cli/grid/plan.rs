@@ -88,9 +88,9 @@ pub(super) fn print_plan(
         format_hours(e.cpu_hours),
         format_hours(e.wall_hours),
         if e.uses_guess {
-            " (SAC and PPO rates are guesses from DDPG's reference table, often off by 10x or \
-             more, until this store has runs of those cells; `--dry-run` times them on this \
-             machine)"
+            " (rates of algorithms other than DDPG are guesses from DDPG's reference table, \
+             often off by 10x or more, until this store has runs of those cells; `--dry-run` \
+             times them on this machine)"
         } else if e.uses_reference {
             " (rates partly from the reference machine table: no runs of these cells in this \
              store and none timed on this machine yet; `--dry-run` times them)"
