@@ -161,6 +161,11 @@ const SAC_EPOCH: &str = "SAC: one gradient step after every environment step onc
 const PPO_EPOCH: &str = "PPO: an update after every n_steps steps, so an epoch's end can fall \
      inside a rollout; noise-free = the Gaussian's mean, clipped to the action bound, on \
      observations normalised with the training statistics (not updated)";
+/// How a TD3 epoch trains.
+const TD3_EPOCH: &str = "TD3: one critic update after every environment step once \
+     learning_starts steps of uniform actions are in the replay memory, the actor's and the \
+     targets' after every policy_delay-th; noise-free = the actor's tanh actions without the \
+     Gaussian action noise";
 
 /// The protocol text (shared with the page), for the algorithms of the report's cells.
 pub fn protocol(algorithms: &[&str]) -> Protocol {
@@ -168,12 +173,13 @@ pub fn protocol(algorithms: &[&str]) -> Protocol {
     let evaluation = if ddpg_only {
         DDPG_EVALUATION.to_string()
     } else {
-        // Reports of SAC or PPO runs say how each algorithm trains between evaluations.
+        // Reports of SAC, PPO or TD3 runs say how each algorithm trains between evaluations.
         let how: Vec<&str> = algorithms
             .iter()
             .map(|a| match *a {
                 "sac" => SAC_EPOCH,
                 "ppo" => PPO_EPOCH,
+                "td3" => TD3_EPOCH,
                 _ => DDPG_EPOCH,
             })
             .collect();
