@@ -467,7 +467,7 @@ impl Agent for PpoTrainer {
 mod tests {
     use super::*;
     use crate::arch::Arch;
-    use crate::env::{Physics, Robot, TIME_LIMIT};
+    use crate::env::{Physics, Robot};
     use crate::run::MemorySink;
 
     #[test]
@@ -494,20 +494,14 @@ mod tests {
             let mut sink = MemorySink::default();
             t.train_to(2, &mut sink).unwrap();
             let p = PpoTrainer::trained_policy(&t.take_snapshot()).expect("PPO exports");
-            let r = p.evaluate(0, 1, &Physics::default()).unwrap();
             let rec = &sink.records[1];
+            crate::run::trained::assert_replays_record(
+                &p,
+                &rec.eval_returns,
+                &rec.eval_lengths,
+                &format!("{arch:?}"),
+            );
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&r.returns), bits(&rec.eval_returns), "{arch:?}");
-            assert_eq!(r.lengths, rec.eval_lengths);
-            // The episode `wsrl render` films and the report's Gaits draw is the same one.
-            let (mut total, mut steps) = (0.0, 0u32);
-            p.episode(0, &Physics::default(), TIME_LIMIT, |_, _, reward| {
-                total += reward;
-                steps += 1;
-            })
-            .unwrap();
-            assert_eq!(total.to_bits(), rec.eval_returns[0].to_bits());
-            assert_eq!(steps - 1, rec.eval_lengths[0]);
             // On any observation, the file's action is what the trainer's evaluation takes,
             // with the training's statistics.
             let obs: Vec<f64> = (0..Robot::HALF_CHEETAH.obs_dim())

@@ -351,3 +351,29 @@ pub enum PlayError {
     #[error("policy: {0}")]
     Policy(String),
 }
+
+/// Test support for the trainers' export tests: `policy`'s one-episode evaluation, and the
+/// episode `wsrl render` films and the report's Gaits draw, give the recorded evaluation's
+/// first episode (a record's `eval_returns` and `eval_lengths`) bit for bit.
+#[cfg(test)]
+pub(crate) fn assert_replays_record(
+    policy: &TrainedPolicy,
+    returns: &[f64],
+    lengths: &[u32],
+    what: &str,
+) {
+    use crate::env::TIME_LIMIT;
+    let r = policy.evaluate(0, 1, &Physics::default()).unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&r.returns), bits(returns), "{what}");
+    assert_eq!(r.lengths, lengths, "{what}");
+    let (mut total, mut steps) = (0.0, 0u32);
+    policy
+        .episode(0, &Physics::default(), TIME_LIMIT, |_, _, reward| {
+            total += reward;
+            steps += 1;
+        })
+        .unwrap();
+    assert_eq!(total.to_bits(), returns[0].to_bits(), "{what}");
+    assert_eq!(steps - 1, lengths[0], "{what}");
+}
