@@ -26,11 +26,12 @@ impl StartBudget {
         }
     }
 
-    /// Seconds the run `r` of `plan` is expected to take (with the margin).
+    /// Seconds the run `r` of `plan` is expected to take at most (with the margin): with
+    /// every evaluation episode at the time limit, since a run that learns to stay up pays
+    /// for it in evaluation time (the Humanoid's later epochs cost several times its first).
     pub fn expected_s(&self, plan: &Plan, r: &PlannedRun) -> f64 {
-        let (key, train_steps, left) = plan.remaining(r);
-        let (rate, _) = self.rates.rate(key, train_steps);
-        left as f64 / rate * self.margin
+        let (_, at_most, _) = self.rates.run_seconds(&plan.remaining(r));
+        at_most * self.margin
     }
 
     /// `Err(why)` if `r` would not end before the budget does, started now.
@@ -96,5 +97,13 @@ mod tests {
         let tight = StartBudget::new(Duration::from_secs(120), tp, 1.5);
         let why = tight.may_start(&plan, r).unwrap_err();
         assert!(why.contains("expected to take"), "{why}");
+        // The same rate timed here at 1000 evaluation steps an epoch, 1 ms each: at the limit
+        // (5000) each of the 100 epochs costs 4 s more, so the run needs (100 + 400) x 1.5 s.
+        let mut tp = Throughput::default();
+        tp.calibrated((Robot::ANT, Arch::BASELINE, "ddpg"), 1000.0);
+        tp.calibrated_eval((Robot::ANT, Arch::BASELINE, "ddpg"), 0.001, 1000.0);
+        let ends_at_rate = StartBudget::new(Duration::from_secs(200), tp, 1.5);
+        assert!((ends_at_rate.expected_s(&plan, r) - 750.0).abs() < 1e-9);
+        assert!(ends_at_rate.may_start(&plan, r).is_err());
     }
 }

@@ -8,17 +8,21 @@
 //!
 //! An epoch-1 rate is a lower bound of the cost of later epochs where evaluation episodes get
 //! longer as the robot learns to stay up (Walker2d, Humanoid); the store's own measured rates
-//! replace it once runs exist.
+//! replace it once runs exist. So the cost of one evaluation step is timed too (env steps of
+//! random actions through the evaluation loop: the actor's forward pass, a few percent of a
+//! MuJoCo step, is left out), which prices the estimate's upper bound.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::arch::Arch;
-use crate::env::{Physics, Robot};
+use crate::env::{EnvRng, Physics, Robot, make_env_with};
+use crate::run::eval::run_episodes;
 use crate::run::{Agent, RunSetup, WithAgent};
 use crate::spec::Algorithm;
 use crate::store::HostInfo;
+use rand::{Rng, SeedableRng};
 
 /// The cache file, if a cache directory can be named.
 fn cache_path() -> Option<PathBuf> {
@@ -26,6 +30,20 @@ fn cache_path() -> Option<PathBuf> {
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
     Some(base.join("wsrl").join("rates.json"))
+}
+
+/// Evaluation env steps timed for an evaluation step's cost (Humanoid: ~0.6 s).
+const EVAL_STEPS_TIMED: u32 = 2000;
+
+/// One cell's timing on this machine.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Calibration {
+    /// Env steps per second over the timed epoch, evaluation included.
+    pub rate: f64,
+    /// Seconds per evaluation env step.
+    pub eval_s_per_step: f64,
+    /// Evaluation env steps of the timed epoch (the level `rate` holds at).
+    pub eval_steps: f64,
 }
 
 /// The rates timed on this machine, as cached: read once, written back after each new one.
@@ -94,31 +112,36 @@ impl Rates {
         }
     }
 
-    /// The cached rate (env steps per second, evaluation included) of `robot` x `arch` with
-    /// `algorithm`.
-    pub fn get(&self, robot: Robot, arch: Arch, algorithm: &Algorithm) -> Option<f64> {
-        self.cached.get(&self.key(robot, arch, algorithm)).copied()
+    /// The cached timing of `robot` x `arch` with `algorithm`.
+    pub fn get(&self, robot: Robot, arch: Arch, algorithm: &Algorithm) -> Option<Calibration> {
+        let key = self.key(robot, arch, algorithm);
+        let field = |name: &str| self.cached.get(&format!("{key}|{name}")).copied();
+        Some(Calibration {
+            rate: *self.cached.get(&key)?,
+            eval_s_per_step: field("eval_s_per_step")?,
+            eval_steps: field("eval_steps")?,
+        })
     }
 
-    /// Times one epoch of `robot` x `arch` with `algorithm` on this thread and caches the
-    /// rate; returns env steps per second, evaluation included. SAC's and TD3's epochs are timed
-    /// with training from their first step (the random-action warm-up would time env steps
-    /// alone).
+    /// Times one epoch of `robot` x `arch` with `algorithm` on this thread, and an evaluation
+    /// step, and caches them. SAC's and TD3's epochs are timed with training from their first
+    /// step (the random-action warm-up would time env steps alone).
     pub fn measure(
         &mut self,
         robot: Robot,
         arch: Arch,
         algorithm: &Algorithm,
         physics: Physics,
-    ) -> Result<f64, String> {
-        /// One epoch of seed 0, timed, for whichever trainer the algorithm has.
+    ) -> Result<Calibration, String> {
+        /// One epoch of seed 0, timed, for whichever trainer the algorithm has: seconds and
+        /// evaluation steps.
         struct TimeEpoch {
             robot: Robot,
             arch: Arch,
             physics: Physics,
         }
         impl WithAgent for TimeEpoch {
-            type Output = Result<f64, String>;
+            type Output = Result<(f64, f64), String>;
             fn with<A: Agent>(self, cfg: &A::Config) -> Self::Output {
                 let mut t = A::start(RunSetup {
                     robot: self.robot,
@@ -129,8 +152,9 @@ impl Rates {
                 })
                 .map_err(|e| e.to_string())?;
                 let start = Instant::now();
-                t.next_epoch().map_err(|e| e.to_string())?;
-                Ok(start.elapsed().as_secs_f64().max(1e-6))
+                let record = t.next_epoch().map_err(|e| e.to_string())?;
+                let eval_steps = record.eval_lengths.iter().map(|&l| f64::from(l)).sum();
+                Ok((start.elapsed().as_secs_f64().max(1e-6), eval_steps))
             }
         }
         let mut timed = algorithm.clone();
@@ -139,15 +163,24 @@ impl Rates {
             Algorithm::Td3(c) => c.learning_starts = 0,
             Algorithm::Ddpg(_) | Algorithm::Ppo(_) => {}
         }
-        let seconds = timed.with_agent(TimeEpoch {
+        let (seconds, eval_steps) = timed.with_agent(TimeEpoch {
             robot,
             arch,
             physics,
         })?;
-        let rate = algorithm.steps_per_epoch() as f64 / seconds;
-        self.cached.insert(self.key(robot, arch, algorithm), rate);
+        let c = Calibration {
+            rate: algorithm.steps_per_epoch() as f64 / seconds,
+            eval_s_per_step: time_eval_step(robot, &physics)?,
+            eval_steps,
+        };
+        let key = self.key(robot, arch, algorithm);
+        self.cached
+            .insert(format!("{key}|eval_s_per_step"), c.eval_s_per_step);
+        self.cached
+            .insert(format!("{key}|eval_steps"), c.eval_steps);
+        self.cached.insert(key, c.rate);
         self.save();
-        Ok(rate)
+        Ok(c)
     }
 
     fn save(&self) {
@@ -163,4 +196,23 @@ impl Rates {
             let _ = std::fs::remove_file(&tmp);
         }
     }
+}
+
+/// Seconds per env step of `robot` through the evaluation loop, random actions, episodes
+/// from fresh resets until [`EVAL_STEPS_TIMED`] steps.
+fn time_eval_step(robot: Robot, physics: &Physics) -> Result<f64, String> {
+    let mut env = make_env_with(robot, None, physics).map_err(|e| e.to_string())?;
+    let mut rng = EnvRng::seed_from_u64(0);
+    let mut draw = EnvRng::seed_from_u64(1);
+    let ctrl = env.sim().model().actuator_ctrlrange().to_vec();
+    let (mut steps, start) = (0u32, Instant::now());
+    while steps < EVAL_STEPS_TIMED {
+        let r = run_episodes(&mut env, &mut rng, 1, |_, a| {
+            for (a, [lo, hi]) in a.iter_mut().zip(&ctrl) {
+                *a = lo + (hi - lo) * draw.random::<f64>();
+            }
+        });
+        steps += r.lengths.iter().sum::<u32>();
+    }
+    Ok(start.elapsed().as_secs_f64() / f64::from(steps))
 }

@@ -8,6 +8,13 @@
 //! robots' relative cost in the reference table; failing that, from that table itself,
 //! measured on this project's reference machine (2-core Xeon, see `docs/performance.md`) for
 //! DDPG.
+//!
+//! A rate is measured at the evaluation lengths of the epochs behind it, and evaluation
+//! episodes lengthen as a robot learns to stay up (Humanoid's are ~50 steps at epoch 1 and
+//! several hundred at 3M steps: most of a late epoch's time). So each estimate also has an
+//! upper bound, with every remaining evaluation episode at the time limit, priced by the cost
+//! of one evaluation step: fitted to the store's epochs (wall seconds against evaluation steps)
+//! or timed on this machine.
 
 use std::collections::BTreeMap;
 
@@ -18,11 +25,71 @@ use crate::env::Robot;
 /// differ by an order of magnitude on the same robot and actor.
 pub type RateKey = (Robot, Arch, &'static str);
 
-/// Measured env steps per second of one run, evaluation included.
+/// What is left of one run, as the estimate prices it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunLeft {
+    /// Robot, architecture and algorithm.
+    pub key: RateKey,
+    /// Gradient steps per 50 env steps (scales the reference table's rates).
+    pub train_steps: usize,
+    /// Env steps left.
+    pub steps: u64,
+    /// Epochs left (each ends with an evaluation).
+    pub epochs: u64,
+    /// Evaluation env steps of an epoch whose every episode runs to the time limit.
+    pub eval_steps_max: f64,
+}
+
+/// Sums for the least-squares line of an epoch's wall seconds on its evaluation env steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct EvalFit {
+    n: f64,
+    x: f64,
+    y: f64,
+    xx: f64,
+    xy: f64,
+}
+
+impl EvalFit {
+    /// Epochs, and evaluation steps whose spread (standard deviation) is enough to fit by.
+    const MIN_EPOCHS: f64 = 20.0;
+    const MIN_SPREAD: f64 = 50.0;
+
+    fn add(&mut self, eval_steps: f64, wall_s: f64) {
+        self.n += 1.0;
+        self.x += eval_steps;
+        self.y += wall_s;
+        self.xx += eval_steps * eval_steps;
+        self.xy += eval_steps * wall_s;
+    }
+
+    /// Seconds per evaluation step (the line's slope), if the epochs are enough and their
+    /// evaluation lengths varied (Ant's and HalfCheetah's mostly run to the limit: nothing to
+    /// fit, nothing to extrapolate) and the slope is positive.
+    fn slope(&self) -> Option<f64> {
+        if self.n < Self::MIN_EPOCHS {
+            return None;
+        }
+        let var = self.xx / self.n - (self.x / self.n).powi(2);
+        if var < Self::MIN_SPREAD * Self::MIN_SPREAD {
+            return None;
+        }
+        let slope = (self.xy / self.n - self.x / self.n * self.y / self.n) / var;
+        (slope > 0.0).then_some(slope)
+    }
+}
+
+/// Measured env steps per second of one run, evaluation included, and what an evaluation
+/// step costs.
 #[derive(Clone, Debug, Default)]
 pub struct Throughput {
     measured: BTreeMap<RateKey, (f64, f64)>,
     calibrated: BTreeMap<RateKey, f64>,
+    /// Per key, of the measured epochs: evaluation steps summed, epochs.
+    measured_eval: BTreeMap<RateKey, (f64, f64)>,
+    fits: BTreeMap<RateKey, EvalFit>,
+    /// Per key, timed here: seconds per evaluation step, evaluation steps of the timed epoch.
+    calibrated_eval: BTreeMap<RateKey, (f64, f64)>,
 }
 
 /// Where an estimate's rate came from.
@@ -53,11 +120,67 @@ impl Throughput {
         }
     }
 
+    /// Adds one run's epochs beside its [`Throughput::observe`]: each epoch's evaluation env
+    /// steps and wall seconds.
+    pub fn observe_epochs(&mut self, key: RateKey, epochs: impl IntoIterator<Item = (f64, f64)>) {
+        let (level, fit) = (
+            self.measured_eval.entry(key).or_default(),
+            self.fits.entry(key).or_default(),
+        );
+        for (eval_steps, wall_s) in epochs {
+            level.0 += eval_steps;
+            level.1 += 1.0;
+            if wall_s > 0.0 {
+                fit.add(eval_steps, wall_s);
+            }
+        }
+    }
+
     /// Sets the rate timed on this machine for `key` (env steps per second).
     pub fn calibrated(&mut self, key: RateKey, steps_per_s: f64) {
         if steps_per_s > 0.0 {
             self.calibrated.insert(key, steps_per_s);
         }
+    }
+
+    /// Sets what an evaluation step costs on this machine for `key` (seconds), and the
+    /// evaluation steps of the epoch the calibrated rate was timed on.
+    pub fn calibrated_eval(&mut self, key: RateKey, s_per_step: f64, eval_steps: f64) {
+        if s_per_step > 0.0 {
+            self.calibrated_eval.insert(key, (s_per_step, eval_steps));
+        }
+    }
+
+    /// Seconds per evaluation step, and the evaluation steps per epoch the rate of
+    /// [`Throughput::rate`] holds at, when its source says (measured or timed here).
+    fn eval_cost(&self, key: RateKey, src: RateSource) -> Option<(f64, f64)> {
+        let timed = self.calibrated_eval.get(&key);
+        match src {
+            RateSource::Measured => {
+                let (sum, epochs) = self.measured_eval.get(&key).copied()?;
+                let per_step = self
+                    .fits
+                    .get(&key)
+                    .and_then(EvalFit::slope)
+                    .or(timed.map(|t| t.0))?;
+                (epochs > 0.0).then(|| (per_step, sum / epochs))
+            }
+            RateSource::Calibrated => timed.copied(),
+            _ => None,
+        }
+    }
+
+    /// Seconds `run` is expected to take at the evaluation lengths its rate was measured at,
+    /// and at most, with every evaluation episode at the time limit; and the rate's source.
+    pub fn run_seconds(&self, run: &RunLeft) -> (f64, f64, RateSource) {
+        let (rate, src) = self.rate(run.key, run.train_steps);
+        let at_rate = run.steps as f64 / rate;
+        let extra = self
+            .eval_cost(run.key, src)
+            .map_or(0.0, |(per_step, level)| {
+                per_step * (run.eval_steps_max - level).max(0.0)
+            });
+        (at_rate, at_rate + extra * run.epochs as f64, src)
     }
 
     /// Whether the store has runs of `key` to measure by.
@@ -111,10 +234,15 @@ impl Throughput {
 pub struct Estimate {
     /// Env steps still to run.
     pub steps: u64,
-    /// CPU-hours (one run per core).
+    /// CPU-hours (one run per core), at the evaluation lengths the rates were measured at.
     pub cpu_hours: f64,
-    /// Wall hours with `jobs` workers (longest-run bound included).
+    /// Wall hours with `jobs` workers (longest-run bound included), the same way.
     pub wall_hours: f64,
+    /// CPU-hours if every remaining evaluation episode ran to the time limit (the upper
+    /// bound; equal to `cpu_hours` where the cost of an evaluation step is not known).
+    pub cpu_hours_max: f64,
+    /// Wall hours the same way.
+    pub wall_hours_max: f64,
     /// True if any rate came from the reference table rather than this machine.
     pub uses_reference: bool,
     /// True if any rate came from an epoch timed on this machine rather than this store.
@@ -126,29 +254,32 @@ pub struct Estimate {
     pub uses_guess: bool,
 }
 
-/// Estimates `runs` (rate key, train_steps, remaining steps) on `jobs` workers.
-pub fn estimate(tp: &Throughput, runs: &[(RateKey, usize, u64)], jobs: usize) -> Estimate {
-    let mut cpu_s = 0.0f64;
-    let mut longest = 0.0f64;
+/// Estimates `runs` on `jobs` workers.
+pub fn estimate(tp: &Throughput, runs: &[RunLeft], jobs: usize) -> Estimate {
+    let (mut cpu_s, mut cpu_max_s) = (0.0f64, 0.0f64);
+    let (mut longest, mut longest_max) = (0.0f64, 0.0f64);
     let mut steps = 0;
     let (mut uses_reference, mut uses_calibrated, mut uses_guess) = (false, false, false);
     let mut uses_borrowed = false;
-    for &(key, train_steps, remaining) in runs {
-        let (rate, src) = tp.rate(key, train_steps);
+    for run in runs {
+        let (s, s_max, src) = tp.run_seconds(run);
         uses_reference |= src == RateSource::Reference;
         uses_calibrated |= src == RateSource::Calibrated;
         uses_borrowed |= matches!(src, RateSource::OtherActors | RateSource::OtherRobots);
         uses_guess |= src == RateSource::Guess;
-        let s = remaining as f64 / rate;
         cpu_s += s;
+        cpu_max_s += s_max;
         longest = longest.max(s);
-        steps += remaining;
+        longest_max = longest_max.max(s_max);
+        steps += run.steps;
     }
     let jobs = jobs.max(1) as f64;
     Estimate {
         steps,
         cpu_hours: cpu_s / 3600.0,
         wall_hours: (cpu_s / jobs).max(longest) / 3600.0,
+        cpu_hours_max: cpu_max_s / 3600.0,
+        wall_hours_max: (cpu_max_s / jobs).max(longest_max) / 3600.0,
         uses_reference,
         uses_calibrated,
         uses_borrowed,
@@ -172,6 +303,17 @@ pub fn format_hours(h: f64) -> String {
 mod tests {
     use super::*;
 
+    /// A run of `key` with `steps` left in epochs of 1000 steps, 5 evaluation episodes each.
+    fn left(key: RateKey, train_steps: usize, steps: u64) -> RunLeft {
+        RunLeft {
+            key,
+            train_steps,
+            steps,
+            epochs: steps / 1000,
+            eval_steps_max: 5000.0,
+        }
+    }
+
     #[test]
     fn measured_rates_override_the_reference_and_wall_is_bounded_by_the_longest_run() {
         let mut tp = Throughput::default();
@@ -180,7 +322,7 @@ mod tests {
         assert_eq!((r, src), (1000.0, RateSource::Measured));
         let e = estimate(
             &tp,
-            &[((Robot::ANT, Arch::BASELINE, "ddpg"), 25, 3_600_000)],
+            &[left((Robot::ANT, Arch::BASELINE, "ddpg"), 25, 3_600_000)],
             8,
         );
         assert!((e.cpu_hours - 1.0).abs() < 1e-12);
@@ -204,7 +346,7 @@ mod tests {
         );
         let e = estimate(
             &tp,
-            &[((Robot::ANT, Arch::BASELINE, "ddpg"), 25, 450 * 3600)],
+            &[left((Robot::ANT, Arch::BASELINE, "ddpg"), 25, 450 * 3600)],
             1,
         );
         assert!(e.uses_calibrated && !e.uses_reference);
@@ -234,7 +376,11 @@ mod tests {
             tp.rate(sac(Arch::COMMANDER2_CONTROLLER2), 50),
             (40.0, RateSource::Calibrated)
         );
-        let e = estimate(&tp, &[(sac(Arch::COMMANDER1_CONTROLLER2), 50, 100_000)], 1);
+        let e = estimate(
+            &tp,
+            &[left(sac(Arch::COMMANDER1_CONTROLLER2), 50, 100_000)],
+            1,
+        );
         assert!(e.uses_borrowed && !e.uses_guess && !e.uses_reference);
         assert!((e.cpu_hours - 3_000.0 / 2.0 / 3600.0).abs() < 1e-9);
     }
@@ -259,5 +405,71 @@ mod tests {
             tp.rate((Robot::ANT, Arch::BASELINE, "ddpg"), 25).1,
             RateSource::Reference
         );
+    }
+
+    #[test]
+    fn the_upper_bound_prices_every_remaining_evaluation_at_the_time_limit() {
+        let key = (Robot::HUMANOID, Arch::BASELINE, "ddpg");
+        let mut tp = Throughput::default();
+        // 40 epochs of 1000 steps: 1 s of training each plus 0.5 ms per evaluation step, at
+        // evaluation lengths alternating 200 and 400 steps (300 on average).
+        let epochs: Vec<(f64, f64)> = (0..40)
+            .map(|i| {
+                let eval = if i % 2 == 0 { 200.0 } else { 400.0 };
+                (eval, 1.0 + 0.0005 * eval)
+            })
+            .collect();
+        let wall: f64 = epochs.iter().map(|e| e.1).sum();
+        tp.observe(key, 40_000, wall);
+        tp.observe_epochs(key, epochs);
+        let run = left(key, 25, 100_000);
+        let (s, s_max, src) = tp.run_seconds(&run);
+        assert_eq!(src, RateSource::Measured);
+        // At the measured lengths: 100 epochs of 1.15 s; at the limit, 4700 steps more each.
+        assert!((s - 115.0).abs() < 1e-9, "{s}");
+        assert!(
+            (s_max - (115.0 + 100.0 * 4700.0 * 0.0005)).abs() < 1e-6,
+            "{s_max}"
+        );
+        let e = estimate(&tp, &[run, run], 2);
+        assert!((e.wall_hours_max * 3600.0 - s_max).abs() < 1e-6);
+        assert!((e.cpu_hours_max - 2.0 * e.wall_hours_max).abs() < 1e-12);
+    }
+
+    #[test]
+    fn without_a_spread_of_evaluation_lengths_there_is_no_slope_to_extrapolate_by() {
+        let key = (Robot::ANT, Arch::BASELINE, "ddpg");
+        let mut tp = Throughput::default();
+        // Every evaluation at 4990-5000 steps: the slope is noise, and nothing is left to add.
+        let epochs: Vec<(f64, f64)> = (0..50)
+            .map(|i| (4990.0 + (i % 3) as f64 * 5.0, 1.2 + (i % 7) as f64 * 0.01))
+            .collect();
+        tp.observe(key, 50_000, epochs.iter().map(|e| e.1).sum());
+        tp.observe_epochs(key, epochs);
+        let (s, s_max, _) = tp.run_seconds(&left(key, 25, 100_000));
+        assert_eq!(s, s_max);
+        // Timed here, an evaluation step's cost still prices the few steps below the limit.
+        tp.calibrated_eval(key, 0.001, 100.0);
+        let (s, s_max, _) = tp.run_seconds(&left(key, 25, 100_000));
+        assert!(s_max > s && s_max - s < 100.0 * 10.0 * 0.001 + 1e-9);
+    }
+
+    #[test]
+    fn an_epoch_timed_here_bounds_by_its_own_evaluation_length() {
+        let key = (Robot::HUMANOID, Arch::COMMANDER1_CONTROLLER2, "ddpg");
+        let mut tp = Throughput::default();
+        tp.calibrated(key, 1000.0);
+        tp.calibrated_eval(key, 0.0003, 250.0);
+        let (s, s_max, src) = tp.run_seconds(&left(key, 25, 3_000_000));
+        assert_eq!(src, RateSource::Calibrated);
+        assert!((s - 3000.0).abs() < 1e-9);
+        assert!(
+            (s_max - (3000.0 + 3000.0 * 4750.0 * 0.0003)).abs() < 1e-6,
+            "{s_max}"
+        );
+        // A rate borrowed from other actors says nothing of this cell's evaluation lengths.
+        let other = (Robot::HUMANOID, Arch::BASELINE, "ddpg");
+        let (s, s_max, src) = tp.run_seconds(&left(other, 25, 3_000_000));
+        assert_eq!((src, s), (RateSource::Reference, s_max));
     }
 }

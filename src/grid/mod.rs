@@ -202,32 +202,34 @@ impl Plan {
                 continue;
             }
             seen.push(key);
-            let rate = match rates.get(c.env, c.arch, &c.algorithm) {
-                Some(r) => Some(r),
+            let timing = match rates.get(c.env, c.arch, &c.algorithm) {
+                Some(t) => Some(t),
                 None if calibrate => {
                     on_calibrate(&format!("{} {}", c.env, c.arch));
                     rates.measure(c.env, c.arch, &c.algorithm, c.physics).ok()
                 }
                 None => None,
             };
-            if let Some(rate) = rate {
-                tp.calibrated(key, rate);
+            if let Some(t) = timing {
+                tp.calibrated(key, t.rate);
+                tp.calibrated_eval(key, t.eval_s_per_step, t.eval_steps);
             }
         }
         tp
     }
 
-    /// (robot, arch, algorithm; train steps; env steps left) of one run, as [`estimate`]
-    /// takes them.
-    pub fn remaining(&self, r: &PlannedRun) -> (estimate::RateKey, usize, u64) {
+    /// What is left of one run, as [`estimate`] prices it.
+    pub fn remaining(&self, r: &PlannedRun) -> estimate::RunLeft {
         let cell = &self.cells[r.cell];
         let c = &cell.spec;
-        let left = c.steps_of(cell.epochs.saturating_sub(r.epochs_done()));
-        (
-            (c.env, c.arch, c.algorithm.name()),
-            c.algorithm.updates_per_kilostep() / 20,
-            left,
-        )
+        let epochs = cell.epochs.saturating_sub(r.epochs_done());
+        estimate::RunLeft {
+            key: (c.env, c.arch, c.algorithm.name()),
+            train_steps: c.algorithm.updates_per_kilostep() / 20,
+            steps: c.steps_of(epochs),
+            epochs: epochs.into(),
+            eval_steps_max: (c.algorithm.eval_episodes() * crate::env::TIME_LIMIT) as f64,
+        }
     }
 }
 
@@ -241,11 +243,18 @@ pub fn store_throughput(store: &Store) -> Throughput {
                 && let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index)
                 && let Some(last) = recs.last()
             {
-                tp.observe(
-                    (m.cell.env, m.cell.arch, m.cell.algorithm.name()),
-                    last.step,
-                    last.wall_s,
-                );
+                let key = (m.cell.env, m.cell.arch, m.cell.algorithm.name());
+                tp.observe(key, last.step, last.wall_s);
+                // Each epoch's wall seconds (the records' are cumulative, across resumes too).
+                let walls = recs.iter().scan(0.0, |before, r| {
+                    let epoch = r.wall_s - *before;
+                    *before = r.wall_s;
+                    Some(epoch)
+                });
+                let evals = recs
+                    .iter()
+                    .map(|r| r.eval_lengths.iter().map(|&l| f64::from(l)).sum::<f64>());
+                tp.observe_epochs(key, evals.zip(walls));
             }
         }
     }

@@ -82,11 +82,19 @@ pub(super) fn print_plan(
     let e = plan.estimate(store, jobs, calibrate, &|cell| {
         eprintln!("calibrating: one epoch of {cell} on this machine (cached for later estimates)")
     });
+    // The upper bound, where it says something: evaluation episodes not yet at the limit.
+    let up_to = |low: f64, high: f64| {
+        if high > low * 1.05 {
+            format!("{} (up to {})", format_hours(low), format_hours(high))
+        } else {
+            format_hours(low)
+        }
+    };
     eprintln!(
         "estimate: {:.2} M env steps left, {} CPU time, {} wall time with {jobs} workers{}",
         e.steps as f64 / 1e6,
-        format_hours(e.cpu_hours),
-        format_hours(e.wall_hours),
+        up_to(e.cpu_hours, e.cpu_hours_max),
+        up_to(e.wall_hours, e.wall_hours_max),
         if e.uses_guess {
             " (rates of algorithms other than DDPG are guesses from DDPG's reference table, \
              often off by 10x or more, until this store has runs of those cells; `--dry-run` \
@@ -95,8 +103,8 @@ pub(super) fn print_plan(
             " (rates partly from the reference machine table: no runs of these cells in this \
              store and none timed on this machine yet; `--dry-run` times them)"
         } else if e.uses_calibrated {
-            " (rates partly from one epoch timed on this machine: later epochs, with longer \
-             evaluation episodes, can cost more)"
+            " (rates partly from one epoch timed on this machine, whose evaluation episodes are \
+             short where the robot falls early)"
         } else if e.uses_borrowed {
             " (rates partly from this store's runs of the same algorithm with other actors or \
              on other robots; `--dry-run` times these cells themselves)"
@@ -104,6 +112,13 @@ pub(super) fn print_plan(
             ""
         }
     );
+    if e.cpu_hours_max > e.cpu_hours * 1.05 {
+        eprintln!(
+            "  (\"up to\": every evaluation episode left at the {}-step limit, as the robot learns \
+             to stay up; `--finish-within` and Slurm's default time limit go by it)",
+            crate::env::TIME_LIMIT
+        );
+    }
     let todo = plan.todo().map(|r| &plan.cells[r.cell]);
     let res = grid::resources(todo, jobs, final_checkpoint, store.root());
     for line in res.describe(jobs, final_checkpoint) {

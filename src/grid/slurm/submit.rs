@@ -167,7 +167,7 @@ pub fn plan_submission(
             let longest = sel
                 .runs
                 .iter()
-                .map(|r| estimate(&tp, &[plan.remaining(r)], 1).wall_hours)
+                .map(|r| estimate(&tp, &[plan.remaining(r)], 1).wall_hours_max)
                 .fold(0.0, f64::max);
             super::default_time_limit(longest)
         }
