@@ -350,11 +350,19 @@ fn an_extension_without_a_checkpoint_keeps_the_records_and_checks_their_recomput
     );
 }
 
+/// A run checkpointed at epochs 1-3, `damage`d, then loaded again; the temp dir comes first
+/// so that it outlives the rest of the tuple and is removed when the test ends.
 fn corrupt_and_load(
     damage: impl Fn(&Path),
-) -> (Resume<State>, std::path::PathBuf, Store, CellSpec) {
-    let d = tempfile::tempdir().unwrap().keep();
-    let store = Store::open(d.join("runs")).unwrap();
+) -> (
+    tempfile::TempDir,
+    Resume<State>,
+    std::path::PathBuf,
+    Store,
+    CellSpec,
+) {
+    let d = tempfile::tempdir().unwrap();
+    let store = Store::open(d.path().join("runs")).unwrap();
     let c = cell();
     let mut h = store.begin_run(&c, 0, 6, "3.17.0").unwrap();
     run_epochs(&mut h, 1, 3);
@@ -363,7 +371,7 @@ fn corrupt_and_load(
     damage(&dir);
     let mut h = store.begin_run(&c, 0, 6, "3.17.0").unwrap();
     let r = h.load_latest_checkpoint::<State>().unwrap();
-    (r, dir, store, c)
+    (d, r, dir, store, c)
 }
 
 fn assert_fell_back_to_2(
@@ -404,7 +412,7 @@ fn assert_fell_back_to_2(
 
 #[test]
 fn a_truncated_checkpoint_falls_back_to_the_previous_one() {
-    let (r, dir, store, c) = corrupt_and_load(|dir| {
+    let (_tmp, r, dir, store, c) = corrupt_and_load(|dir| {
         let p = dir.join("checkpoint-3.bin");
         let b = fs::read(&p).unwrap();
         fs::write(&p, &b[..b.len() / 2]).unwrap();
@@ -421,7 +429,7 @@ fn a_truncated_checkpoint_falls_back_to_the_previous_one() {
 
 #[test]
 fn a_bit_flip_in_a_checkpoint_falls_back_to_the_previous_one() {
-    let (r, dir, store, c) = corrupt_and_load(|dir| {
+    let (_tmp, r, dir, store, c) = corrupt_and_load(|dir| {
         let p = dir.join("checkpoint-3.bin");
         let mut b = fs::read(&p).unwrap();
         let i = b.len() / 3;
@@ -440,7 +448,7 @@ fn a_bit_flip_in_a_checkpoint_falls_back_to_the_previous_one() {
 
 #[test]
 fn a_corrupt_segment_falls_back_to_a_checkpoint_that_does_not_need_it() {
-    let (r, dir, store, c) = corrupt_and_load(|dir| {
+    let (_tmp, r, dir, store, c) = corrupt_and_load(|dir| {
         let p = dir.join("replay-20-30.seg");
         let mut b = fs::read(&p).unwrap();
         b[100] ^= 0x80;
@@ -463,7 +471,7 @@ fn a_corrupt_segment_falls_back_to_a_checkpoint_that_does_not_need_it() {
 
 #[test]
 fn all_checkpoints_bad_means_a_fresh_start_with_every_path_reported() {
-    let (r, dir, store, c) = corrupt_and_load(|dir| {
+    let (_tmp, r, dir, store, c) = corrupt_and_load(|dir| {
         for e in [2, 3] {
             fs::write(dir.join(format!("checkpoint-{e}.bin")), b"WSRLCKPT garbage").unwrap();
         }
@@ -501,7 +509,7 @@ fn a_checkpoint_of_another_state_type_is_not_used() {
 
 #[test]
 fn a_resumed_run_after_fallback_overwrites_the_bad_checkpoint() {
-    let (r, dir, _store, _c) = corrupt_and_load(|dir| {
+    let (_tmp, r, dir, _store, _c) = corrupt_and_load(|dir| {
         fs::write(dir.join("checkpoint-3.bin"), b"junk").unwrap();
     });
     assert_eq!(r.checkpoint.as_ref().unwrap().epoch, 2);
