@@ -8,7 +8,9 @@ export CARGO_TARGET_DIR := env_var_or_default("CARGO_TARGET_DIR", env_var("HOME"
 export MUJOCO_DYNAMIC_LINK_DIR := deps / "mujoco/lib"
 export WSRL_ASSETS := deps / "assets"
 export WSRL_DEPS := deps
-bin := CARGO_TARGET_DIR / "release/wsrl"
+# WSRL_BIN: a prebuilt binary instead (with `just --no-deps`, or JUST_NO_DEPS=true, nothing is built;
+# the variable reaches the nested `just` of sb3-compare, where `--set bin` would not).
+bin := env_var_or_default("WSRL_BIN", CARGO_TARGET_DIR / "release/wsrl")
 # Where the paper-scale grid keeps its checkpoints between sessions (outside the clone).
 paper_store := env_var_or_default("WSRL_PAPER_STORE", env_var("HOME") / "wsrl-paper")
 
