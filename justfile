@@ -128,12 +128,12 @@ setup-sb3: setup
 
 # SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there are kept).
 sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000": build setup-sb3
-    {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells.json
+    {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ && mv {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json
     for env in {{ENVS}}; do for seed in {{SEEDS}}; do \
-      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
+      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells-{{file_stem(SPEC)}}.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
       out=results/sb3-reference/$algo/$env-seed$seed.csv; mkdir -p results/sb3-reference/$algo; \
       if [ -f $out ]; then echo "$out: kept"; continue; fi; \
-      OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
+      OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
     done; done
 
 # Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `sb3-reference ENVS=...` first.
