@@ -22,6 +22,9 @@ import tempfile
 
 import pandas as pd
 
+HERE = os.path.dirname(os.path.abspath(__file__))
+# Where scripts/setup.py puts the venvs (a worktree's WSRL_DEPS may be another clone's .deps/).
+DEPS = os.environ.get("WSRL_DEPS", os.path.join(HERE, os.pardir, ".deps"))
 GYMNASIUM = {"HalfCheetah-v2": "HalfCheetah-v4", "Walker2d-v2": "Walker2d-v4",
              "Ant-v2": "Ant-v4", "Humanoid-v2": "Humanoid-v4"}
 # A short schedule of the reference settings: SAC and TD3 train from their 1001st step (the
@@ -39,7 +42,8 @@ def main():
     ap.add_argument("--env", default="HalfCheetah-v2")
     ap.add_argument("--epochs", type=int, default=5, help="of 1000 env steps")
     ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--python", default=os.path.join(".deps", "sb3-venv", "bin", "python"))
+    ap.add_argument("--python", default=os.path.join(DEPS, "sb3-venv", "bin", "python"),
+                    help="the SB3 venv's python (default: $WSRL_DEPS/sb3-venv, setup.py's)")
     args = ap.parse_args()
     tmp = tempfile.mkdtemp(prefix="wsrl-sb3-throughput-")
     spec = os.path.join(tmp, "throughput.toml")
@@ -61,9 +65,9 @@ def main():
         records = glob.glob(os.path.join(store, "*", "seed-0", "records.parquet"))
         ours = steps / pd.read_parquet(records[0], columns=["wall_s"])["wall_s"].iloc[-1]
         out = os.path.join(tmp, f"sb3-{k}.csv")
-        subprocess.run([args.python, "-W", "ignore", "scripts/sb3_reference.py", "--cells", cells,
-                        "--env", GYMNASIUM[args.env], "--seed", "0", "--steps", str(steps),
-                        "--out", out], check=True, env=env1,
+        subprocess.run([args.python, "-W", "ignore", os.path.join(HERE, "sb3_reference.py"),
+                        "--cells", cells, "--env", GYMNASIUM[args.env], "--seed", "0",
+                        "--steps", str(steps), "--out", out], check=True, env=env1,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         sb3 = steps / pd.read_csv(out)["wall_s"].iloc[-1]
         ratios.append(ours / sb3)
