@@ -126,13 +126,15 @@ test-slurm BIN=bin: setup
 setup-sb3: setup
     @python3 scripts/setup.py --sb3
 
-# SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there are kept).
+# SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there of STEPS steps are kept; of any other length, refused).
 sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000": build setup-sb3
     {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ && mv {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json
     for env in {{ENVS}}; do for seed in {{SEEDS}}; do \
       algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells-{{file_stem(SPEC)}}.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
       out=results/sb3-reference/$algo/$env-seed$seed.csv; mkdir -p results/sb3-reference/$algo; \
-      if [ -f $out ]; then echo "$out: kept"; continue; fi; \
+      if [ -f $out ]; then last=$(tail -n 1 $out | cut -d, -f5); \
+        if [ "$last" != "{{STEPS}}" ]; then echo "$out: ends at step $last, not {{STEPS}} (a smaller run's?): move it away to rerun" >&2; exit 1; fi; \
+        echo "$out: kept"; continue; fi; \
       OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
     done; done
 
