@@ -128,6 +128,7 @@ setup-sb3: setup
 
 # SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there of STEPS steps are kept; of any other length, refused).
 sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000": build setup-sb3
+    @case "{{ENVS}} {{SEEDS}} {{STEPS}}" in *=*) echo "sb3-reference: ENVS, SEEDS and STEPS are positional (just sb3-reference SPEC Walker2d-v4 \"0 1 2\" 100000), not NAME=VALUE" >&2; exit 1;; esac
     {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ && mv {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json
     for env in {{ENVS}}; do for seed in {{SEEDS}}; do \
       algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells-{{file_stem(SPEC)}}.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
@@ -138,8 +139,9 @@ sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000
       OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
     done; done
 
-# Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `sb3-reference ENVS=...` first.
+# Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `just sb3-reference SPEC Walker2d-v4` first (parameters are positional: `just sb3-compare ppo results/beyond-100`).
 sb3-compare ALGO="sac" STORE="runs": build setup-sb3
+    @case "{{ALGO}} {{STORE}}" in *=*) echo "sb3-compare: ALGO and STORE are positional (just sb3-compare ppo results/beyond-100), not NAME=VALUE: STORE=x would train into a store named 'STORE=x'" >&2; exit 1;; esac
     test -f {{STORE}}/PACKED.json || {{bin}} grid run experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}}
     just sb3-reference experiments/beyond/{{ALGO}}-reference.toml
     {{deps}}/sb3-venv/bin/python scripts/sb3_compare.py --wsrl {{bin}} --spec experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}} --sb3 results/sb3-reference/{{ALGO}} --out reports/sb3-{{ALGO}}
