@@ -108,6 +108,12 @@ def main():
                   f"{args.min_seeds}, skipped", file=sys.stderr)
             continue
         n = common_length(ours, sb3)
+        steps = next(iter(ours.values()))[0][:n]
+        for side, runs in [("ours", ours), ("SB3", sb3)]:
+            for seed, (s, _) in runs.items():
+                if not np.array_equal(s[:n], steps):
+                    sys.exit(f"{env}: {side} seed {seed} evaluates at steps {s[:n].tolist()}, "
+                             f"not {steps.tolist()} (another schedule's run?)")
         row = {"env": env, "sb3_env": GYMNASIUM[env], "cell": short, "evaluations": n,
                "steps": int(next(iter(ours.values()))[0][n - 1]),
                "seeds": {"ours": sorted(ours), "sb3": sorted(sb3)}}
