@@ -8,7 +8,9 @@ export CARGO_TARGET_DIR := env_var_or_default("CARGO_TARGET_DIR", env_var("HOME"
 export MUJOCO_DYNAMIC_LINK_DIR := deps / "mujoco/lib"
 export WSRL_ASSETS := deps / "assets"
 export WSRL_DEPS := deps
-bin := CARGO_TARGET_DIR / "release/wsrl"
+# WSRL_BIN: a prebuilt binary instead (with `just --no-deps`, or JUST_NO_DEPS=true, nothing is built;
+# the variable reaches the nested `just` of sb3-compare, where `--set bin` would not).
+bin := env_var_or_default("WSRL_BIN", CARGO_TARGET_DIR / "release/wsrl")
 # Where the paper-scale grid keeps its checkpoints between sessions (outside the clone).
 paper_store := env_var_or_default("WSRL_PAPER_STORE", env_var("HOME") / "wsrl-paper")
 
@@ -124,18 +126,22 @@ test-slurm BIN=bin: setup
 setup-sb3: setup
     @python3 scripts/setup.py --sb3
 
-# SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there are kept).
+# SB3's runs of SPEC's baseline cells (their hyperparameters read from the spec) for each gymnasium robot of ENVS, SEEDS (SB3 seeds), one thread each, into results/sb3-reference/ (runs already there of STEPS steps are kept; of any other length, refused).
 sb3-reference SPEC ENVS="HalfCheetah-v4 Walker2d-v4" SEEDS="0 1 2" STEPS="100000": build setup-sb3
-    {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells.json
+    @case "{{ENVS}} {{SEEDS}} {{STEPS}}" in *=*) echo "sb3-reference: ENVS, SEEDS and STEPS are positional (just sb3-reference SPEC Walker2d-v4 \"0 1 2\" 100000), not NAME=VALUE" >&2; exit 1;; esac
+    {{bin}} spec show {{SPEC}} --json > {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ && mv {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json.$$ {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json
     for env in {{ENVS}}; do for seed in {{SEEDS}}; do \
-      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
+      algo=$(python3 -c "import json; d=json.load(open('{{deps}}/sb3-cells-{{file_stem(SPEC)}}.json')); print(next(k for k in ('sac', 'ppo', 'td3', 'ddpg') if k in d['cells'][0]['spec']))"); \
       out=results/sb3-reference/$algo/$env-seed$seed.csv; mkdir -p results/sb3-reference/$algo; \
-      if [ -f $out ]; then echo "$out: kept"; continue; fi; \
-      OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
+      if [ -f $out ]; then last=$(tail -n 1 $out | cut -d, -f5); \
+        if [ "$last" != "{{STEPS}}" ]; then echo "$out: ends at step $last, not {{STEPS}} (a smaller run's?): move it away to rerun" >&2; exit 1; fi; \
+        echo "$out: kept"; continue; fi; \
+      OMP_NUM_THREADS=1 {{deps}}/sb3-venv/bin/python -W ignore scripts/sb3_reference.py --cells {{deps}}/sb3-cells-{{file_stem(SPEC)}}.json --env $env --seed $seed --steps {{STEPS}} --out $out; \
     done; done
 
-# Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `sb3-reference ENVS=...` first.
+# Issue 20's reference checks: our runs of ALGO's reference spec (experiments/beyond/ALGO-reference.toml: the baseline on HalfCheetah and Walker2d, 3 seeds x 100k steps) against SB3's with the same hyperparameters; curves and tests into reports/sb3-ALGO/. SAC takes hours on 2 cores: run parts with `grid run --only` and `just sb3-reference SPEC Walker2d-v4` first (parameters are positional: `just sb3-compare ppo results/beyond-100`).
 sb3-compare ALGO="sac" STORE="runs": build setup-sb3
+    @case "{{ALGO}} {{STORE}}" in *=*) echo "sb3-compare: ALGO and STORE are positional (just sb3-compare ppo results/beyond-100), not NAME=VALUE: STORE=x would train into a store named 'STORE=x'" >&2; exit 1;; esac
     test -f {{STORE}}/PACKED.json || {{bin}} grid run experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}}
     just sb3-reference experiments/beyond/{{ALGO}}-reference.toml
     {{deps}}/sb3-venv/bin/python scripts/sb3_compare.py --wsrl {{bin}} --spec experiments/beyond/{{ALGO}}-reference.toml --store {{STORE}} --sb3 results/sb3-reference/{{ALGO}} --out reports/sb3-{{ALGO}}
