@@ -148,7 +148,8 @@ pub fn run(args: ReportArgs) -> Result<i32, CliError> {
             );
         }
     }
-    rendered.json = serde_json::to_string_pretty(&doc).map_err(CliError::other)? + "\n";
+    // Compact, as `report::render` writes it.
+    rendered.json = serde_json::to_string(&doc).map_err(CliError::other)? + "\n";
     let page = report::write(&out, &rendered)
         .map_err(|e| CliError::other(format!("{}: {e}", out.display())))?;
     if args.json {

@@ -157,7 +157,9 @@ pub fn render_with(
         traces: &a.traces,
         provenance,
     };
-    let mut json = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+    // Compact: the paper's 1000- and 3000-epoch curves make an indented file 1.6x as large;
+    // `jq .` indents it for reading.
+    let mut json = serde_json::to_string(&doc).map_err(|e| e.to_string())?;
     json.push('\n');
     Ok(Rendered { html, json })
 }
