@@ -120,9 +120,9 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
                     final_checkpoint: !args.no_final_checkpoint,
                 },
                 wait: args.wait,
-                // The estimate's rates, each run's time with a quarter more: they average
-                // other runs, and a run's later epochs (longer evaluation episodes) can cost
-                // more than its first.
+                // The estimate's rates, each run's upper bound (every evaluation episode at
+                // the time limit) with a quarter more: the rates average other runs, and a
+                // machine's speed drifts.
                 budget: args.finish_within.map(|within| {
                     StartBudget::new(within, plan.throughput(&store, false, &|_| {}), 1.25)
                 }),
