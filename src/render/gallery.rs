@@ -92,6 +92,7 @@ pub fn gallery(
         g.render_error = Some("clips not asked for (--no-clips)".into());
     }
     let dir = out.join("gaits");
+    let mut written = Vec::new();
     for cell in a.data.cells.iter() {
         let mut seeds: Vec<_> = a
             .finals
@@ -137,6 +138,8 @@ pub fn gallery(
                 {
                     Ok(files) => {
                         g.bytes += files.clip_bytes + files.strip_bytes;
+                        written
+                            .extend([&files.clip, &files.strip, &files.caption].map(|p| p.clone()));
                         Some(relative(files, out))
                     }
                     Err(e) => {
@@ -165,8 +168,39 @@ pub fn gallery(
             });
         }
     }
+    remove_stale(&dir, &written);
     g.seconds = started.elapsed().as_secs_f64();
     g
+}
+
+/// Removes the clips an earlier report left in `dir` that this one did not write (seeds the
+/// gallery no longer picks), so that a regenerated report ships only what its page shows.
+fn remove_stale(dir: &Path, written: &[PathBuf]) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        if is_clip_file(&e.file_name().to_string_lossy()) && !written.contains(&path) {
+            // A file left behind only costs space; the page does not show it.
+            let _ = std::fs::remove_file(&path);
+        }
+    }
+}
+
+/// Whether `name` is one of [`write_clip`]'s files: `<cell>-seed-<n>` (the run, its `/` a
+/// `-`) then `.gif`, `-strip.png` or `.json`.
+fn is_clip_file(name: &str) -> bool {
+    let stem = [".gif", "-strip.png", ".json"]
+        .iter()
+        .find_map(|ext| name.strip_suffix(ext));
+    stem.and_then(|s| s.split_once("-seed-"))
+        .is_some_and(|(cell, seed)| {
+            cell.len() == 12
+                && cell.chars().all(|c| c.is_ascii_hexdigit())
+                && !seed.is_empty()
+                && seed.chars().all(|c| c.is_ascii_digit())
+        })
 }
 
 fn relative(mut f: ClipFiles, out: &Path) -> ClipFiles {
@@ -178,4 +212,44 @@ fn relative(mut f: ClipFiles, out: &Path) -> ClipFiles {
     f.strip = rel(&f.strip);
     f.caption = rel(&f.caption);
     f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_regenerated_gallery_removes_the_clips_it_no_longer_shows_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let names = [
+            "2c93167bf548-seed-1.gif",
+            "2c93167bf548-seed-1-strip.png",
+            "2c93167bf548-seed-1.json",
+            "2c93167bf548-seed-7.gif",
+            "2c93167bf548-seed-7-strip.png",
+            "2c93167bf548-seed-7.json",
+            "notes.txt",
+            "my-seed-1.gif",
+        ];
+        for n in names {
+            std::fs::write(dir.path().join(n), b"x").unwrap();
+        }
+        let written: Vec<_> = names[3..6].iter().map(|n| dir.path().join(n)).collect();
+        remove_stale(dir.path(), &written);
+        let mut left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                "2c93167bf548-seed-7-strip.png",
+                "2c93167bf548-seed-7.gif",
+                "2c93167bf548-seed-7.json",
+                "my-seed-1.gif",
+                "notes.txt"
+            ]
+        );
+    }
 }
