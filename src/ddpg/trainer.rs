@@ -545,7 +545,6 @@ mod tests {
     use super::*;
     use crate::arch::Arch;
     use crate::env::{Physics, Robot};
-    use crate::run::MemorySink;
 
     #[test]
     fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
@@ -561,17 +560,11 @@ mod tests {
             seed: 7,
             physics: Physics::default(),
         };
-        let mut t = Trainer::new(setup).unwrap();
-        let mut sink = MemorySink::default();
-        t.train_to(3, &mut sink).unwrap();
-        let p = Trainer::trained_policy(&t.take_snapshot()).expect("DDPG exports its policy");
+        let (t, p, rec) =
+            crate::run::export_check::train_export_and_replay::<Trainer>(setup, 3, "ddpg");
         assert_eq!(p.epoch, 3);
-        // Epoch 0 means the policy's own epoch, whose evaluation it replays.
-        let rec = &sink.records[2];
-        let r = p.evaluate(0, 2, &Physics::default()).unwrap();
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&r.returns), bits(&rec.eval_returns));
-        assert_eq!(r.lengths, rec.eval_lengths);
+        // The helper replayed the policy's own epoch's evaluation, both episodes of it.
+        assert_eq!(rec.eval_lengths.len(), 2);
         // The first action is the trainer's own policy's.
         let obs: Vec<f64> = (0..Robot::HALF_CHEETAH.obs_dim())
             .map(|i| (i as f64 * 0.37).sin())

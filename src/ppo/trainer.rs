@@ -468,7 +468,6 @@ mod tests {
     use super::*;
     use crate::arch::Arch;
     use crate::env::{Physics, Robot};
-    use crate::run::MemorySink;
 
     #[test]
     fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
@@ -490,15 +489,9 @@ mod tests {
                 seed: 7,
                 physics: Physics::default(),
             };
-            let mut t = PpoTrainer::new(setup).unwrap();
-            let mut sink = MemorySink::default();
-            t.train_to(2, &mut sink).unwrap();
-            let p = PpoTrainer::trained_policy(&t.take_snapshot()).expect("PPO exports");
-            let rec = &sink.records[1];
-            crate::run::trained::assert_replays_record(
-                &p,
-                &rec.eval_returns,
-                &rec.eval_lengths,
+            let (mut t, p, _) = crate::run::export_check::train_export_and_replay::<PpoTrainer>(
+                setup,
+                2,
                 &format!("{arch:?}"),
             );
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

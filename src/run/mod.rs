@@ -12,6 +12,8 @@
 //! nothing here names one.
 pub mod agent;
 pub mod eval;
+#[cfg(test)]
+pub(crate) mod export_check;
 pub mod memory;
 pub mod normalizer;
 pub mod policy;

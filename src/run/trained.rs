@@ -352,9 +352,9 @@ pub enum PlayError {
     Policy(String),
 }
 
-/// Test support for the trainers' export tests: `policy`'s one-episode evaluation, and the
-/// episode `wsrl render` films and the report's Gaits draw, give the recorded evaluation's
-/// first episode (a record's `eval_returns` and `eval_lengths`) bit for bit.
+/// Test support for the trainers' export tests: `policy`'s evaluation (as many episodes as
+/// the record has) gives the recorded one (a record's `eval_returns` and `eval_lengths`) bit
+/// for bit, and the episode `wsrl render` films and the report's Gaits draw gives its first.
 #[cfg(test)]
 pub(crate) fn assert_replays_record(
     policy: &TrainedPolicy,
@@ -363,7 +363,9 @@ pub(crate) fn assert_replays_record(
     what: &str,
 ) {
     use crate::env::TIME_LIMIT;
-    let r = policy.evaluate(0, 1, &Physics::default()).unwrap();
+    let r = policy
+        .evaluate(0, lengths.len(), &Physics::default())
+        .unwrap();
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&r.returns), bits(returns), "{what}");
     assert_eq!(r.lengths, lengths, "{what}");

@@ -479,7 +479,6 @@ mod tests {
     use super::*;
     use crate::arch::Arch;
     use crate::env::{Physics, Robot};
-    use crate::run::MemorySink;
 
     #[test]
     fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
@@ -500,19 +499,13 @@ mod tests {
                 seed: 7,
                 physics: Physics::default(),
             };
-            let mut t = SacTrainer::new(setup).unwrap();
-            let mut sink = MemorySink::default();
-            t.train_to(2, &mut sink).unwrap();
-            let p = SacTrainer::trained_policy(&t.take_snapshot()).expect("SAC exports");
-            // The means only: the output layers lose their log-std half.
-            assert!(p.params.len() < t.learner.state.actor.len());
-            let rec = &sink.records[1];
-            crate::run::trained::assert_replays_record(
-                &p,
-                &rec.eval_returns,
-                &rec.eval_lengths,
+            let (mut t, p, _) = crate::run::export_check::train_export_and_replay::<SacTrainer>(
+                setup,
+                2,
                 &format!("{arch:?}"),
             );
+            // The means only: the output layers lose their log-std half.
+            assert!(p.params.len() < t.learner.state.actor.len());
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             // On any observation, the file's action is the trainer's evaluation's.
             let obs: Vec<f64> = (0..Robot::HALF_CHEETAH.obs_dim())

@@ -512,19 +512,16 @@ mod tests {
     #[test]
     fn a_snapshots_policy_replays_the_last_evaluation_bit_for_bit() {
         for arch in [Arch::BASELINE, Arch::COMMANDER2_CONTROLLER1] {
-            let mut t = Td3Trainer::new(setup(arch)).unwrap();
-            let mut sink = MemorySink::default();
-            t.train_to(2, &mut sink).unwrap();
-            let rec = &sink.records[1];
+            // The evaluation, and the episode `wsrl render` films, replayed bit for bit.
+            let (_, p, rec) = crate::run::export_check::train_export_and_replay::<Td3Trainer>(
+                setup(arch),
+                2,
+                &format!("{arch}"),
+            );
             assert!(rec.actor_loss.is_finite() && rec.critic_loss.is_finite());
             // 250 steps past the warm-up, one critic update each, the actor every second.
             assert_eq!(rec.diagnostic("actor_updates"), 125.0);
-            let p = Td3Trainer::trained_policy(&t.take_snapshot()).expect("TD3 exports it");
             assert_eq!((p.epoch, p.algorithm.as_str()), (2, "td3"));
-            let r = p.evaluate(0, 1, &Physics::default()).unwrap();
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&r.returns), bits(&rec.eval_returns), "{arch}");
-            assert_eq!(r.lengths, rec.eval_lengths);
         }
     }
 
