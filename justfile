@@ -107,11 +107,11 @@ verdict-run ONLY: build
 paper-report: build
     {{bin}} report experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile paper --store results/paper-1000 --compare original --out reports/paper
 
-# One part of the paper-scale grid into STORE (outside the clone: its checkpoints outlive a session), starting only runs that end within WITHIN, then its done runs (with their policies) into results/paper-1000/, whose final checkpoints (0.9-3.1 GB a run) are then deleted from STORE: `just paper-run "env=Ant-v2 seed=0,1" 2h30m`.
+# One part of the paper-scale grid into STORE (outside the clone: its checkpoints outlive a session), starting only runs that end within WITHIN: `just paper-run "env=Ant-v2 seed=0,1" 2h30m`. The published runs are unpacked into STORE first (a new machine's store then plans only what is not yet published); the done runs are then packed into results/paper-1000/, each checked (its first 100 epochs equal results/verdict-100/'s, its policy replays its last evaluation to the same bits), and their final checkpoints (0.9-3.1 GB a run) deleted from STORE. `scripts/paper_pack.py --commit --every 240` does the packing beside a running grid.
 paper-run ONLY WITHIN="2h30m" STORE=paper_store: build
+    {{bin}} store unpack results/paper-1000 {{STORE}}
     {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile paper --store {{STORE}} --finish-within {{WITHIN}} $(printf -- '--only %s ' {{ONLY}})
-    {{bin}} store pack {{STORE}} results/paper-1000 --spec experiments/paper/figure3.toml --spec experiments/paper/figure5.toml --spec experiments/paper/humanoid-mirrored.toml --profile paper $(printf -- '--only %s ' {{ONLY}})
-    {{bin}} store prune {{STORE}} --packed-in results/paper-1000
+    python3 scripts/paper_pack.py --bin {{bin}} --store {{STORE}}
 
 # Remake reference/original-runs.parquet from the flat CSV of the original runs, and check it reads back identical.
 reference CSV="../shared/reference/original-runs.csv": build
