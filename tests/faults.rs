@@ -357,6 +357,16 @@ fn a_full_disk_keeps_the_records_computed_before_the_failed_checkpoint() {
         ),
         "{out}"
     );
+    // ... with its last kept evaluation, as the uninterrupted run had it at epoch 4.
+    let cell = &resolve_file(&s, None).expect("spec resolves").cells[0];
+    let fourth = &clean.read_records(&cell.hash, 0).expect("clean records")[3];
+    assert!(
+        out.contains(&format!(
+            "epoch 4: eval return {:.1} (episodes",
+            fourth.eval_return
+        )),
+        "{out}"
+    );
     assert!(
         !walk(&store)
             .iter()

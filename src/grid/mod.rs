@@ -6,6 +6,7 @@ mod budget;
 pub mod calibrate;
 mod estimate;
 mod interrupt;
+mod pace;
 mod policies;
 mod progress;
 mod resources;
@@ -15,6 +16,7 @@ pub mod slurm;
 pub use budget::{StartBudget, parse_duration};
 pub use estimate::{Estimate, RateKey, RateSource, Throughput, estimate, format_hours};
 pub use interrupt::Interrupt;
+pub use pace::{RECENT_EPOCHS, RunPace, run_pace};
 pub use policies::{PolicyExport, export_policies};
 pub use progress::{GridProgress, RunLine};
 pub use resources::{FAULT_FREE_DISK_VAR, Resources, resources};
@@ -233,13 +235,16 @@ impl Plan {
     }
 }
 
-/// Throughput measured by the store's finished and partial runs.
+/// Throughput measured by the store's finished and partial runs, and by the persisted epochs of
+/// those running now (a long run's own epochs price its rest best).
 pub fn store_throughput(store: &Store) -> Throughput {
     let mut tp = Throughput::default();
     if let Ok(all) = store.list() {
         for s in all {
-            if let (Some(m), RunState::Done { .. } | RunState::Partial { .. }) =
-                (&s.manifest, &s.state)
+            if let (
+                Some(m),
+                RunState::Done { .. } | RunState::Partial { .. } | RunState::Running { .. },
+            ) = (&s.manifest, &s.state)
                 && let Ok(recs) = store.read_records(&m.cell_hash, s.seed_index)
                 && let Some(last) = recs.last()
             {

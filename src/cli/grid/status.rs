@@ -10,7 +10,7 @@ use crate::diff::input as diff_input;
 use crate::grid;
 use crate::grid::slurm;
 use crate::spec;
-use crate::store::Store;
+use crate::store::{RunState, Store};
 
 use super::plan::{Target, load};
 
@@ -66,6 +66,13 @@ pub(super) fn status(args: &StatusArgs) -> Result<i32, CliError> {
     } else {
         slurm::view(&store)
     };
+    // A started run's latest evaluation and recent pace (a done one's report says the rest).
+    let pace = |r: &grid::PlannedRun| {
+        let started = matches!(r.state, RunState::Running { .. } | RunState::Partial { .. });
+        started
+            .then(|| grid::run_pace(&store, &plan.cells[r.cell], r.seed_index))
+            .flatten()
+    };
     let digests = |r: &grid::PlannedRun| {
         let c = &plan.cells[r.cell];
         if args.digests && r.is_done() {
@@ -90,6 +97,13 @@ pub(super) fn status(args: &StatusArgs) -> Result<i32, CliError> {
                 });
                 if let Some(t) = by_run.get(&(c.hash.to_hex(), r.seed_index)) {
                     row["slurm"] = serde_json::to_value(t).unwrap_or_default();
+                }
+                if let Some(p) = pace(r) {
+                    row["last_epoch"] = p.epoch.into();
+                    row["eval_return"] = p.eval_return.into();
+                    row["eval_length"] = p.eval_length.into();
+                    row["secs_per_epoch"] = p.secs_per_epoch.into();
+                    row["secs_left"] = p.secs_left.into();
                 }
                 if args.digests {
                     let (rd, pd) = digests(r);
@@ -125,6 +139,9 @@ pub(super) fn status(args: &StatusArgs) -> Result<i32, CliError> {
                     line.push_str(&format!(" exit {x}"));
                 }
                 line.push(']');
+            }
+            if let Some(p) = pace(r) {
+                line.push_str(&format!("\n              {p}"));
             }
             if let (Some(rd), Some(pd)) = digests(r) {
                 line.push_str(&format!("  records {} params {}", &rd[..16], &pd[..16]));
