@@ -26,9 +26,10 @@ impl StartBudget {
         }
     }
 
-    /// Seconds the run `r` of `plan` is expected to take at most (with the margin): with
-    /// every evaluation episode at the time limit, since a run that learns to stay up pays
-    /// for it in evaluation time (the Humanoid's later epochs cost several times its first).
+    /// Seconds the run `r` of `plan` is expected to take at most (with the margin): as long
+    /// as the slowest done run like it, else with every evaluation episode at the time limit,
+    /// since a run that learns to stay up pays for it in evaluation time (the Humanoid's later
+    /// epochs cost several times its first).
     pub fn expected_s(&self, plan: &Plan, r: &PlannedRun) -> f64 {
         let (_, at_most, _) = self.rates.run_seconds(&plan.remaining(r));
         at_most * self.margin

@@ -38,6 +38,8 @@ pub struct RunLeft {
     pub epochs: u64,
     /// Evaluation env steps of an epoch whose every episode runs to the time limit.
     pub eval_steps_max: f64,
+    /// The epoch the run ends at (its last `epochs` are the ones left).
+    pub end_epoch: u64,
 }
 
 /// Sums for the least-squares line of an epoch's wall seconds on its evaluation env steps.
@@ -90,6 +92,8 @@ pub struct Throughput {
     fits: BTreeMap<RateKey, EvalFit>,
     /// Per key, timed here: seconds per evaluation step, evaluation steps of the timed epoch.
     calibrated_eval: BTreeMap<RateKey, (f64, f64)>,
+    /// Per key, each done run's wall seconds at the end of each epoch (cumulative).
+    done_walls: BTreeMap<RateKey, Vec<Vec<f64>>>,
 }
 
 /// Where an estimate's rate came from.
@@ -136,6 +140,32 @@ impl Throughput {
         }
     }
 
+    /// Adds a done run of `key` beside its [`Throughput::observe`]: its wall seconds at the end
+    /// of each epoch (cumulative), by which a run like it is bounded over the same epochs.
+    pub fn observe_done(&mut self, key: RateKey, cumulative_walls: Vec<f64>) {
+        if !cumulative_walls.is_empty() {
+            self.done_walls
+                .entry(key)
+                .or_default()
+                .push(cumulative_walls);
+        }
+    }
+
+    /// Seconds the slowest done run of `run`'s key took over the epochs `run` has left, if the
+    /// store has one that went as far as `run` ends: the upper bound then, since the time
+    /// limit's bound is for extrapolating past what any run of the key has shown (a 3000-epoch
+    /// Humanoid run took 1.4 h where that bound said 3.2 h).
+    pub fn slowest_done(&self, run: &RunLeft) -> Option<f64> {
+        let end = usize::try_from(run.end_epoch).ok()?;
+        let start = end.checked_sub(usize::try_from(run.epochs).ok()?)?;
+        self.done_walls
+            .get(&run.key)?
+            .iter()
+            .filter(|w| end >= 1 && w.len() >= end)
+            .map(|w| w[end - 1] - start.checked_sub(1).map_or(0.0, |i| w[i]))
+            .reduce(f64::max)
+    }
+
     /// Sets the rate timed on this machine for `key` (env steps per second).
     pub fn calibrated(&mut self, key: RateKey, steps_per_s: f64) {
         if steps_per_s > 0.0 {
@@ -171,10 +201,15 @@ impl Throughput {
     }
 
     /// Seconds `run` is expected to take at the evaluation lengths its rate was measured at,
-    /// and at most, with every evaluation episode at the time limit; and the rate's source.
+    /// and at most: as long as the slowest done run like it took over the same epochs
+    /// ([`Throughput::slowest_done`]), else with every evaluation episode at the time limit;
+    /// and the rate's source.
     pub fn run_seconds(&self, run: &RunLeft) -> (f64, f64, RateSource) {
         let (rate, src) = self.rate(run.key, run.train_steps);
         let at_rate = run.steps as f64 / rate;
+        if let Some(slowest) = self.slowest_done(run) {
+            return (at_rate, slowest.max(at_rate), src);
+        }
         let extra = self
             .eval_cost(run.key, src)
             .map_or(0.0, |(per_step, level)| {
@@ -252,6 +287,10 @@ pub struct Estimate {
     pub uses_borrowed: bool,
     /// True if any rate of an algorithm other than DDPG is DDPG's reference rate standing in.
     pub uses_guess: bool,
+    /// Runs whose upper bound is a done run's time over the same epochs, not the time limit's.
+    pub bounded_by_done: usize,
+    /// Runs priced.
+    pub runs: usize,
 }
 
 /// Estimates `runs` on `jobs` workers.
@@ -261,7 +300,9 @@ pub fn estimate(tp: &Throughput, runs: &[RunLeft], jobs: usize) -> Estimate {
     let mut steps = 0;
     let (mut uses_reference, mut uses_calibrated, mut uses_guess) = (false, false, false);
     let mut uses_borrowed = false;
+    let mut bounded_by_done = 0;
     for run in runs {
+        bounded_by_done += usize::from(tp.slowest_done(run).is_some());
         let (s, s_max, src) = tp.run_seconds(run);
         uses_reference |= src == RateSource::Reference;
         uses_calibrated |= src == RateSource::Calibrated;
@@ -284,6 +325,8 @@ pub fn estimate(tp: &Throughput, runs: &[RunLeft], jobs: usize) -> Estimate {
         uses_calibrated,
         uses_borrowed,
         uses_guess,
+        bounded_by_done,
+        runs: runs.len(),
     }
 }
 
@@ -311,6 +354,7 @@ mod tests {
             steps,
             epochs: steps / 1000,
             eval_steps_max: 5000.0,
+            end_epoch: steps / 1000,
         }
     }
 
@@ -452,6 +496,57 @@ mod tests {
         tp.calibrated_eval(key, 0.001, 100.0);
         let (s, s_max, _) = tp.run_seconds(&left(key, 25, 100_000));
         assert!(s_max > s && s_max - s < 100.0 * 10.0 * 0.001 + 1e-9);
+    }
+
+    #[test]
+    fn a_done_run_as_long_bounds_a_run_like_it_by_its_own_time() {
+        let key = (Robot::HUMANOID, Arch::BASELINE, "ddpg");
+        let mut tp = Throughput::default();
+        // One done run of 100 epochs whose epochs slow from 1 s to 2 s as its evaluation
+        // episodes lengthen from 100 to 300 steps.
+        let epochs: Vec<(f64, f64)> = (0..100)
+            .map(|i| (100.0 + 2.0 * i as f64, 1.0 + 0.01 * i as f64))
+            .collect();
+        let walls: Vec<f64> = epochs
+            .iter()
+            .scan(0.0, |t, e| {
+                *t += e.1;
+                Some(*t)
+            })
+            .collect();
+        tp.observe(key, 100_000, walls[99]);
+        tp.observe_epochs(key, epochs);
+        tp.observe_done(key, walls.clone());
+        // A fresh run of the same 100 epochs: at most what that run took, not the time
+        // limit's bound; a run resumed at epoch 60 at most what its last 40 epochs took.
+        let fresh = left(key, 25, 100_000);
+        let (s, s_max, _) = tp.run_seconds(&fresh);
+        assert!((s_max - walls[99]).abs() < 1e-9, "{s_max}");
+        assert!(
+            (s - walls[99]).abs() < 1e-9,
+            "the mean rate is this run's: {s}"
+        );
+        let resumed = RunLeft {
+            steps: 40_000,
+            epochs: 40,
+            ..fresh
+        };
+        let (s, s_max, _) = tp.run_seconds(&resumed);
+        assert!((s_max - (walls[99] - walls[59])).abs() < 1e-9, "{s_max}");
+        assert!(s < s_max, "its later epochs are the slow ones");
+        let e = estimate(&tp, &[fresh, resumed], 2);
+        assert_eq!((e.bounded_by_done, e.runs), (2, 2));
+        // A longer run than any done one goes past what was seen: the time limit's bound.
+        let longer = RunLeft {
+            steps: 200_000,
+            epochs: 200,
+            end_epoch: 200,
+            ..fresh
+        };
+        assert!(tp.slowest_done(&longer).is_none());
+        let (s, s_max, _) = tp.run_seconds(&longer);
+        assert!(s_max > s + 200.0 * 4000.0 * 0.005, "{s} {s_max}");
+        assert_eq!(estimate(&tp, &[longer], 1).bounded_by_done, 0);
     }
 
     #[test]

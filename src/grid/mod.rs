@@ -231,6 +231,7 @@ impl Plan {
             steps: c.steps_of(epochs),
             epochs: epochs.into(),
             eval_steps_max: (c.algorithm.eval_episodes() * crate::env::TIME_LIMIT) as f64,
+            end_epoch: cell.epochs.into(),
         }
     }
 }
@@ -260,6 +261,9 @@ pub fn store_throughput(store: &Store) -> Throughput {
                     .iter()
                     .map(|r| r.eval_lengths.iter().map(|&l| f64::from(l)).sum::<f64>());
                 tp.observe_epochs(key, evals.zip(walls));
+                if matches!(s.state, RunState::Done { .. }) {
+                    tp.observe_done(key, recs.iter().map(|r| r.wall_s).collect());
+                }
             }
         }
     }

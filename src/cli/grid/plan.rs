@@ -113,10 +113,22 @@ pub(super) fn print_plan(
         }
     );
     if e.cpu_hours_max > e.cpu_hours * 1.05 {
-        eprintln!(
-            "  (\"up to\": every evaluation episode left at the {}-step limit, as the robot learns \
-             to stay up; `--finish-within` and Slurm's default time limit go by it)",
+        let limit = format!(
+            "every evaluation episode left at the {}-step limit, as the robot learns to stay up",
             crate::env::TIME_LIMIT
+        );
+        let done = "as long as the slowest done run of the same robot, actor and algorithm in \
+                    this store took over the same epochs";
+        let why = match e.bounded_by_done {
+            0 => limit,
+            n if n == e.runs => done.to_string(),
+            n => format!(
+                "for {n} of the {} runs, {done}; for the rest, {limit}",
+                e.runs
+            ),
+        };
+        eprintln!(
+            "  (\"up to\": {why}; `--finish-within` and Slurm's default time limit go by it)"
         );
     }
     let todo = plan.todo().map(|r| &plan.cells[r.cell]);
