@@ -156,13 +156,14 @@ impl Throughput {
     /// limit's bound is for extrapolating past what any run of the key has shown (a 3000-epoch
     /// Humanoid run took 1.4 h where that bound said 3.2 h).
     pub fn slowest_done(&self, run: &RunLeft) -> Option<f64> {
-        let end = usize::try_from(run.end_epoch).ok()?;
-        let start = end.checked_sub(usize::try_from(run.epochs).ok()?)?;
+        // Indices into the cumulative walls: the last epoch, and the one before the first left.
+        let last = usize::try_from(run.end_epoch).ok()?.checked_sub(1)?;
+        let before = (last + 1).checked_sub(usize::try_from(run.epochs).ok()?)?;
         self.done_walls
             .get(&run.key)?
             .iter()
-            .filter(|w| end >= 1 && w.len() >= end)
-            .map(|w| w[end - 1] - start.checked_sub(1).map_or(0.0, |i| w[i]))
+            .filter(|w| w.len() > last)
+            .map(|w| w[last] - before.checked_sub(1).map_or(0.0, |i| w[i]))
             .reduce(f64::max)
     }
 
@@ -205,17 +206,23 @@ impl Throughput {
     /// ([`Throughput::slowest_done`]), else with every evaluation episode at the time limit;
     /// and the rate's source.
     pub fn run_seconds(&self, run: &RunLeft) -> (f64, f64, RateSource) {
+        let (s, s_max, src, _) = self.run_bounds(run);
+        (s, s_max, src)
+    }
+
+    /// [`Throughput::run_seconds`], and whether the upper bound is a done run's time.
+    fn run_bounds(&self, run: &RunLeft) -> (f64, f64, RateSource, bool) {
         let (rate, src) = self.rate(run.key, run.train_steps);
         let at_rate = run.steps as f64 / rate;
         if let Some(slowest) = self.slowest_done(run) {
-            return (at_rate, slowest.max(at_rate), src);
+            return (at_rate, slowest.max(at_rate), src, true);
         }
         let extra = self
             .eval_cost(run.key, src)
             .map_or(0.0, |(per_step, level)| {
                 per_step * (run.eval_steps_max - level).max(0.0)
             });
-        (at_rate, at_rate + extra * run.epochs as f64, src)
+        (at_rate, at_rate + extra * run.epochs as f64, src, false)
     }
 
     /// Whether the store has runs of `key` to measure by.
@@ -302,8 +309,8 @@ pub fn estimate(tp: &Throughput, runs: &[RunLeft], jobs: usize) -> Estimate {
     let mut uses_borrowed = false;
     let mut bounded_by_done = 0;
     for run in runs {
-        bounded_by_done += usize::from(tp.slowest_done(run).is_some());
-        let (s, s_max, src) = tp.run_seconds(run);
+        let (s, s_max, src, by_done) = tp.run_bounds(run);
+        bounded_by_done += usize::from(by_done);
         uses_reference |= src == RateSource::Reference;
         uses_calibrated |= src == RateSource::Calibrated;
         uses_borrowed |= matches!(src, RateSource::OtherActors | RateSource::OtherRobots);
