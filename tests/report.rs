@@ -358,6 +358,61 @@ fn under_ppo_the_report_asks_whether_sharing_helps_and_says_when_seeds_are_too_f
     assert!(!evaluation.contains("20 cycles"));
 }
 
+/// Walker2d under DDPG, every actor learning the same curve: "no improvement from sharing".
+fn walker_claim_side(seeds: u32) -> analysis::ClaimSide {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = format!(
+        "name = \"fake-walker\"\nenvs = [\"Walker2d-v2\"]\nepochs = 100\nseeds = \"0..{seeds}\"\n\
+         archs = [\"baseline\", \"commander2-controller1\", \"commander1-controller2\", \"commander2-controller2\"]\n"
+    );
+    let exp = resolve_str(&spec, Path::new("fake-walker.toml"), None).unwrap();
+    let store = Store::open(dir.path().join("runs")).unwrap();
+    for cell in &exp.cells {
+        for &seed in &cell.seeds {
+            // The same five window means whatever the seed count: only n changes.
+            let records = curve(
+                cell.epochs,
+                1000.0 + 50.0 * f64::from(seed % 5),
+                seed % 5,
+                None,
+            );
+            let h = store
+                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+                .expect("begin");
+            h.finish(&records).expect("finish");
+        }
+    }
+    let a = analyse(&[exp], &store, false);
+    let claim = a
+        .claims
+        .iter()
+        .find(|c| c.claim.env == Robot::WALKER2D)
+        .expect("the Walker2d claim");
+    claim.ours.clone()
+}
+
+#[test]
+fn an_absence_claim_says_how_large_a_difference_its_seeds_could_find() {
+    let (five, ten) = (walker_claim_side(5), walker_claim_side(10));
+    for side in [&five, &ten] {
+        assert_eq!(side.status, analysis::ClaimStatus::Holds, "{}", side.detail);
+        let d = side.detectable.expect("a detectable difference");
+        // The seeds' window means spread by 50 a seed: the detectable difference is a few of
+        // those standard errors, not zero and not the whole curve.
+        assert!(d > 50.0 && d < 1000.0, "{d}");
+        assert!(
+            side.detail
+                .contains(&format!("a difference of {d:.0} or more"))
+        );
+    }
+    assert!(
+        five.detectable.unwrap() > ten.detectable.unwrap(),
+        "fewer seeds find only larger differences: {:?} vs {:?}",
+        five.detectable,
+        ten.detectable
+    );
+}
+
 #[test]
 fn two_algorithms_in_one_report_are_told_apart_in_figures_and_tables() {
     // PPO's and SAC's baseline on Walker2d, PPO's alone on HalfCheetah: every cell is named

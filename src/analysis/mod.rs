@@ -21,7 +21,7 @@ mod variant;
 pub mod verdict;
 
 pub use audit::{SeedAudit, Verdict};
-pub use claims::{ClaimResult, ClaimStatus};
+pub use claims::{ClaimResult, ClaimSide, ClaimStatus};
 pub use curves::Curve;
 pub use final_perf::{CellSummary, Comparison, SeedFinal};
 pub use load::{Dataset, ReportCell, RunInfo, RunStatusKind, SeedKey, Source};

@@ -172,6 +172,32 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
     out
 }
 
+/// Power a claim's "holds" is read at: an absence claim's seeds detect [`detectable_difference`]
+/// with this probability.
+pub const DETECTION_POWER: f64 = 0.8;
+
+/// The smallest true difference of means a two-sided test at `alpha` finds with probability
+/// `power`, given these samples' sizes and spreads: what "no difference was found" is worth,
+/// since a smaller one could be there unseen. Welch's t approximation
+/// ((t<sub>1-alpha/2</sub> + t<sub>power</sub>) x standard error, Welch-Satterthwaite degrees of
+/// freedom); the permutation test the claims run has about the same power at these sizes. NaN
+/// below two values a side.
+pub fn detectable_difference(x: &[f64], y: &[f64], alpha: f64, power: f64) -> f64 {
+    if x.len() < 2 || y.len() < 2 {
+        return f64::NAN;
+    }
+    let (a, b) = (variance(x) / x.len() as f64, variance(y) / y.len() as f64);
+    let se = (a + b).sqrt();
+    if se == 0.0 {
+        return 0.0;
+    }
+    let df = (a + b).powi(2) / (a * a / (x.len() - 1) as f64 + b * b / (y.len() - 1) as f64);
+    let Ok(t) = StudentsT::new(0.0, 1.0, df) else {
+        return f64::NAN;
+    };
+    (t.inverse_cdf(1.0 - alpha / 2.0) + t.inverse_cdf(power)) * se
+}
+
 /// Sample standard deviation (n - 1), NaN below two values.
 pub fn sd(x: &[f64]) -> f64 {
     if x.len() < 2 {
@@ -332,6 +358,25 @@ mod tests {
             smallest_permutation_p(12, 12),
             1.0 / BOOTSTRAP_RESAMPLES as f64
         );
+    }
+
+    #[test]
+    fn detectable_difference_matches_the_textbook_sample_size() {
+        // Two groups of 10 with SD 1, alpha 0.05, power 0.8: Cohen's d = 1.325 (G*Power and
+        // statsmodels' TTestIndPower, by the noncentral t; the approximation is within 0.005).
+        let unit = |n: usize, shift: f64| -> Vec<f64> {
+            // n values with mean `shift` and sample SD exactly 1.
+            let base: Vec<f64> = (0..n).map(|i| i as f64 - (n - 1) as f64 / 2.0).collect();
+            let s = sd(&base);
+            base.iter().map(|v| v / s + shift).collect()
+        };
+        let d = detectable_difference(&unit(10, 0.0), &unit(10, 3.0), 0.05, 0.8);
+        assert!((d - 1.325).abs() < 0.005, "{d}");
+        // Fewer seeds or a stricter alpha detect only larger differences.
+        let (x, y) = (unit(10, 0.0), unit(10, 0.0));
+        assert!(detectable_difference(&unit(3, 0.0), &unit(3, 0.0), 0.05, 0.8) > d);
+        assert!(detectable_difference(&x, &y, 0.05 / 3.0, 0.8) > d);
+        assert!(detectable_difference(&x[..1], &y, 0.05, 0.8).is_nan());
     }
 
     #[test]

@@ -344,6 +344,14 @@ pub fn text(a: &Analysis) -> String {
 /// Holm-adjusted p; `named` adds which comparison it is and its raw p (the open question's
 /// line, where the headline comparison is one of three).
 fn claim_line(s: &ClaimSide, named: bool) -> String {
+    let line = claim_effect(s, named);
+    match s.detectable {
+        Some(d) => format!("{line}; finds {d:.0} or more at 80% power"),
+        None => line,
+    }
+}
+
+fn claim_effect(s: &ClaimSide, named: bool) -> String {
     match s.headline() {
         Some(p) if p.p.is_finite() => {
             let effect = format!(

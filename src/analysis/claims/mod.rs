@@ -86,6 +86,11 @@ pub struct ClaimSide {
     pub detail: String,
     /// The comparisons (the weakest first is the headline).
     pub parts: Vec<ClaimPart>,
+    /// For a claim that no difference exists ("none beat", "none differ"): the smallest
+    /// difference of means its least sensitive comparison finds with 80% power at the claim's
+    /// Holm level, so that a "holds" from a few seeds says how little it rules out.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detectable: Option<f64>,
 }
 
 impl ClaimSide {
@@ -157,6 +162,7 @@ fn too_few_seeds(source: Source, detail: String) -> ClaimSide {
         status: ClaimStatus::TooFewSeeds,
         detail,
         parts: Vec::new(),
+        detectable: None,
     }
 }
 
@@ -259,9 +265,11 @@ fn evaluate_side(
                 p: f64::NAN,
                 p_holm: f64::NAN,
             }],
+            detectable: None,
         };
     }
     let mut parts = Vec::new();
+    let mut samples = Vec::new();
     for &arch in def.archs {
         let Some(c) = sibling(data, reference, arch) else {
             return too_few_seeds(
@@ -308,6 +316,7 @@ fn evaluate_side(
                 status,
                 detail,
                 parts: vec![part],
+                detectable: None,
             };
         }
         parts.push(compare(
@@ -315,6 +324,7 @@ fn evaluate_side(
             &x,
             &y,
         ));
+        samples.push(x);
     }
     let adjusted = stats::holm(&parts.iter().map(|p| p.p).collect::<Vec<_>>());
     for (p, a) in parts.iter_mut().zip(adjusted) {
@@ -344,6 +354,7 @@ fn evaluate_side(
                 parts.len()
             ),
             parts,
+            detectable: None,
         };
     }
     let (status, detail) = match def.test {
@@ -410,6 +421,25 @@ fn evaluate_side(
         }
         Test::SplitThenBeat | Test::NeverAboveZero => unreachable!("decided above"),
     };
+    // An absence claim is only as strong as the smallest difference its seeds could have
+    // found: Holm's first step tests each comparison at ALPHA / k.
+    let level = ALPHA / parts.len() as f64;
+    let detectable = matches!(def.test, Test::NoneBeat | Test::NoneDiffer)
+        .then(|| {
+            samples
+                .iter()
+                .map(|x| stats::detectable_difference(x, &y, level, stats::DETECTION_POWER))
+                .fold(f64::NAN, f64::max)
+        })
+        .filter(|d| d.is_finite());
+    let detail = match detectable {
+        Some(d) => format!(
+            "{detail}; these seeds find a difference of {d:.0} or more 4 times in 5 (Welch \
+             approximation at alpha 0.05/{}): a smaller one could be there unseen",
+            parts.len()
+        ),
+        None => detail,
+    };
     // The weakest comparison first: the one the status turns on.
     parts.sort_by(|a, b| b.p_holm.total_cmp(&a.p_holm));
     if def.test == Test::AnyBeat {
@@ -424,6 +454,7 @@ fn evaluate_side(
         status,
         detail,
         parts,
+        detectable,
     }
 }
 
