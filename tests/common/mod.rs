@@ -17,14 +17,15 @@ pub fn golden_dir() -> PathBuf {
 
 // The platform the golden values hold on
 
-/// What can make the same code produce other bits.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// What can make the same code produce other bits, and the CPU it was recorded on.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Platform {
     /// `std::env::consts::ARCH`-`OS`.
     target: String,
     /// SIMD features the binary was compiled to assume.
     compile_features: Vec<String>,
-    /// CPU model name.
+    /// CPU model name: where the values were recorded, not compared (see
+    /// [`Platform::NOT_COMPARED`]).
     cpu_model: Option<String>,
     /// SIMD flags of /proc/cpuinfo.
     cpu_flags: Vec<String>,
@@ -37,6 +38,11 @@ pub struct Platform {
 }
 
 impl Platform {
+    /// Fields that do not decide the bits. The model name: the same golden values held on an
+    /// Intel Xeon and on an AMD EPYC with the same SIMD flags and detected features
+    /// (2026-12-24), so a new model with the same features is checked, not skipped.
+    const NOT_COMPARED: &[&str] = &["cpu_model"];
+
     pub fn current() -> Platform {
         let h = HostInfo::current();
         let mut compile_features = Vec::new();
@@ -61,7 +67,13 @@ impl Platform {
         }
     }
 
-    /// The fields in which `self` (recorded) and `other` (this machine) differ, in words.
+    /// Whether the golden values recorded on `self` must hold on `other`.
+    pub fn same_bits(&self, other: &Platform) -> bool {
+        self.differences(other).is_empty()
+    }
+
+    /// The fields that decide the bits in which `self` (recorded) and `other` (this machine)
+    /// differ, in words.
     pub fn differences(&self, other: &Platform) -> Vec<String> {
         let a = serde_json::to_value(self).expect("platform serialises");
         let b = serde_json::to_value(other).expect("platform serialises");
@@ -70,7 +82,7 @@ impl Platform {
             b.as_object().expect("object"),
         );
         a.iter()
-            .filter(|(k, v)| b.get(*k) != Some(v))
+            .filter(|(k, v)| !Self::NOT_COMPARED.contains(&k.as_str()) && b.get(*k) != Some(v))
             .map(|(k, v)| format!("{k}: recorded {v}, here {}", b[k]))
             .collect()
     }
@@ -107,7 +119,17 @@ pub fn golden_applies() -> bool {
             .ok()
             .map(|t| serde_json::from_str(&t).expect("golden/platform.json parses"));
         match recorded {
-            Some(p) if p == here => true,
+            Some(p) if p.same_bits(&here) => {
+                if p.cpu_model != here.cpu_model {
+                    say(&format!(
+                        "golden values checked on {:?}, recorded on {:?} (same SIMD features, \
+                         MuJoCo and C library)",
+                        here.cpu_model.as_deref().unwrap_or("an unknown CPU"),
+                        p.cpu_model.as_deref().unwrap_or("an unknown CPU")
+                    ));
+                }
+                true
+            }
             Some(p) if !record => {
                 say(&format!(
                     "\nGOLDEN VALUES SKIPPED: golden/platform.json was recorded on another platform, \
