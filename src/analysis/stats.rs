@@ -178,10 +178,10 @@ pub const DETECTION_POWER: f64 = 0.8;
 
 /// The smallest true difference of means a two-sided test at `alpha` finds with probability
 /// `power`, given these samples' sizes and spreads: what "no difference was found" is worth,
-/// since a smaller one could be there unseen. Welch's t approximation
-/// ((t<sub>1-alpha/2</sub> + t<sub>power</sub>) x standard error, Welch-Satterthwaite degrees of
-/// freedom); the permutation test the claims run has about the same power at these sizes. NaN
-/// below two values a side.
+/// since a smaller one could be there unseen. Welch's t approximation: (t quantile at
+/// 1 - alpha/2 plus t quantile at `power`) times the standard error, Welch-Satterthwaite
+/// degrees of freedom. The claims' permutation test is exact and, at a few seeds, coarser, so
+/// this is a guide to the size, not its power to the digit. NaN below two values a side.
 pub fn detectable_difference(x: &[f64], y: &[f64], alpha: f64, power: f64) -> f64 {
     if x.len() < 2 || y.len() < 2 {
         return f64::NAN;
