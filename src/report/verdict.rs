@@ -346,7 +346,10 @@ pub fn text(a: &Analysis) -> String {
 fn claim_line(s: &ClaimSide, named: bool) -> String {
     let line = claim_effect(s, named);
     match s.detectable {
-        Some(d) => format!("{line}; finds {d:.0} or more at 80% power"),
+        Some(d) => format!(
+            "{line}; finds {d:.0} or more at {:.0}% power",
+            100.0 * crate::analysis::stats::DETECTION_POWER
+        ),
         None => line,
     }
 }

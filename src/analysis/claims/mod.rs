@@ -87,8 +87,9 @@ pub struct ClaimSide {
     /// The comparisons (the weakest first is the headline).
     pub parts: Vec<ClaimPart>,
     /// For a claim that no difference exists ("none beat", "none differ"): the smallest
-    /// difference of means its least sensitive comparison finds with 80% power at the claim's
-    /// Holm level, so that a "holds" from a few seeds says how little it rules out.
+    /// difference of means its least sensitive comparison finds with
+    /// [`stats::DETECTION_POWER`] at the claim's Holm level, so that a "holds" from a few
+    /// seeds says how little it rules out.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detectable: Option<f64>,
 }
@@ -434,8 +435,9 @@ fn evaluate_side(
         .filter(|d| d.is_finite());
     let detail = match detectable {
         Some(d) => format!(
-            "{detail}; these seeds find a difference of {d:.0} or more 4 times in 5 (Welch \
-             approximation at alpha 0.05/{}): a smaller one could be there unseen",
+            "{detail}; these seeds find a difference of {d:.0} or more with {:.0}% power \
+             (Welch approximation at alpha {ALPHA}/{}): a smaller one could be there unseen",
+            100.0 * stats::DETECTION_POWER,
             parts.len()
         ),
         None => detail,
