@@ -413,6 +413,71 @@ fn an_absence_claim_says_how_large_a_difference_its_seeds_could_find() {
     );
 }
 
+/// Ant's figure-5 claim on bottleneck 2, three seeds, every one learning (`collapse` None) or
+/// seed 0 collapsing to -3000 at epoch 200: ours' side of the split claim.
+fn split_claim_side(collapse: Option<u32>) -> analysis::ClaimSide {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = "name = \"fake-split\"\nenvs = [\"Ant-v2\"]\nepochs = 1000\nseeds = \"0..3\"\n\
+                archs = [\"commander2-controller2\", \"commander2-bottleneck2-controller2\"]\n";
+    let exp = resolve_str(spec, Path::new("fake-split.toml"), None).unwrap();
+    let store = Store::open(dir.path().join("runs")).unwrap();
+    for cell in &exp.cells {
+        let bottleneck = cell.spec.arch == Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2;
+        for &seed in &cell.seeds {
+            let fails = if bottleneck && seed == 0 {
+                collapse
+            } else {
+                None
+            };
+            let records = curve(cell.epochs, 1500.0 + 100.0 * f64::from(seed), seed, fails);
+            let h = store
+                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+                .expect("begin");
+            h.finish(&records).expect("finish");
+        }
+    }
+    let a = analyse(&[exp], &store, false);
+    let claim = a
+        .claims
+        .iter()
+        .find(|c| c.claim.archs == [Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2])
+        .expect("the bottleneck-2 claim");
+    claim.ours.clone()
+}
+
+#[test]
+fn a_split_claim_without_a_failing_seed_says_how_rare_a_failure_it_could_miss() {
+    let none_failed = split_claim_side(None);
+    assert_eq!(
+        none_failed.status,
+        analysis::ClaimStatus::DoesNotHold,
+        "{}",
+        none_failed.detail
+    );
+    let q = none_failed
+        .detectable_failing_share
+        .expect("a share for no failing seed");
+    assert_eq!(q, stats::detectable_share(3, stats::DETECTION_POWER));
+    assert!(
+        none_failed.detail.starts_with("0 failing seeds")
+            && none_failed.detail.contains(&format!(
+                "3 seeds include a failing one with {:.0}% power only if {:.0}% or more",
+                100.0 * stats::DETECTION_POWER,
+                100.0 * q
+            )),
+        "{}",
+        none_failed.detail
+    );
+    // With a failing seed the split is seen: nothing is unseen to size.
+    let one_failed = split_claim_side(Some(200));
+    assert!(
+        one_failed.detail.starts_with("1 failing seeds"),
+        "{}",
+        one_failed.detail
+    );
+    assert_eq!(one_failed.detectable_failing_share, None);
+}
+
 #[test]
 fn two_algorithms_in_one_report_are_told_apart_in_figures_and_tables() {
     // PPO's and SAC's baseline on Walker2d, PPO's alone on HalfCheetah: every cell is named

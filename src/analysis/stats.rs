@@ -172,8 +172,9 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Power a claim's "holds" is read at: an absence claim's seeds detect [`detectable_difference`]
-/// with this probability.
+/// Power a claim's negative evidence is read at: an absence claim's seeds detect
+/// [`detectable_difference`], and a split claim's seeds include a failing one at
+/// [`detectable_share`], with this probability.
 pub const DETECTION_POWER: f64 = 0.8;
 
 /// The smallest true difference of means a two-sided test at `alpha` finds with probability
@@ -196,6 +197,17 @@ pub fn detectable_difference(x: &[f64], y: &[f64], alpha: f64, power: f64) -> f6
         return f64::NAN;
     };
     (t.inverse_cdf(1.0 - alpha / 2.0) + t.inverse_cdf(power)) * se
+}
+
+/// The smallest share of failing seeds at which `n` seeds include at least one failing seed
+/// with probability `power`: what "no seed failed" is worth, since a rarer failure could be
+/// there unseen. Seeds fail independently, so none of `n` fails with probability
+/// `(1 - share)^n`. NaN for no seeds.
+pub fn detectable_share(n: usize, power: f64) -> f64 {
+    if n == 0 {
+        return f64::NAN;
+    }
+    1.0 - (1.0 - power).powf(1.0 / n as f64)
 }
 
 /// Sample standard deviation (n - 1), NaN below two values.
@@ -358,6 +370,18 @@ mod tests {
             smallest_permutation_p(12, 12),
             1.0 / BOOTSTRAP_RESAMPLES as f64
         );
+    }
+
+    #[test]
+    fn detectable_share_is_where_a_failure_is_seen_at_the_asked_power() {
+        // 3 seeds: share q with 1 - (1 - q)^3 = 0.8, q = 1 - 0.2^(1/3) = 0.4152.
+        let q = detectable_share(3, 0.8);
+        assert!((q - 0.415_196).abs() < 1e-6, "{q}");
+        assert!((1.0 - (1.0 - q).powi(3) - 0.8).abs() < 1e-12);
+        // More seeds see rarer failures; one seed sees a failure at 80% only if 80% fail.
+        assert!(detectable_share(10, 0.8) < q);
+        assert!((detectable_share(1, 0.8) - 0.8).abs() < 1e-12);
+        assert!(detectable_share(0, 0.8).is_nan());
     }
 
     #[test]

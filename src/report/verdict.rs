@@ -345,12 +345,15 @@ pub fn text(a: &Analysis) -> String {
 /// line, where the headline comparison is one of three).
 fn claim_line(s: &ClaimSide, named: bool) -> String {
     let line = claim_effect(s, named);
-    match s.detectable {
-        Some(d) => format!(
-            "{line}; finds {d:.0} or more at {:.0}% power",
-            100.0 * crate::analysis::stats::DETECTION_POWER
+    let power = 100.0 * crate::analysis::stats::DETECTION_POWER;
+    match (s.detectable, s.detectable_failing_share) {
+        (Some(d), _) => format!("{line}; finds {d:.0} or more at {power:.0}% power"),
+        (None, Some(q)) => format!(
+            "{line}; no failing seed: sees a failure at {power:.0}% power only if {:.0}% or \
+             more fail",
+            100.0 * q
         ),
-        None => line,
+        (None, None) => line,
     }
 }
 

@@ -92,6 +92,11 @@ pub struct ClaimSide {
     /// seeds says how little it rules out.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detectable: Option<f64>,
+    /// For the split claim when no seed failed: the smallest share of failing seeds at which
+    /// these seeds include a failing one with [`stats::DETECTION_POWER`], so that "no split"
+    /// from a few seeds says how common a failure it rules out.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detectable_failing_share: Option<f64>,
 }
 
 impl ClaimSide {
@@ -164,6 +169,7 @@ fn too_few_seeds(source: Source, detail: String) -> ClaimSide {
         detail,
         parts: Vec::new(),
         detectable: None,
+        detectable_failing_share: None,
     }
 }
 
@@ -267,6 +273,7 @@ fn evaluate_side(
                 p_holm: f64::NAN,
             }],
             detectable: None,
+            detectable_failing_share: None,
         };
     }
     let mut parts = Vec::new();
@@ -300,11 +307,23 @@ fn evaluate_side(
                 &y,
             );
             part.p_holm = part.p;
-            let detail = format!(
+            let mut detail = format!(
                 "{failing} failing seeds (below {FAILING_BELOW:.0}) and {} succeeding of {}",
                 good.len(),
                 x.len()
             );
+            // No failing seed is only as strong as the rarest failure these seeds would show.
+            let unseen =
+                (failing == 0).then(|| stats::detectable_share(x.len(), stats::DETECTION_POWER));
+            if let Some(q) = unseen {
+                detail = format!(
+                    "{detail}; {} seeds include a failing one with {:.0}% power only if {:.0}% \
+                     or more of seeds fail: a rarer failure could be there unseen",
+                    x.len(),
+                    100.0 * stats::DETECTION_POWER,
+                    100.0 * q
+                );
+            }
             let status = if failing == 0 || good.len() < 2 {
                 ClaimStatus::DoesNotHold
             } else if part.effect.point > 0.0 && part.p < ALPHA {
@@ -318,6 +337,7 @@ fn evaluate_side(
                 detail,
                 parts: vec![part],
                 detectable: None,
+                detectable_failing_share: unseen,
             };
         }
         parts.push(compare(
@@ -356,6 +376,7 @@ fn evaluate_side(
             ),
             parts,
             detectable: None,
+            detectable_failing_share: None,
         };
     }
     let (status, detail) = match def.test {
@@ -457,6 +478,7 @@ fn evaluate_side(
         detail,
         parts,
         detectable,
+        detectable_failing_share: None,
     }
 }
 
