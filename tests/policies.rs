@@ -155,6 +155,44 @@ fn a_packed_runs_policy_replays_its_last_evaluation_bit_for_bit() {
     let (code, _, err) = wsrl(&["play", "{}"], &[tmp.path()]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("no run here"), "{err}");
+
+    explained_and_replayed_under_other_physics(&old_run);
+}
+
+/// `--explain` tells the recorded episodes one by one; `--physics` replays them under MuJoCo
+/// 1.50's model options, which is no longer the recorded evaluation (so `--check` is refused),
+/// and an unknown option is named.
+fn explained_and_replayed_under_other_physics(run: &Path) {
+    let (code, text, err) = wsrl(&["play", "{}", "--explain", "--check", "--json"], &[run]);
+    assert_eq!(code, 0, "{err}");
+    let doc: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let eval = &doc["evaluations"][0];
+    let episodes = eval["episodes"].as_array().expect("episodes told");
+    assert_eq!(episodes.len(), eval["returns"].as_array().unwrap().len());
+    for (e, (r, l)) in episodes.iter().zip(
+        eval["returns"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(eval["lengths"].as_array().unwrap()),
+    ) {
+        assert_eq!((&e["ret"], &e["length"]), (r, l), "{e}");
+        assert!(e["ended"].is_string() && e["at_bound"].is_number(), "{e}");
+    }
+    assert_eq!(doc["physics"], "MuJoCo 3.17 as it is");
+
+    let (code, text, err) = wsrl(&["play", "{}", "--physics", "mujoco150"], &[run]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("replayed under physics margins=max, capsules=cylinder, not the cell's"),
+        "{text}"
+    );
+    let (code, _, err) = wsrl(&["play", "{}", "--physics", "mujoco150", "--check"], &[run]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("differ by design"), "{err}");
+    let (code, _, err) = wsrl(&["play", "{}", "--physics", "contact_margin=max"], &[run]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("unknown field `contact_margin`"), "{err}");
 }
 
 /// SAC and PPO runs ship their policy as DDPG's do: the Gaussian's mean through SAC's tanh

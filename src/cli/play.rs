@@ -9,6 +9,8 @@ use clap::Args;
 use serde::Serialize;
 
 use super::CliError;
+use crate::env::Physics;
+use crate::run::explain::EpisodeStory;
 use crate::run::{EpochRecord, TrainedPolicy};
 use crate::store::{self, Manifest, POLICY_FILE, policy};
 
@@ -27,6 +29,38 @@ pub struct PlayArgs {
     /// One JSON document instead of the text.
     #[arg(long)]
     pub json: bool,
+    /// Tell each episode: its length, why it ended (the time limit or the task's health
+    /// check, with the value that failed it), each reward term per step, the share of
+    /// actions at their bounds. What turns a seed's return into behaviour.
+    #[arg(long)]
+    pub explain: bool,
+    /// Replay under other model physics than the run's cell: `mujoco150` (both MuJoCo 1.50
+    /// options), `default` (MuJoCo 3.17 as it is), or the spec's `[physics]` fields, e.g.
+    /// `contact_margins=max,capsule_inertia=cylinder`. Does the policy's behaviour follow
+    /// the engine version? The returns are then not the recorded ones (no `--check`).
+    #[arg(long, value_parser = parse_physics)]
+    pub physics: Option<Physics>,
+}
+
+/// `--physics`: a preset or the spec's `[physics]` fields as `key=value` pairs, read by the
+/// spec's own deserialiser (so an unknown key or value is named as the spec would name it).
+fn parse_physics(s: &str) -> Result<Physics, String> {
+    match s {
+        "mujoco150" => return Ok(Physics::MUJOCO_150),
+        "default" => return Ok(Physics::default()),
+        _ => {}
+    }
+    let mut table = String::new();
+    for pair in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let Some((k, v)) = pair.split_once('=') else {
+            return Err(format!(
+                "{pair:?} is not key=value (keys: contact_margins, capsule_inertia; or a \
+                 preset: mujoco150, default)"
+            ));
+        };
+        table.push_str(&format!("{} = {:?}\n", k.trim(), v.trim()));
+    }
+    toml::from_str(&table).map_err(|e| e.message().to_string())
 }
 
 /// One evaluation's outcome.
@@ -37,6 +71,9 @@ struct Evaluation {
     returns: Vec<f64>,
     lengths: Vec<u32>,
     mean: f64,
+    /// With `--explain`: each episode told.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    episodes: Option<Vec<EpisodeStory>>,
 }
 
 /// A run's folder opened for replay: what `wsrl play` and `wsrl render` both start from.
@@ -87,28 +124,44 @@ pub fn run(args: PlayArgs) -> Result<i32, CliError> {
         policy: p,
         origin,
     } = open_run(&args.run, "to play")?;
+    let physics = args.physics.unwrap_or(m.cell.physics);
+    let other_physics = physics != m.cell.physics;
+    if other_physics && args.check {
+        return Err(CliError::bad_input(format!(
+            "--check compares with the recorded returns, which were made under the cell's \
+             physics ({}); under --physics {} they differ by design: drop one of the two",
+            physics_label(&m.cell.physics),
+            physics_label(&physics)
+        )));
+    }
     let bytes = std::fs::metadata(&path).map(|md| md.len()).unwrap_or(0);
     let recorded = records.iter().find(|r| r.epoch == p.epoch);
     let mut evals = Vec::new();
     for k in 0..args.evaluations.max(1) {
         let epoch = p.epoch + k;
         let r = p
-            .evaluate(epoch, p.eval_episodes, &m.cell.physics)
+            .evaluate(epoch, p.eval_episodes, &physics)
             .map_err(CliError::other)?;
         let mean = r.returns.iter().sum::<f64>() / r.returns.len().max(1) as f64;
+        let episodes = args
+            .explain
+            .then(|| p.explain(epoch, p.eval_episodes, &physics))
+            .transpose()
+            .map_err(CliError::other)?;
         evals.push(Evaluation {
             epoch,
             returns: r.returns,
             lengths: r.lengths,
             mean,
+            episodes,
         });
     }
-    let (first_obs, first_action) = p
-        .first_step(p.epoch, &m.cell.physics)
-        .map_err(CliError::other)?;
+    let (first_obs, first_action) = p.first_step(p.epoch, &physics).map_err(CliError::other)?;
     let first = &evals[0];
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    let same = recorded.map(|rec| bits(&rec.eval_returns) == bits(&first.returns));
+    let same = recorded
+        .filter(|_| !other_physics)
+        .map(|rec| bits(&rec.eval_returns) == bits(&first.returns));
     if args.json {
         let doc = serde_json::json!({
             "policy": path,
@@ -125,6 +178,7 @@ pub fn run(args: PlayArgs) -> Result<i32, CliError> {
                 "epoch": r.epoch, "returns": r.eval_returns, "mean": r.eval_return,
             })),
             "same_bits": same,
+            "physics": physics_label(&physics),
             "first_observation": first_obs,
             "first_action": first_action,
         });
@@ -155,8 +209,17 @@ pub fn run(args: PlayArgs) -> Result<i32, CliError> {
                 rets.join(", "),
                 e.lengths
             );
+            for (i, s) in e.episodes.iter().flatten().enumerate() {
+                println!("  {}", episode_line(i + 1, s));
+            }
         }
         match (recorded, same) {
+            _ if other_physics => println!(
+                "replayed under physics {}, not the cell's ({}): the returns are this policy \
+                 in that model, not the recorded ones",
+                physics_label(&physics),
+                physics_label(&m.cell.physics)
+            ),
             (Some(rec), Some(true)) => println!(
                 "recorded at epoch {}: mean {:.6}: the same bits, episode by episode",
                 rec.epoch, rec.eval_return
@@ -179,4 +242,31 @@ pub fn run(args: PlayArgs) -> Result<i32, CliError> {
     } else {
         0
     })
+}
+
+/// A physics setting as the reader names it: MuJoCo 3.17 as it is, or its 1.50 options.
+fn physics_label(p: &Physics) -> String {
+    if p.is_default() {
+        "MuJoCo 3.17 as it is".into()
+    } else {
+        p.tag()
+    }
+}
+
+/// One explained episode on one line.
+fn episode_line(i: usize, s: &EpisodeStory) -> String {
+    let terms: Vec<String> = s
+        .per_step
+        .iter()
+        .map(|(k, v)| format!("{k} {v:+.3}"))
+        .collect();
+    format!(
+        "episode {i}: return {:.3} over {} steps, ended by {}; per step: {}; actions at a \
+         bound {:.0}%",
+        s.ret,
+        s.length,
+        s.ended,
+        terms.join(", "),
+        100.0 * s.at_bound
+    )
 }

@@ -65,6 +65,18 @@ impl Task for Ant {
         (make_terms(TERMS, &[forward, ctrl, contact, 1.0]), !healthy)
     }
 
+    fn end_reason(&self, sim: &Sim) -> Option<String> {
+        let d = sim.data();
+        let z = d.qpos()[2];
+        if !d.qpos().iter().chain(d.qvel()).all(|v| v.is_finite()) {
+            Some("a position or velocity is not finite".into())
+        } else if !(0.2..=1.0).contains(&z) {
+            Some(format!("torso height qpos[2] = {z:.3}, outside [0.2, 1.0]"))
+        } else {
+            None
+        }
+    }
+
     fn observe(&self, sim: &Sim, obs: &mut [f64]) {
         let d = sim.data();
         let (pos, rest) = obs.split_at_mut(d.qpos().len() - 2);

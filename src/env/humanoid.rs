@@ -73,6 +73,13 @@ impl Task for Humanoid {
         (make_terms(TERMS, &[forward, ctrl, impact, 5.0]), done)
     }
 
+    fn end_reason(&self, sim: &Sim) -> Option<String> {
+        let z = sim.data().qpos()[2];
+        #[allow(clippy::manual_range_contains)]
+        let done = z < 1.0 || z > 2.0;
+        done.then(|| format!("torso height qpos[2] = {z:.3}, outside [1.0, 2.0]"))
+    }
+
     fn observe(&self, sim: &Sim, obs: &mut [f64]) {
         let d = sim.data();
         let parts: [&[f64]; 6] = [

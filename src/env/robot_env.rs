@@ -83,6 +83,13 @@ impl RobotEnv {
         self.elapsed
     }
 
+    /// Why the task terminates in the current state (the quantity, its value and the healthy
+    /// range), `None` where it does not: what `wsrl play --explain` says of an episode that
+    /// ended before the time limit.
+    pub fn end_reason(&self) -> Option<String> {
+        self.task.end_reason(&self.sim)
+    }
+
     /// Resets to exactly `qpos`/`qvel` instead of the reset noise (`mj_resetData`, then gym's
     /// `set_state`), and writes the first observation.
     pub fn reset_to(

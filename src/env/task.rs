@@ -52,6 +52,13 @@ pub(crate) trait Task: Send + std::fmt::Debug {
     -> (RewardTerms, bool);
     /// Writes the observation (length `robot.obs_dim()`).
     fn observe(&self, sim: &Sim, obs: &mut [f64]);
+    /// Why [`Task::reward`] terminates in the current state, in the task's own terms (the
+    /// quantity, its value and the healthy range), or `None` where it would not: what a
+    /// replay says of an episode that ended early. Never on the training path. A task that
+    /// never terminates (HalfCheetah) keeps the default.
+    fn end_reason(&self, _sim: &Sim) -> Option<String> {
+        None
+    }
 }
 
 /// numpy's `uniform(low, high)`: `low + (high - low) * U[0, 1)`.

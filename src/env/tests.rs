@@ -206,3 +206,45 @@ fn humanoid_charges_the_raw_control() {
         s.terms.values[1]
     );
 }
+
+#[test]
+fn the_end_reason_names_exactly_the_states_the_task_terminates_in() {
+    // Random actions topple Walker2d and Humanoid. Ant, which random actions keep healthy to
+    // the time limit, also starts every other episode dropped from a torso height of 1.1
+    // (above the healthy range, where a saturated policy's hops take it).
+    for robot in Robot::ALL {
+        let mut env = make_env(robot, None).unwrap();
+        let (mut obs, mut a) = (vec![0.0; env.obs_dim()], vec![0.0; env.act_dim()]);
+        let (mut r, mut ended) = (rng(11), 0);
+        for episode in 0..6 {
+            env.reset(&mut r, &mut obs);
+            if robot == Robot::ANT && episode % 2 == 1 {
+                let mut raised = env.sim().model().qpos0().to_vec();
+                raised[2] = 1.1;
+                let still = vec![0.0; env.qvel().len()];
+                env.reset_to(&raised, &still, &mut obs).unwrap();
+            }
+            loop {
+                env.random_action(&mut r, &mut a);
+                let s = env.step(&a, &mut obs);
+                let reason = env.end_reason();
+                assert_eq!(s.terminated, reason.is_some(), "{robot}: {reason:?}");
+                if s.terminated {
+                    ended += 1;
+                    assert!(reason.unwrap().contains("outside"), "{robot}");
+                }
+                if s.terminated || s.truncated {
+                    break;
+                }
+            }
+        }
+        if robot == Robot::HALF_CHEETAH {
+            assert_eq!(ended, 0, "HalfCheetah never terminates");
+        } else {
+            assert!(
+                ended > 0,
+                "{robot}: no episode ended early, nothing was checked"
+            );
+        }
+    }
+}

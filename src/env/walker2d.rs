@@ -47,6 +47,22 @@ impl Task for Walker2d {
         (make_terms(TERMS, &[forward, 1.0, ctrl]), !healthy)
     }
 
+    fn end_reason(&self, sim: &Sim) -> Option<String> {
+        let q = sim.data().qpos();
+        let (height, ang) = (q[1], q[2]);
+        if !(height > 0.8 && height < 2.0) {
+            Some(format!(
+                "torso height qpos[1] = {height:.3}, outside (0.8, 2.0)"
+            ))
+        } else if !(ang > -1.0 && ang < 1.0) {
+            Some(format!(
+                "torso angle qpos[2] = {ang:.3}, outside (-1.0, 1.0)"
+            ))
+        } else {
+            None
+        }
+    }
+
     fn observe(&self, sim: &Sim, obs: &mut [f64]) {
         let d = sim.data();
         let (pos, vel) = obs.split_at_mut(d.qpos().len() - 1);

@@ -12,6 +12,7 @@
 //! nothing here names one.
 pub mod agent;
 pub mod eval;
+pub mod explain;
 #[cfg(test)]
 pub(crate) mod export_check;
 pub mod memory;

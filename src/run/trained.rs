@@ -169,7 +169,7 @@ pub struct TrainedPolicy {
 }
 
 /// One observation -> action step of a [`TrainedPolicy`], with its buffers.
-struct Acting<'p> {
+pub(super) struct Acting<'p> {
     policy: &'p TrainedPolicy,
     actor: Actor,
     ws: ActorWorkspace,
@@ -180,7 +180,7 @@ struct Acting<'p> {
 }
 
 impl<'p> Acting<'p> {
-    fn new(policy: &'p TrainedPolicy) -> Result<Self, String> {
+    pub(super) fn new(policy: &'p TrainedPolicy) -> Result<Self, String> {
         let actor = policy.actor()?;
         let d = actor.obs_dim();
         let normalizer = match &policy.obs_norm {
@@ -209,7 +209,7 @@ impl<'p> Acting<'p> {
     }
 
     /// The env action for `obs`, as the training's evaluation computed it.
-    fn act(&mut self, obs: &[f64]) -> &[f64] {
+    pub(super) fn act(&mut self, obs: &[f64]) -> &[f64] {
         let p = self.policy;
         match (&self.normalizer, &p.obs_norm) {
             // DDPG's: the cast, then its f32 normaliser (`Some` exactly for `MeanStd`).
@@ -378,4 +378,23 @@ pub(crate) fn assert_replays_record(
         .unwrap();
     assert_eq!(total.to_bits(), returns[0].to_bits(), "{what}");
     assert_eq!(steps - 1, lengths[0], "{what}");
+    // `wsrl play --explain` tells the same episodes: same returns and lengths, terms that add
+    // up to the return, and an early end named by the task's health check.
+    let stories = policy
+        .explain(0, lengths.len(), &Physics::default())
+        .unwrap();
+    for (s, (&ret, &len)) in stories.iter().zip(returns.iter().zip(lengths)) {
+        assert_eq!((s.ret.to_bits(), s.length), (ret.to_bits(), len), "{what}");
+        let per_step: f64 = s.per_step.iter().map(|(_, v)| v).sum();
+        let mean = ret / f64::from(len);
+        assert!(
+            (per_step - mean).abs() <= 1e-9 * mean.abs().max(1.0),
+            "{what}: {s:?}"
+        );
+        assert!((0.0..=1.0).contains(&s.at_bound), "{what}: {s:?}");
+        let by_limit = s.ended == "the time limit";
+        assert_eq!(by_limit, len as usize == TIME_LIMIT, "{what}: {s:?}");
+        assert!(by_limit || s.ended.contains("outside"), "{what}: {s:?}");
+    }
+    assert_eq!(stories.len(), lengths.len(), "{what}");
 }
