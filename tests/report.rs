@@ -414,8 +414,9 @@ fn an_absence_claim_says_how_large_a_difference_its_seeds_could_find() {
 }
 
 /// Ant's figure-5 claim on bottleneck 2, three seeds, every one learning (`collapse` None) or
-/// seed 0 collapsing to -3000 at epoch 200: ours' side of the split claim.
-fn split_claim_side(collapse: Option<u32>) -> analysis::ClaimSide {
+/// seed 0 collapsing to -3000 at epoch 200, or (`short`) seed 0 paying -3 a step over
+/// episodes of 333 steps: ours' side of the split claim.
+fn split_claim_side(collapse: Option<u32>, short: bool) -> analysis::ClaimSide {
     let dir = tempfile::tempdir().unwrap();
     let spec = "name = \"fake-split\"\nenvs = [\"Ant-v2\"]\nepochs = 1000\nseeds = \"0..3\"\n\
                 archs = [\"commander2-controller2\", \"commander2-bottleneck2-controller2\"]\n";
@@ -429,7 +430,14 @@ fn split_claim_side(collapse: Option<u32>) -> analysis::ClaimSide {
             } else {
                 None
             };
-            let records = curve(cell.epochs, 1500.0 + 100.0 * f64::from(seed), seed, fails);
+            let mut records = curve(cell.epochs, 1500.0 + 100.0 * f64::from(seed), seed, fails);
+            if bottleneck && seed == 0 && short {
+                for r in &mut records {
+                    r.eval_return = -999.0;
+                    r.eval_returns = vec![-999.0; 5];
+                    r.eval_lengths = vec![333; 5];
+                }
+            }
             let h = store
                 .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
                 .expect("begin");
@@ -447,7 +455,7 @@ fn split_claim_side(collapse: Option<u32>) -> analysis::ClaimSide {
 
 #[test]
 fn a_split_claim_without_a_failing_seed_says_how_rare_a_failure_it_could_miss() {
-    let none_failed = split_claim_side(None);
+    let none_failed = split_claim_side(None, false);
     assert_eq!(
         none_failed.status,
         analysis::ClaimStatus::DoesNotHold,
@@ -469,13 +477,37 @@ fn a_split_claim_without_a_failing_seed_says_how_rare_a_failure_it_could_miss() 
         none_failed.detail
     );
     // With a failing seed the split is seen: nothing is unseen to size.
-    let one_failed = split_claim_side(Some(200));
+    let one_failed = split_claim_side(Some(200), false);
     assert!(
         one_failed.detail.starts_with("1 failing seeds"),
         "{}",
         one_failed.detail
     );
     assert_eq!(one_failed.detectable_failing_share, None);
+    assert!(
+        !one_failed.detail.contains("also failing"),
+        "{}",
+        one_failed.detail
+    );
+}
+
+#[test]
+fn a_seed_that_pays_the_failing_rate_over_short_episodes_is_named_beside_the_split_claim() {
+    // -999 is above the rule's -2500, but over 333-step episodes it is -3.00 a step: the
+    // rule still counts it as succeeding, and the detail says what it is.
+    let side = split_claim_side(None, true);
+    assert!(
+        side.detail.starts_with("0 failing seeds"),
+        "{}",
+        side.detail
+    );
+    assert!(
+        side.detail
+            .contains("also failing: seed 0 (-999 over 333-step episodes, -3.00 a step)"),
+        "{}",
+        side.detail
+    );
+    assert_eq!(side.status, analysis::ClaimStatus::DoesNotHold);
 }
 
 #[test]

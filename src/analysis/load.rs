@@ -170,7 +170,7 @@ pub struct Dataset {
     /// Every run, ours first, by cell and seed.
     pub runs: Vec<RunInfo>,
     /// One row per (run, epoch): `source, cell, env, arch, seed, run, epoch, step,
-    /// eval_return, rollout_return, actor_loss, critic_loss, q_mean`, each algorithm's
+    /// eval_return, eval_length, rollout_return, actor_loss, critic_loss, q_mean`, each algorithm's
     /// diagnostics (`param_noise_sigma, param_noise_distance, ent_coef, action_std,
     /// actor_updates`), `wall_s,
     /// partial`. Diagnostics the original did not log, or (added later) another algorithm has
@@ -209,6 +209,8 @@ struct FrameBuilder {
     epoch: Vec<u32>,
     step: Vec<u64>,
     eval_return: Vec<f64>,
+    /// Mean evaluation episode length; null for the original runs, which did not log it.
+    eval_length: Vec<Option<f64>>,
     rollout_return: Vec<f64>,
     actor_loss: Vec<Option<f64>>,
     critic_loss: Vec<Option<f64>>,
@@ -255,6 +257,7 @@ impl FrameBuilder {
                 Column::new("epoch".into(), self.epoch),
                 Column::new("step".into(), self.step),
                 Column::new("eval_return".into(), self.eval_return),
+                Column::new("eval_length".into(), self.eval_length),
                 Column::new("rollout_return".into(), self.rollout_return),
                 Column::new("actor_loss".into(), self.actor_loss),
                 Column::new("critic_loss".into(), self.critic_loss),
@@ -418,6 +421,12 @@ fn our_run(store: &Store, cell: &ReportCell, seed: u32, fb: &mut FrameBuilder) -
                 fb.epoch.push(r.epoch);
                 fb.step.push(r.step);
                 fb.eval_return.push(r.eval_return);
+                let n = r.eval_lengths.len();
+                fb.eval_length.push(
+                    (n > 0).then(|| {
+                        r.eval_lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / n as f64
+                    }),
+                );
                 fb.rollout_return.push(r.rollout_return);
                 fb.actor_loss.push(Some(r.actor_loss));
                 fb.critic_loss.push(Some(r.critic_loss));
@@ -477,6 +486,7 @@ fn original_run(cell: &ReportCell, r: &ExternalRun, fb: &mut FrameBuilder) -> Ru
         fb.epoch.push(e.epoch);
         fb.step.push(e.step);
         fb.eval_return.push(e.eval_return);
+        fb.eval_length.push(None);
         fb.rollout_return.push(e.rollout_return);
         fb.actor_loss.push(None);
         fb.critic_loss.push(None);
@@ -584,6 +594,36 @@ impl Dataset {
         self.runs
             .iter()
             .filter(move |r| r.key.source == source && r.key.cell == cell)
+    }
+
+    /// Mean evaluation episode length of run `run` of `source` over epochs `first..=last`, if
+    /// every epoch there has one (the original runs have none): with the window's mean
+    /// return, what a return made of short episodes is per step.
+    pub fn mean_eval_length(
+        &self,
+        source: Source,
+        run: &str,
+        first: u32,
+        last: u32,
+    ) -> Option<f64> {
+        let src = self.frame.column("source").ok()?.str().ok()?.clone();
+        let runs = self.frame.column("run").ok()?.str().ok()?.clone();
+        let epoch = self.frame.column("epoch").ok()?.u32().ok()?.clone();
+        let length = self.frame.column("eval_length").ok()?.f64().ok()?.clone();
+        let (mut sum, mut n) = (0.0, 0u32);
+        for i in 0..self.frame.height() {
+            let e = epoch.get(i).unwrap_or(0);
+            if src.get(i) != Some(source.as_str())
+                || runs.get(i) != Some(run)
+                || e < first
+                || e > last
+            {
+                continue;
+            }
+            sum += length.get(i)?;
+            n += 1;
+        }
+        (n > 0).then(|| sum / f64::from(n))
     }
 
     /// Each run's `(epoch, step, eval return)` by epoch (ascending), keyed by (source, run).

@@ -10,6 +10,10 @@ use crate::env::Robot;
 /// A seed of the 2-unit bottleneck is failing when its window statistic is below this (the
 /// original's failing seeds sit near -3000; the data is bimodal between -2900 and +800).
 pub const FAILING_BELOW: f64 = -2500.0;
+/// [`FAILING_BELOW`] per step of a full episode: a seed paying less than this a step is a
+/// failing seed by behaviour even when its episodes end early and its return reads higher.
+/// Shown beside the claim, never part of its rule.
+pub const FAILING_PER_STEP_BELOW: f64 = FAILING_BELOW / crate::env::TIME_LIMIT as f64;
 /// Confidence of the claims' intervals.
 pub const CLAIM_CONFIDENCE: f64 = 0.95;
 /// Window of the smoothing for the "never above 0" curve (the paper's figures).

@@ -22,7 +22,8 @@ use crate::env::Robot;
 mod catalogue;
 
 pub use catalogue::{
-    CLAIM_CONFIDENCE, CLAIMS, CURVE_SMOOTHING, ClaimDef, FAILING_BELOW, QUESTIONS, Test,
+    CLAIM_CONFIDENCE, CLAIMS, CURVE_SMOOTHING, ClaimDef, FAILING_BELOW, FAILING_PER_STEP_BELOW,
+    QUESTIONS, Test,
 };
 
 /// Where a claim stands on one data set.
@@ -149,6 +150,35 @@ fn values(stats_by_cell: &WindowStatistics, source: Source, cell: &ReportCell) -
         .get(&(source, cell.cell.clone()))
         .map(|v| v.iter().map(|s| s.value).collect())
         .unwrap_or_default()
+}
+
+/// The seeds of `cell` that the split claim's rule counts as succeeding (window mean at or
+/// above [`FAILING_BELOW`]) but that pay a failing seed's rate per step over episodes that
+/// end early, each as "seed S (R over L-step episodes, P a step)". Empty where the runs
+/// have no episode lengths (the original's).
+fn failing_by_rate(
+    data: &Dataset,
+    stats_by_cell: &WindowStatistics,
+    source: Source,
+    cell: &ReportCell,
+) -> Vec<String> {
+    let window = super::verdict::Window::of_cell(cell.epochs);
+    stats_by_cell
+        .get(&(source, cell.cell.clone()))
+        .into_iter()
+        .flatten()
+        .filter(|s| s.value >= FAILING_BELOW)
+        .filter_map(|s| {
+            let length = data.mean_eval_length(source, &s.run, window.first, window.last)?;
+            let per_step = s.value / length;
+            (per_step < FAILING_PER_STEP_BELOW).then(|| {
+                format!(
+                    "seed {} ({:.0} over {length:.0}-step episodes, {per_step:.2} a step)",
+                    s.seed, s.value
+                )
+            })
+        })
+        .collect()
 }
 
 fn compare(label: String, x: &[f64], y: &[f64]) -> ClaimPart {
@@ -315,6 +345,14 @@ fn evaluate_side(
             // No failing seed is only as strong as the rarest failure these seeds would show.
             let unseen =
                 (failing == 0).then(|| stats::detectable_share(x.len(), stats::DETECTION_POWER));
+            let short = failing_by_rate(data, stats_by_cell, source, c);
+            if !short.is_empty() {
+                detail = format!(
+                    "{detail}; by return per step (below {FAILING_PER_STEP_BELOW:.1} a step, from \
+                     the evaluation lengths; not the rule) also failing: {}",
+                    short.join(", ")
+                );
+            }
             if let Some(q) = unseen {
                 detail = format!(
                     "{detail}; {} seeds include a failing one with {:.0}% power only if {:.0}% \
