@@ -139,19 +139,26 @@ pub fn run(args: PlayArgs) -> Result<i32, CliError> {
     let mut evals = Vec::new();
     for k in 0..args.evaluations.max(1) {
         let epoch = p.epoch + k;
-        let r = p
-            .evaluate(epoch, p.eval_episodes, &physics)
-            .map_err(CliError::other)?;
-        let mean = r.returns.iter().sum::<f64>() / r.returns.len().max(1) as f64;
-        let episodes = args
-            .explain
-            .then(|| p.explain(epoch, p.eval_episodes, &physics))
-            .transpose()
-            .map_err(CliError::other)?;
+        // The explained episodes are the evaluation's (the export tests check the bits), so
+        // with --explain they give the returns too instead of running every episode twice.
+        let (returns, lengths, episodes) = if args.explain {
+            let told = p
+                .explain(epoch, p.eval_episodes, &physics)
+                .map_err(CliError::other)?;
+            let returns = told.iter().map(|s| s.ret).collect();
+            let lengths = told.iter().map(|s| s.length).collect();
+            (returns, lengths, Some(told))
+        } else {
+            let r = p
+                .evaluate(epoch, p.eval_episodes, &physics)
+                .map_err(CliError::other)?;
+            (r.returns, r.lengths, None)
+        };
+        let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
         evals.push(Evaluation {
             epoch,
-            returns: r.returns,
-            lengths: r.lengths,
+            returns,
+            lengths,
             mean,
             episodes,
         });
