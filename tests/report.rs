@@ -358,37 +358,52 @@ fn under_ppo_the_report_asks_whether_sharing_helps_and_says_when_seeds_are_too_f
     assert!(!evaluation.contains("20 cycles"));
 }
 
+/// Ours' side of the first claim `pick` finds in the report of a store holding, for every cell
+/// and seed of the spec `body`, the records `records_of(cell, seed)`.
+fn ours_claim_side(
+    body: &str,
+    records_of: impl Fn(&wsrl::spec::Cell, u32) -> Vec<EpochRecord>,
+    pick: impl Fn(&analysis::ClaimResult) -> bool,
+) -> analysis::ClaimSide {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = resolve_str(body, Path::new("fake-claim.toml"), None).unwrap();
+    let store = Store::open(dir.path().join("runs")).unwrap();
+    for cell in &exp.cells {
+        for &seed in &cell.seeds {
+            let h = store
+                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
+                .expect("begin");
+            h.finish(&records_of(cell, seed)).expect("finish");
+        }
+    }
+    let a = analyse(&[exp], &store, false);
+    a.claims
+        .iter()
+        .find(|c| pick(c))
+        .expect("the claim")
+        .ours
+        .clone()
+}
+
 /// Walker2d under DDPG, every actor learning the same curve: "no improvement from sharing".
 fn walker_claim_side(seeds: u32) -> analysis::ClaimSide {
-    let dir = tempfile::tempdir().unwrap();
     let spec = format!(
         "name = \"fake-walker\"\nenvs = [\"Walker2d-v2\"]\nepochs = 100\nseeds = \"0..{seeds}\"\n\
          archs = [\"baseline\", \"commander2-controller1\", \"commander1-controller2\", \"commander2-controller2\"]\n"
     );
-    let exp = resolve_str(&spec, Path::new("fake-walker.toml"), None).unwrap();
-    let store = Store::open(dir.path().join("runs")).unwrap();
-    for cell in &exp.cells {
-        for &seed in &cell.seeds {
-            // The same five window means whatever the seed count: only n changes.
-            let records = curve(
+    // The same five window means whatever the seed count: only n changes.
+    ours_claim_side(
+        &spec,
+        |cell, seed| {
+            curve(
                 cell.epochs,
                 1000.0 + 50.0 * f64::from(seed % 5),
                 seed % 5,
                 None,
-            );
-            let h = store
-                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
-                .expect("begin");
-            h.finish(&records).expect("finish");
-        }
-    }
-    let a = analyse(&[exp], &store, false);
-    let claim = a
-        .claims
-        .iter()
-        .find(|c| c.claim.env == Robot::WALKER2D)
-        .expect("the Walker2d claim");
-    claim.ours.clone()
+            )
+        },
+        |c| c.claim.env == Robot::WALKER2D,
+    )
 }
 
 #[test]
@@ -417,40 +432,24 @@ fn an_absence_claim_says_how_large_a_difference_its_seeds_could_find() {
 /// seed 0 collapsing to -3000 at epoch 200, or (`short`) seed 0 paying -3 a step over
 /// episodes of 333 steps: ours' side of the split claim.
 fn split_claim_side(collapse: Option<u32>, short: bool) -> analysis::ClaimSide {
-    let dir = tempfile::tempdir().unwrap();
     let spec = "name = \"fake-split\"\nenvs = [\"Ant-v2\"]\nepochs = 1000\nseeds = \"0..3\"\n\
                 archs = [\"commander2-controller2\", \"commander2-bottleneck2-controller2\"]\n";
-    let exp = resolve_str(spec, Path::new("fake-split.toml"), None).unwrap();
-    let store = Store::open(dir.path().join("runs")).unwrap();
-    for cell in &exp.cells {
-        let bottleneck = cell.spec.arch == Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2;
-        for &seed in &cell.seeds {
-            let fails = if bottleneck && seed == 0 {
-                collapse
-            } else {
-                None
-            };
-            let mut records = curve(cell.epochs, 1500.0 + 100.0 * f64::from(seed), seed, fails);
-            if bottleneck && seed == 0 && short {
-                for r in &mut records {
-                    r.eval_return = -999.0;
-                    r.eval_returns = vec![-999.0; 5];
-                    r.eval_lengths = vec![333; 5];
-                }
+    let records_of = |cell: &wsrl::spec::Cell, seed: u32| {
+        let seed0 = cell.spec.arch == Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2 && seed == 0;
+        let fails = if seed0 { collapse } else { None };
+        let mut records = curve(cell.epochs, 1500.0 + 100.0 * f64::from(seed), seed, fails);
+        if seed0 && short {
+            for r in &mut records {
+                r.eval_return = -999.0;
+                r.eval_returns = vec![-999.0; 5];
+                r.eval_lengths = vec![333; 5];
             }
-            let h = store
-                .begin_run(&cell.spec, seed, cell.epochs, "3.17.0")
-                .expect("begin");
-            h.finish(&records).expect("finish");
         }
-    }
-    let a = analyse(&[exp], &store, false);
-    let claim = a
-        .claims
-        .iter()
-        .find(|c| c.claim.archs == [Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2])
-        .expect("the bottleneck-2 claim");
-    claim.ours.clone()
+        records
+    };
+    ours_claim_side(spec, records_of, |c| {
+        c.claim.archs == [Arch::COMMANDER2_BOTTLENECK2_CONTROLLER2]
+    })
 }
 
 #[test]
