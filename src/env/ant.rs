@@ -15,7 +15,7 @@
 //! is not MuJoCo 1.5's, so trajectories and contact costs cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
 use super::robot::{BodyPart, RobotDef};
-use super::task::{EnvRng, RewardTerms, RobotEntry};
+use super::task::{EnvRng, RewardTerms, RobotEntry, Unhealthy};
 use super::task::{
     Task, forward_velocity, make_terms, normal_velocities, qpos0_plus_uniform, sum_sq,
 };
@@ -47,31 +47,30 @@ impl Task for Ant {
         sim.data().xpos()[self.torso][0]
     }
 
-    fn reward(
-        &self,
-        sim: &Sim,
-        action: &[f64],
-        x_before: f64,
-        x_after: f64,
-    ) -> (RewardTerms, bool) {
-        let d = sim.data();
+    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64) -> RewardTerms {
         let forward = forward_velocity(sim, x_before, x_after);
         let ctrl = -(0.5 * sum_sq(action.iter().copied()));
-        let clipped = d.cfrc_ext().iter().flatten().map(|f| f.clamp(-1.0, 1.0));
+        let clipped = sim
+            .data()
+            .cfrc_ext()
+            .iter()
+            .flatten()
+            .map(|f| f.clamp(-1.0, 1.0));
         let contact = -(0.5 * 1e-3 * sum_sq(clipped));
-        let finite = d.qpos().iter().chain(d.qvel()).all(|v| v.is_finite());
-        let z = d.qpos()[2];
-        let healthy = finite && (0.2..=1.0).contains(&z);
-        (make_terms(TERMS, &[forward, ctrl, contact, 1.0]), !healthy)
+        make_terms(TERMS, &[forward, ctrl, contact, 1.0])
     }
 
-    fn end_reason(&self, sim: &Sim) -> Option<String> {
+    fn unhealthy(&self, sim: &Sim) -> Option<Unhealthy> {
         let d = sim.data();
         let z = d.qpos()[2];
         if !d.qpos().iter().chain(d.qvel()).all(|v| v.is_finite()) {
-            Some("a position or velocity is not finite".into())
+            Some(Unhealthy::NotFinite)
         } else if !(0.2..=1.0).contains(&z) {
-            Some(format!("torso height qpos[2] = {z:.3}, outside [0.2, 1.0]"))
+            Some(Unhealthy::Outside {
+                quantity: "torso height qpos[2]",
+                value: z,
+                range: "[0.2, 1.0]",
+            })
         } else {
             None
         }

@@ -29,16 +29,10 @@ impl Task for HalfCheetah {
         sim.data().qpos()[0]
     }
 
-    fn reward(
-        &self,
-        sim: &Sim,
-        action: &[f64],
-        x_before: f64,
-        x_after: f64,
-    ) -> (RewardTerms, bool) {
+    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64) -> RewardTerms {
         let forward = forward_velocity(sim, x_before, x_after);
         let ctrl = -0.1 * sum_sq(action.iter().copied());
-        (make_terms(TERMS, &[forward, ctrl]), false)
+        make_terms(TERMS, &[forward, ctrl])
     }
 
     fn observe(&self, sim: &Sim, obs: &mut [f64]) {

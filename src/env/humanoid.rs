@@ -17,7 +17,7 @@
 //! cost (and everything downstream of contacts) cannot match 2018 numbers exactly.
 use super::mujoco::Sim;
 use super::robot::{BodyPart, RobotDef};
-use super::task::{EnvRng, RewardTerms, RobotEntry};
+use super::task::{EnvRng, RewardTerms, RobotEntry, Unhealthy};
 use super::task::{Task, make_terms, qpos0_plus_uniform, sum_sq, uniform_velocities};
 
 /// Reward term names, in gym's order.
@@ -55,29 +55,24 @@ impl Task for Humanoid {
         mx / self.mass
     }
 
-    fn reward(
-        &self,
-        sim: &Sim,
-        _action: &[f64],
-        x_before: f64,
-        x_after: f64,
-    ) -> (RewardTerms, bool) {
+    fn reward(&self, sim: &Sim, _action: &[f64], x_before: f64, x_after: f64) -> RewardTerms {
         let d = sim.data();
         let forward = 0.25 * (x_after - x_before) / sim.timestep();
         let ctrl = -(0.1 * sum_sq(d.ctrl().iter().copied()));
         let impact = -((0.5e-6 * sum_sq(d.cfrc_ext().iter().flatten().copied())).min(10.0));
-        let z = d.qpos()[2];
+        make_terms(TERMS, &[forward, ctrl, impact, 5.0])
+    }
+
+    fn unhealthy(&self, sim: &Sim) -> Option<Unhealthy> {
+        let z = sim.data().qpos()[2];
         // gym's `qpos[2] < 1.0 or qpos[2] > 2.0`, which (unlike a range test) keeps going on NaN.
         #[allow(clippy::manual_range_contains)]
         let done = z < 1.0 || z > 2.0;
-        (make_terms(TERMS, &[forward, ctrl, impact, 5.0]), done)
-    }
-
-    fn end_reason(&self, sim: &Sim) -> Option<String> {
-        let z = sim.data().qpos()[2];
-        #[allow(clippy::manual_range_contains)]
-        let done = z < 1.0 || z > 2.0;
-        done.then(|| format!("torso height qpos[2] = {z:.3}, outside [1.0, 2.0]"))
+        done.then_some(Unhealthy::Outside {
+            quantity: "torso height qpos[2]",
+            value: z,
+            range: "[1.0, 2.0]",
+        })
     }
 
     fn observe(&self, sim: &Sim, obs: &mut [f64]) {

@@ -87,7 +87,7 @@ impl RobotEnv {
     /// range), `None` where it does not: what `wsrl play --explain` says of an episode that
     /// ended before the time limit.
     pub fn end_reason(&self) -> Option<String> {
-        self.task.end_reason(&self.sim)
+        self.task.unhealthy(&self.sim).map(|u| u.to_string())
     }
 
     /// Resets to exactly `qpos`/`qvel` instead of the reset noise (`mj_resetData`, then gym's
@@ -146,7 +146,8 @@ impl Env for RobotEnv {
     fn step(&mut self, action: &[f64], obs: &mut [f64]) -> StepOutcome {
         self.sim.do_simulation(action);
         let x_after = self.task.x_position(&self.sim);
-        let (terms, terminated) = self.task.reward(&self.sim, action, self.x_before, x_after);
+        let terms = self.task.reward(&self.sim, action, self.x_before, x_after);
+        let terminated = self.task.unhealthy(&self.sim).is_some();
         self.x_before = x_after;
         self.task.observe(&self.sim, obs);
         self.elapsed += 1;

@@ -46,18 +46,48 @@ pub(crate) trait Task: Send + std::fmt::Debug {
     fn reset_noise(&self, sim: &Sim, rng: &mut EnvRng, qpos: &mut [f64], qvel: &mut [f64]);
     /// The x coordinate the forward reward differentiates, read from the current data.
     fn x_position(&self, sim: &Sim) -> f64;
-    /// Reward terms and termination after `do_simulation(action)`; `x_before` is
-    /// [`Task::x_position`] before the step, `x_after` after it.
-    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64)
-    -> (RewardTerms, bool);
+    /// Reward terms after `do_simulation(action)`; `x_before` is [`Task::x_position`] before
+    /// the step, `x_after` after it.
+    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64) -> RewardTerms;
     /// Writes the observation (length `robot.obs_dim()`).
     fn observe(&self, sim: &Sim, obs: &mut [f64]);
-    /// Why [`Task::reward`] terminates in the current state, in the task's own terms (the
-    /// quantity, its value and the healthy range), or `None` where it would not: what a
-    /// replay says of an episode that ended early. Never on the training path. A task that
-    /// never terminates (HalfCheetah) keeps the default.
-    fn end_reason(&self, _sim: &Sim) -> Option<String> {
+    /// The health check gym's v2 `step` ends an episode by: `Some` (which quantity failed, its
+    /// value and the healthy range) where the current state terminates it. One predicate for
+    /// both the training path's `done` and what a replay says of an episode that ended early,
+    /// so the two cannot drift apart. A task that never terminates (HalfCheetah) keeps the
+    /// default.
+    fn unhealthy(&self, _sim: &Sim) -> Option<Unhealthy> {
         None
+    }
+}
+
+/// A failed health check, unformatted (the training path asks for one every step; only a
+/// replay's explanation formats it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Unhealthy {
+    /// A position or velocity is NaN or infinite.
+    NotFinite,
+    /// `quantity` has `value`, outside the healthy `range` (written as gym's check reads).
+    Outside {
+        /// The state coordinate, e.g. `torso height qpos[2]`.
+        quantity: &'static str,
+        /// Its value in the current state.
+        value: f64,
+        /// The healthy interval, e.g. `[0.2, 1.0]`.
+        range: &'static str,
+    },
+}
+
+impl std::fmt::Display for Unhealthy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Unhealthy::NotFinite => f.write_str("a position or velocity is not finite"),
+            Unhealthy::Outside {
+                quantity,
+                value,
+                range,
+            } => write!(f, "{quantity} = {value:.3}, outside {range}"),
+        }
     }
 }
 

@@ -10,7 +10,7 @@
 //! global coordinates); gymnasium's `Walker2d-v4` defines the same observation and reward.
 use super::mujoco::Sim;
 use super::robot::{PLANAR_LEGS, RobotDef, planar_obs};
-use super::task::{EnvRng, RewardTerms, RobotEntry};
+use super::task::{EnvRng, RewardTerms, RobotEntry, Unhealthy};
 use super::task::{
     Task, forward_velocity, make_terms, qpos0_plus_uniform, sum_sq, uniform_velocities,
 };
@@ -32,32 +32,28 @@ impl Task for Walker2d {
         sim.data().qpos()[0]
     }
 
-    fn reward(
-        &self,
-        sim: &Sim,
-        action: &[f64],
-        x_before: f64,
-        x_after: f64,
-    ) -> (RewardTerms, bool) {
+    fn reward(&self, sim: &Sim, action: &[f64], x_before: f64, x_after: f64) -> RewardTerms {
         let forward = forward_velocity(sim, x_before, x_after);
         let ctrl = -(1e-3 * sum_sq(action.iter().copied()));
-        let q = sim.data().qpos();
-        let (height, ang) = (q[1], q[2]);
-        let healthy = height > 0.8 && height < 2.0 && ang > -1.0 && ang < 1.0;
-        (make_terms(TERMS, &[forward, 1.0, ctrl]), !healthy)
+        make_terms(TERMS, &[forward, 1.0, ctrl])
     }
 
-    fn end_reason(&self, sim: &Sim) -> Option<String> {
+    fn unhealthy(&self, sim: &Sim) -> Option<Unhealthy> {
         let q = sim.data().qpos();
         let (height, ang) = (q[1], q[2]);
+        // gym's `height > 0.8 and height < 2.0 and ang > -1.0 and ang < 1.0`: NaN fails it.
         if !(height > 0.8 && height < 2.0) {
-            Some(format!(
-                "torso height qpos[1] = {height:.3}, outside (0.8, 2.0)"
-            ))
+            Some(Unhealthy::Outside {
+                quantity: "torso height qpos[1]",
+                value: height,
+                range: "(0.8, 2.0)",
+            })
         } else if !(ang > -1.0 && ang < 1.0) {
-            Some(format!(
-                "torso angle qpos[2] = {ang:.3}, outside (-1.0, 1.0)"
-            ))
+            Some(Unhealthy::Outside {
+                quantity: "torso angle qpos[2]",
+                value: ang,
+                range: "(-1.0, 1.0)",
+            })
         } else {
             None
         }
