@@ -428,6 +428,61 @@ fn an_absence_claim_says_how_large_a_difference_its_seeds_could_find() {
     );
 }
 
+/// Humanoid's claim (commander1-controller2 beats the baseline at 2901-3000), four seeds a
+/// side spread by 50 a seed, commander1-controller2 ahead by `lead`.
+fn humanoid_claim_side(lead: f64) -> analysis::ClaimSide {
+    let spec = "name = \"fake-humanoid\"\nenvs = [\"Humanoid-v2\"]\nepochs = 3000\n\
+                seeds = \"0..4\"\narchs = [\"baseline\", \"commander1-controller2\"]\n";
+    ours_claim_side(
+        spec,
+        |cell, seed| {
+            let ahead = if cell.spec.arch == Arch::BASELINE {
+                0.0
+            } else {
+                lead
+            };
+            curve(
+                cell.epochs,
+                1000.0 + ahead + 50.0 * f64::from(seed),
+                seed,
+                None,
+            )
+        },
+        |c| c.claim.env == Robot::HUMANOID,
+    )
+}
+
+#[test]
+fn a_positive_claim_that_does_not_hold_says_whether_its_effect_was_within_reach() {
+    let none = humanoid_claim_side(0.0);
+    assert_eq!(
+        none.status,
+        analysis::ClaimStatus::DoesNotHold,
+        "{}",
+        none.detail
+    );
+    let d = none.detectable.expect("a detectable difference");
+    // Four seeds spread by 50 (SD ~65): a few standard errors of the difference.
+    assert!(d > 50.0 && d < 1000.0, "{d}");
+    assert!(
+        none.detail
+            .contains(&format!("a difference of {d:.0} or more")),
+        "{}",
+        none.detail
+    );
+    let clear = humanoid_claim_side(1000.0);
+    assert_eq!(
+        clear.status,
+        analysis::ClaimStatus::Holds,
+        "{}",
+        clear.detail
+    );
+    assert_eq!(
+        clear.detectable, None,
+        "a claim that holds needs no power figure"
+    );
+}
+
 /// Ant's figure-5 claim on bottleneck 2, three seeds, every one learning (`collapse` None) or
 /// seed 0 collapsing to -3000 at epoch 200, or (`short`) seed 0 paying -3 a step over
 /// episodes of 333 steps: ours' side of the split claim.

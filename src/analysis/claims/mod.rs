@@ -87,10 +87,11 @@ pub struct ClaimSide {
     pub detail: String,
     /// The comparisons (the weakest first is the headline).
     pub parts: Vec<ClaimPart>,
-    /// For a claim that no difference exists ("none beat", "none differ"): the smallest
-    /// difference of means its least sensitive comparison finds with
-    /// [`stats::DETECTION_POWER`] at the claim's Holm level, so that a "holds" from a few
-    /// seeds says how little it rules out.
+    /// For a claim that no difference exists ("none beat", "none differ"), and for a claim
+    /// that one does which these seeds find does not hold: the smallest difference of means
+    /// its least sensitive comparison finds with [`stats::DETECTION_POWER`] at the claim's
+    /// Holm level, so that a "holds" from a few seeds says how little it rules out, and a
+    /// "does not hold" whether the claimed effect was within reach.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detectable: Option<f64>,
     /// For the split claim when no seed failed: the smallest share of failing seeds at which
@@ -482,9 +483,12 @@ fn evaluate_side(
         Test::SplitThenBeat | Test::NeverAboveZero => unreachable!("decided above"),
     };
     // An absence claim is only as strong as the smallest difference its seeds could have
-    // found: Holm's first step tests each comparison at ALPHA / k.
+    // found, and so is a positive claim's "does not hold" (a real effect smaller than that is
+    // missed as often as not: a disagreement only if the claimed effect is larger). Holm's
+    // first step tests each comparison at ALPHA / k.
     let level = ALPHA / parts.len() as f64;
-    let detectable = matches!(def.test, Test::NoneBeat | Test::NoneDiffer)
+    let absence = matches!(def.test, Test::NoneBeat | Test::NoneDiffer);
+    let detectable = (absence || status == ClaimStatus::DoesNotHold)
         .then(|| {
             samples
                 .iter()
