@@ -169,6 +169,47 @@ fn sigint_checkpoints_exits_nonzero_and_resumes_identically() {
 }
 
 #[test]
+fn stop_after_checkpoints_at_the_deadline_exits_zero_and_resumes_identically() {
+    // Twenty HalfCheetah epochs take well over the 3-second deadline on any machine here.
+    let long = ONE.replace("epochs = 5", "epochs = 20");
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "long", &long);
+    let clean = tmp.path().join("clean");
+    assert!(grid(&s, &clean, &[]).status.success());
+
+    let store = tmp.path().join("stopped");
+    let started = Instant::now();
+    let out = grid(
+        &s,
+        &store,
+        &["--stop-after", "3s", "--checkpoint-every", "100"],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("stopped at --stop-after"), "{err}");
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "stopped at an epoch boundary soon after the deadline, not at the run's end"
+    );
+    let exp = resolve_file(&s, None).expect("spec");
+    let st = Store::open(&store).expect("store");
+    let cell = &exp.cells[0];
+    match st.run_state(&cell.hash, cell.seeds[0], cell.epochs) {
+        RunState::Partial {
+            epoch,
+            resumes_from,
+            ..
+        } => assert!(
+            epoch < 20 && resumes_from == epoch,
+            "stopped at epoch {epoch}, resumes from {resumes_from}: checkpointed where it stopped"
+        ),
+        other => panic!("expected a checkpointed partial run, found {other:?}"),
+    }
+    assert!(grid(&s, &store, &[]).status.success());
+    assert_eq!(results(&s, &clean), results(&s, &store));
+}
+
+#[test]
 fn a_corrupt_checkpoint_is_reported_and_skipped_and_results_stay_identical() {
     let tmp = tempfile::tempdir().expect("tmp");
     let s = spec(tmp.path(), "one", ONE);

@@ -1,8 +1,10 @@
-//! Ctrl-C and SIGTERM (Slurm's time limit, `scancel`) as a flag the runs poll at their next
-//! safe point (an epoch boundary), where they checkpoint and stop.
+//! Ctrl-C and SIGTERM (Slurm's time limit, `scancel`), and `grid run --stop-after`'s deadline,
+//! as a flag the runs poll at their next safe point (an epoch boundary), where they checkpoint
+//! and stop.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// A shared "stop at the next safe point" flag.
 #[derive(Clone, Debug, Default)]
@@ -36,6 +38,23 @@ impl Interrupt {
     /// A flag no signal sets (library use, tests).
     pub fn manual() -> Self {
         Interrupt::default()
+    }
+
+    /// Requests a stop once `after` has passed, as Ctrl-C would (`grid run --stop-after`: a
+    /// session's end that leaves every running run checkpointed). The returned flag says
+    /// whether the deadline, rather than a signal, stopped the grid.
+    pub fn trigger_after(&self, after: Duration) -> Arc<AtomicBool> {
+        let (stop, fired) = (self.clone(), Arc::new(AtomicBool::new(false)));
+        let flag = Arc::clone(&fired);
+        // Detached: it only sleeps, and the process ends with the grid whichever comes first.
+        std::thread::spawn(move || {
+            std::thread::sleep(after);
+            if !stop.is_set() {
+                flag.store(true, Ordering::SeqCst);
+                stop.trigger();
+            }
+        });
+        fired
     }
 
     /// Requests a stop.

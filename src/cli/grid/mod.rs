@@ -55,6 +55,12 @@ pub struct RunArgs {
     /// can finish. Runs already started go on to their end.
     #[arg(long, value_name = "DURATION", value_parser = grid::parse_duration)]
     pub finish_within: Option<std::time::Duration>,
+    /// Stop this long from now (e.g. 2h15m) as Ctrl-C would: every running run checkpoints at
+    /// its next epoch, none starts after, and the grid exits 0; the same command resumes them.
+    /// For a session that gets its machine and store back: the cores stay busy to its end
+    /// (`--finish-within` is for one that may not).
+    #[arg(long, value_name = "DURATION", value_parser = grid::parse_duration)]
+    pub stop_after: Option<std::time::Duration>,
     /// Run even if the plan needs more disk or memory than the dry run finds.
     #[arg(long)]
     pub ignore_limits: bool,
@@ -97,6 +103,7 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
             store.check_writable().map_err(CliError::bad_input)?;
             let interrupt = Interrupt::install()
                 .map_err(|e| CliError::other(format!("cannot install signal handlers: {e}")))?;
+            let deadline = args.stop_after.map(|after| interrupt.trigger_after(after));
             let total: u64 = plan
                 .runs
                 .iter()
@@ -174,6 +181,18 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
                 for n in &summary.not_started {
                     eprintln!("  {n}");
                 }
+            }
+            if deadline.is_some_and(|fired| fired.load(std::sync::atomic::Ordering::SeqCst)) {
+                // Asked for: not a failure, so a script goes on to pack what is done.
+                eprintln!(
+                    "stopped at --stop-after: run the same command again to resume from the \
+                     checkpoints"
+                );
+                return Ok(if summary.errors.is_empty() && summary.failed.is_empty() {
+                    0
+                } else {
+                    1
+                });
             }
             if interrupt.is_set() {
                 eprintln!("interrupted: run the same command again to resume from the checkpoints");
