@@ -183,18 +183,13 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
                 }
             }
             if deadline.is_some_and(|fired| fired.load(std::sync::atomic::Ordering::SeqCst)) {
-                // Asked for: not a failure, so a script goes on to pack what is done.
+                // Asked for: not a failure, so the exit code is the runs' and a script goes on
+                // to pack what is done.
                 eprintln!(
                     "stopped at --stop-after: run the same command again to resume from the \
                      checkpoints"
                 );
-                return Ok(if summary.errors.is_empty() && summary.failed.is_empty() {
-                    0
-                } else {
-                    1
-                });
-            }
-            if interrupt.is_set() {
+            } else if interrupt.is_set() {
                 eprintln!("interrupted: run the same command again to resume from the checkpoints");
                 return Ok(130);
             }
