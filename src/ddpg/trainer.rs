@@ -5,16 +5,14 @@
 //! [`RunSink`], which may take a [`TrainerSnapshot`] (plus the new replay entries) to
 //! checkpoint, or stop the run.
 
-use std::time::Instant;
-
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::learner::{Learner, LearnerState, UpdateStats};
 use super::noise::{AdaptiveParamNoise, action_distance};
 use super::{DdpgConfig, NoiseRefresh, PARAM_NOISE_DISTANCE, PARAM_NOISE_SIGMA};
-use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorWorkspace, Critic};
+use crate::run::envs::{EpisodeState, Progress, RunEnvs};
 use crate::run::eval::evaluate;
 use crate::run::memory::{Batch, ReplayMemory};
 use crate::run::normalizer::ObsNormalizer;
@@ -28,10 +26,8 @@ use crate::run::{Agent, Diagnostic, Diagnostics, EpochRecord, RunSetup, RunSink,
 pub struct TrainerSnapshot {
     /// The run this belongs to.
     pub setup: RunSetup<DdpgConfig>,
-    /// Epochs completed.
-    pub epoch: u32,
-    /// Training env steps done.
-    pub total_steps: u64,
+    /// Epochs completed and training env steps done.
+    pub progress: Progress,
     /// Networks, targets, optimisers.
     pub learner: LearnerState,
     /// The behaviour (perturbed) actor as last refreshed.
@@ -44,16 +40,8 @@ pub struct TrainerSnapshot {
     pub replay_total: u64,
     /// Random stream positions: replay, noise, train env, eval env.
     pub streams: [StreamPos; 4],
-    /// Physics of the training env mid-episode.
-    pub train_env: EnvState,
-    /// The current training observation.
-    pub obs: Vec<f64>,
-    /// Return and length of the running training episode.
-    pub episode: (f64, u32),
-    /// Finished training episodes and the sum of their returns.
-    pub episodes_done: (u32, f64),
-    /// Wall seconds spent before this snapshot.
-    pub wall_s: f64,
+    /// The training episode in progress and the clock.
+    pub episode: EpisodeState,
 }
 
 /// One run's complete mutable state.
@@ -67,17 +55,7 @@ pub struct Trainer {
     memory: ReplayMemory,
     replay_rng: ChaCha8Rng,
     noise_rng: ChaCha8Rng,
-    train_env_rng: ChaCha8Rng,
-    eval_env_rng: ChaCha8Rng,
-    env: Box<dyn Env>,
-    eval_env: Box<dyn Env>,
-    obs: Vec<f64>,
-    episode: (f64, u32),
-    episodes_done: (u32, f64),
-    epoch: u32,
-    total_steps: u64,
-    wall_before: f64,
-    started: Instant,
+    envs: RunEnvs,
     buf: Buffers,
 }
 
@@ -121,9 +99,7 @@ impl Trainer {
         let learner = Learner::new(actor, critic, actor_params, critic_params, &setup.cfg);
         let mut t = Self::assemble(setup, learner)?;
         t.refresh_perturbed();
-        let mut obs = std::mem::take(&mut t.obs);
-        t.env.reset(&mut t.train_env_rng, &mut obs);
-        t.obs = obs;
+        t.envs.reset();
         Ok(t)
     }
 
@@ -138,38 +114,22 @@ impl Trainer {
                 "parameter counts differ from the architecture".into(),
             ));
         }
-        if replay_log.rewards.len() as u64 != snap.replay_total.min(setup.cfg.memory_limit as u64) {
-            return Err(TrainError::Snapshot(format!(
-                "replay log holds {} transitions, snapshot expects {}",
-                replay_log.rewards.len(),
-                snap.replay_total
-            )));
-        }
+        let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
+        let memory =
+            ReplayMemory::resume(setup.cfg.memory_limit, d, a, replay_log, snap.replay_total)?;
         let learner = Learner::from_state(actor, critic, snap.learner, &setup.cfg);
         let mut t = Self::assemble(setup, learner)?;
         let seed = t.setup.seed;
-        t.memory = ReplayMemory::from_log(
-            t.setup.cfg.memory_limit,
-            t.setup.robot.obs_dim(),
-            t.setup.robot.act_dim(),
-            replay_log,
-            snap.replay_total,
-        );
+        t.memory = memory;
         t.perturbed = snap.perturbed;
         t.normalizer = snap.normalizer;
         t.normalizer.refresh();
         t.noise = snap.noise;
-        t.replay_rng = rng::restore(seed, Purpose::Replay, snap.streams[0]);
-        t.noise_rng = rng::restore(seed, Purpose::Noise, snap.streams[1]);
-        t.train_env_rng = rng::restore(seed, Purpose::TrainEnv, snap.streams[2]);
-        t.eval_env_rng = rng::restore(seed, Purpose::EvalEnv, snap.streams[3]);
-        t.env.restore_state(&snap.train_env)?;
-        t.obs = snap.obs;
-        t.episode = snap.episode;
-        t.episodes_done = snap.episodes_done;
-        t.epoch = snap.epoch;
-        t.total_steps = snap.total_steps;
-        t.wall_before = snap.wall_s;
+        let [replay, noise, train_env, eval_env] = snap.streams;
+        t.replay_rng = rng::restore(seed, Purpose::Replay, replay);
+        t.noise_rng = rng::restore(seed, Purpose::Noise, noise);
+        t.envs
+            .restore(seed, snap.progress, [train_env, eval_env], snap.episode)?;
         Ok(t)
     }
 
@@ -197,17 +157,7 @@ impl Trainer {
             memory: ReplayMemory::new(cfg.memory_limit, d, a),
             replay_rng: rng::stream(seed, Purpose::Replay),
             noise_rng: rng::stream(seed, Purpose::Noise),
-            train_env_rng: rng::stream(seed, Purpose::TrainEnv),
-            eval_env_rng: rng::stream(seed, Purpose::EvalEnv),
-            env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
-            eval_env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
-            obs: vec![0.0; d],
-            episode: (0.0, 0),
-            episodes_done: (0, 0.0),
-            epoch: 0,
-            total_steps: 0,
-            wall_before: 0.0,
-            started: Instant::now(),
+            envs: RunEnvs::new(&setup)?,
             learner,
             setup,
             buf,
@@ -221,7 +171,7 @@ impl Trainer {
 
     /// Epochs completed so far.
     pub fn epoch(&self) -> u32 {
-        self.epoch
+        self.envs.epoch()
     }
 
     /// The online actor's parameters.
@@ -246,10 +196,10 @@ impl Trainer {
 
     /// A snapshot of everything but the replay memory.
     pub fn snapshot(&self) -> TrainerSnapshot {
+        let [train_env, eval_env] = self.envs.streams();
         TrainerSnapshot {
             setup: self.setup.clone(),
-            epoch: self.epoch,
-            total_steps: self.total_steps,
+            progress: self.envs.progress(),
             learner: self.learner.state.clone(),
             perturbed: self.perturbed.clone(),
             normalizer: self.normalizer.clone(),
@@ -258,19 +208,11 @@ impl Trainer {
             streams: [
                 rng::save(&self.replay_rng),
                 rng::save(&self.noise_rng),
-                rng::save(&self.train_env_rng),
-                rng::save(&self.eval_env_rng),
+                train_env,
+                eval_env,
             ],
-            train_env: self.env.save_state(),
-            obs: self.obs.clone(),
-            episode: self.episode,
-            episodes_done: self.episodes_done,
-            wall_s: self.wall_s(),
+            episode: self.envs.episode_state(),
         }
-    }
-
-    fn wall_s(&self) -> f64 {
-        self.wall_before + self.started.elapsed().as_secs_f64()
     }
 
     fn refresh_perturbed(&mut self) {
@@ -290,16 +232,12 @@ impl Trainer {
             &self.learner.actor,
             &self.perturbed,
             &self.normalizer,
-            &self.obs,
+            &self.envs.obs,
         );
-        let step = self.env.step(b.policy.env_action(), &mut b.next_obs);
-        if !step.reward.is_finite() || b.next_obs.iter().any(|x| !x.is_finite()) {
-            return Err(self.diverged("observation or reward not finite"));
-        }
+        let step = self.envs.step(b.policy.env_action(), &mut b.next_obs)?;
         for (o, &x) in b.next32.iter_mut().zip(&b.next_obs) {
             *o = x as f32;
         }
-        let done = step.terminated || step.truncated;
         let terminal = step.terminated || (step.truncated && self.setup.cfg.timeout_terminal);
         let reward = (step.reward * self.setup.cfg.reward_scale) as f32;
         self.memory.push(
@@ -310,18 +248,9 @@ impl Trainer {
             terminal,
         );
         self.normalizer.update(b.policy.obs32());
-        std::mem::swap(&mut self.obs, &mut b.next_obs);
-        self.episode.0 += step.reward;
-        self.episode.1 += 1;
-        self.total_steps += 1;
-        if done {
-            self.episodes_done.0 += 1;
-            self.episodes_done.1 += self.episode.0;
-            self.episode = (0.0, 0);
+        if self.envs.advance(&step, &mut b.next_obs) {
+            // A new episode, a new perturbation of the behaviour actor.
             self.refresh_perturbed();
-            let mut obs = std::mem::take(&mut self.obs);
-            self.env.reset(&mut self.train_env_rng, &mut obs);
-            self.obs = obs;
         }
         Ok(())
     }
@@ -368,13 +297,6 @@ impl Trainer {
         self.learner.update(&b.batch)
     }
 
-    fn diverged(&self, reason: &str) -> TrainError {
-        TrainError::Diverged {
-            epoch: self.epoch + 1,
-            reason: reason.to_string(),
-        }
-    }
-
     /// Runs one epoch (cycles of rollout and training) and its evaluation.
     pub fn run_epoch(&mut self) -> Result<EpochRecord, TrainError> {
         let cfg = self.setup.cfg.clone();
@@ -400,7 +322,7 @@ impl Trainer {
                 }
                 let s = self.train_step();
                 if !(s.actor_loss.is_finite() && s.critic_loss.is_finite()) {
-                    return Err(self.diverged("actor or critic loss not finite"));
+                    return Err(self.envs.diverged("actor or critic loss not finite"));
                 }
                 sum.actor_loss += s.actor_loss;
                 sum.critic_loss += s.critic_loss;
@@ -416,48 +338,34 @@ impl Trainer {
             .chain(&self.learner.state.critic)
             .any(|p| !p.is_finite())
         {
-            return Err(self.diverged("network parameter not finite"));
+            return Err(self.envs.diverged("network parameter not finite"));
         }
+        let (env, rng) = self.envs.eval_env();
         let eval = evaluate(
-            self.eval_env.as_mut(),
-            &mut self.eval_env_rng,
+            env,
+            rng,
             &self.learner.actor,
             &self.learner.state.actor,
             &self.normalizer,
             cfg.eval_episodes,
             &mut self.buf.policy,
         );
-        self.epoch += 1;
+        // Means over the epoch's updates (every epoch has some: its first rollout leaves the
+        // memory more than the three entries sampling needs).
         let k = updates.max(1) as f64;
-        let (episodes, return_sum) = self.episodes_done;
-        Ok(EpochRecord {
-            epoch: self.epoch,
-            step: self.total_steps,
-            eval_return: eval.mean_return(),
-            eval_returns: eval.returns.clone(),
-            eval_lengths: eval.lengths.clone(),
-            rollout_return: if episodes == 0 {
-                f64::NAN
-            } else {
-                return_sum / f64::from(episodes)
-            },
-            rollout_episodes: episodes,
-            actor_loss: sum.actor_loss / k,
-            critic_loss: sum.critic_loss / k,
-            q_mean: sum.q_mean / k,
-            diagnostics: Diagnostics::new([
-                (&PARAM_NOISE_SIGMA, self.noise.sigma),
-                (
-                    &PARAM_NOISE_DISTANCE,
-                    if last_cycle_distances.is_empty() {
-                        f64::NAN
-                    } else {
-                        last_cycle_distances.iter().sum::<f64>() / last_cycle_distances.len() as f64
-                    },
-                ),
-            ]),
-            wall_s: self.wall_s(),
-        })
+        let losses = [sum.actor_loss / k, sum.critic_loss / k, sum.q_mean / k];
+        let diagnostics = Diagnostics::new([
+            (&PARAM_NOISE_SIGMA, self.noise.sigma),
+            (
+                &PARAM_NOISE_DISTANCE,
+                if last_cycle_distances.is_empty() {
+                    f64::NAN
+                } else {
+                    last_cycle_distances.iter().sum::<f64>() / last_cycle_distances.len() as f64
+                },
+            ),
+        ]);
+        Ok(self.envs.close_epoch(eval, losses, diagnostics))
     }
 
     /// Trains until `epochs` are complete or the sink says stop; returns the epochs done.
@@ -489,7 +397,7 @@ impl Agent for Trainer {
         snap.replay_total
     }
     fn epochs_done(&self) -> u32 {
-        self.epoch
+        self.envs.epoch()
     }
     fn next_epoch(&mut self) -> Result<EpochRecord, TrainError> {
         self.run_epoch()
@@ -522,7 +430,7 @@ impl Agent for Trainer {
             action_rule: ActionRule::ClipTanh,
             action_high: s.robot.action_high(),
             seed: s.seed,
-            epoch: snap.epoch,
+            epoch: snap.progress.epoch,
             eval_episodes: s.cfg.eval_episodes,
         })
     }

@@ -5,8 +5,6 @@
 //! updates. After every `steps_per_epoch` steps, `eval_episodes` deterministic episodes (the
 //! mean) on a separate env, with the training statistics of the normaliser.
 
-use std::time::Instant;
-
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -14,8 +12,9 @@ use serde::{Deserialize, Serialize};
 use super::learner::{PpoLearner, PpoState, PpoStats, Rollout, gae};
 use super::normalize::{self, VecNormalize};
 use super::{ACTION_STD, PpoConfig};
-use crate::env::{Env, EnvState, make_env_with};
+use crate::env::EnvState;
 use crate::nn::{Actor, ActorOutput, ActorWorkspace, ValueNet, ValueWorkspace, torch_init_params};
+use crate::run::envs::{EpisodeState, Progress, RunEnvs};
 use crate::run::eval::run_episodes;
 use crate::run::memory::Batch;
 use crate::run::rng::{self, Purpose, StreamPos};
@@ -30,10 +29,8 @@ use crate::run::{
 pub struct PpoSnapshot {
     /// The run this belongs to.
     pub setup: RunSetup<PpoConfig>,
-    /// Epochs completed.
-    pub epoch: u32,
-    /// Training env steps done.
-    pub total_steps: u64,
+    /// Epochs completed and training env steps done.
+    pub progress: Progress,
     /// Networks, log-stds, optimisers.
     pub learner: PpoState,
     /// Observation and return statistics.
@@ -64,18 +61,8 @@ pub struct PpoTrainer {
     rollout: Rollout,
     minibatch_rng: ChaCha8Rng,
     action_rng: ChaCha8Rng,
-    train_env_rng: ChaCha8Rng,
-    eval_env_rng: ChaCha8Rng,
-    env: Box<dyn Env>,
-    eval_env: Box<dyn Env>,
-    obs: Vec<f64>,
+    envs: RunEnvs,
     episode_start: bool,
-    episode: (f64, u32),
-    episodes_done: (u32, f64),
-    epoch: u32,
-    total_steps: u64,
-    wall_before: f64,
-    started: Instant,
     bufs: Bufs,
 }
 
@@ -114,10 +101,8 @@ impl PpoTrainer {
         let value_params = value.init_params(&mut init);
         let learner = PpoLearner::new(actor, value, actor_params, value_params, &setup.cfg);
         let mut t = Self::assemble(setup, learner)?;
-        let mut obs = std::mem::take(&mut t.obs);
-        t.env.reset(&mut t.train_env_rng, &mut obs);
-        t.normalizer.observe(&obs);
-        t.obs = obs;
+        t.envs.reset();
+        t.normalizer.observe(&t.envs.obs);
         Ok(t)
     }
 
@@ -135,21 +120,21 @@ impl PpoTrainer {
         let learner = PpoLearner::from_state(actor, value, snap.learner, &setup.cfg);
         let mut t = Self::assemble(setup, learner)?;
         let seed = t.setup.seed;
-        let s = snap.streams;
-        t.minibatch_rng = rng::restore(seed, Purpose::Replay, s[0]);
-        t.action_rng = rng::restore(seed, Purpose::Noise, s[1]);
-        t.train_env_rng = rng::restore(seed, Purpose::TrainEnv, s[2]);
-        t.eval_env_rng = rng::restore(seed, Purpose::EvalEnv, s[3]);
-        t.env.restore_state(&snap.train_env)?;
+        let [minibatch, action, train_env, eval_env] = snap.streams;
+        t.minibatch_rng = rng::restore(seed, Purpose::Replay, minibatch);
+        t.action_rng = rng::restore(seed, Purpose::Noise, action);
+        let episode = EpisodeState {
+            train_env: snap.train_env,
+            obs: snap.obs,
+            episode: snap.episode,
+            episodes_done: snap.episodes_done,
+            wall_s: snap.wall_s,
+        };
+        t.envs
+            .restore(seed, snap.progress, [train_env, eval_env], episode)?;
         t.normalizer = snap.normalizer;
         t.rollout = snap.rollout;
-        t.obs = snap.obs;
         t.episode_start = snap.episode_start;
-        t.episode = snap.episode;
-        t.episodes_done = snap.episodes_done;
-        t.epoch = snap.epoch;
-        t.total_steps = snap.total_steps;
-        t.wall_before = snap.wall_s;
         Ok(t)
     }
 
@@ -176,18 +161,8 @@ impl PpoTrainer {
             rollout: Rollout::default(),
             minibatch_rng: rng::stream(seed, Purpose::Replay),
             action_rng: rng::stream(seed, Purpose::Noise),
-            train_env_rng: rng::stream(seed, Purpose::TrainEnv),
-            eval_env_rng: rng::stream(seed, Purpose::EvalEnv),
-            env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
-            eval_env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
-            obs: vec![0.0; d],
+            envs: RunEnvs::new(&setup)?,
             episode_start: true,
-            episode: (0.0, 0),
-            episodes_done: (0, 0.0),
-            epoch: 0,
-            total_steps: 0,
-            wall_before: 0.0,
-            started: Instant::now(),
             bufs,
             learner,
             setup,
@@ -204,17 +179,6 @@ impl PpoTrainer {
         &self.learner.state
     }
 
-    fn wall_s(&self) -> f64 {
-        self.wall_before + self.started.elapsed().as_secs_f64()
-    }
-
-    fn diverged(&self, reason: &str) -> TrainError {
-        TrainError::Diverged {
-            epoch: self.epoch + 1,
-            reason: reason.to_string(),
-        }
-    }
-
     /// V of the raw observation `obs`, normalised with the current statistics.
     fn value_of(&mut self, obs: &[f64]) -> f64 {
         let b = &mut self.bufs;
@@ -226,9 +190,9 @@ impl PpoTrainer {
     /// One env step of the stochastic policy into the rollout; an update when it is full.
     fn rollout_step(&mut self) -> Result<Option<PpoStats>, TrainError> {
         let cfg = self.setup.cfg.clone();
-        let obs = std::mem::take(&mut self.obs);
+        let obs = std::mem::take(&mut self.envs.obs);
         let value = self.value_of(&obs);
-        self.obs = obs;
+        self.envs.obs = obs;
         let b = &mut self.bufs;
         let l = &self.learner;
         let mean = l.actor.forward(&l.state.actor, &b.norm, 1, &mut b.actor_ws);
@@ -240,10 +204,7 @@ impl PpoTrainer {
         for (e, &x) in b.env_action.iter_mut().zip(&b.action) {
             *e = f64::from(x).clamp(-b.high, b.high);
         }
-        let step = self.env.step(&b.env_action, &mut b.next_obs);
-        if !step.reward.is_finite() || b.next_obs.iter().any(|x| !x.is_finite()) {
-            return Err(self.diverged("observation or reward not finite"));
-        }
+        let step = self.envs.step(&b.env_action, &mut b.next_obs)?;
         let done = step.terminated || step.truncated;
         let r = &mut self.rollout;
         r.obs.extend_from_slice(&b.norm);
@@ -252,34 +213,24 @@ impl PpoTrainer {
         r.values.push(value);
         r.episode_starts.push(self.episode_start);
         let mut reward = self.normalizer.reward(step.reward, done);
-        self.episode.0 += step.reward;
-        self.episode.1 += 1;
-        self.total_steps += 1;
-        if done {
+        // The next observation, or after an episode's end the reset one.
+        self.envs.advance(&step, &mut self.bufs.next_obs);
+        self.normalizer.observe(&self.envs.obs);
+        if step.truncated && !step.terminated {
+            // SB3 bootstraps a time limit from V(final observation), normalised after the
+            // statistics took in the reset one.
             let terminal = std::mem::take(&mut self.bufs.next_obs);
-            self.env.reset(&mut self.train_env_rng, &mut self.obs);
-            self.normalizer.observe(&self.obs);
-            if step.truncated && !step.terminated {
-                // SB3 bootstraps a time limit from V(final observation), normalised after
-                // the statistics took in the reset one.
-                reward += cfg.gamma * self.value_of(&terminal);
-            }
+            reward += cfg.gamma * self.value_of(&terminal);
             self.bufs.next_obs = terminal;
-            self.episodes_done.0 += 1;
-            self.episodes_done.1 += self.episode.0;
-            self.episode = (0.0, 0);
-        } else {
-            self.normalizer.observe(&self.bufs.next_obs);
-            std::mem::swap(&mut self.obs, &mut self.bufs.next_obs);
         }
         self.rollout.rewards.push(reward);
         self.episode_start = done;
         if self.rollout.len() < cfg.n_steps {
             return Ok(None);
         }
-        let obs = std::mem::take(&mut self.obs);
+        let obs = std::mem::take(&mut self.envs.obs);
         let last_value = self.value_of(&obs);
-        self.obs = obs;
+        self.envs.obs = obs;
         let rollout = std::mem::take(&mut self.rollout);
         let (adv, ret) = gae(
             &rollout,
@@ -304,7 +255,7 @@ impl PpoTrainer {
         for _ in 0..cfg.steps_per_epoch {
             if let Some(s) = self.rollout_step()? {
                 if !(s.policy_loss.is_finite() && s.value_loss.is_finite()) {
-                    return Err(self.diverged("policy or value loss not finite"));
+                    return Err(self.envs.diverged("policy or value loss not finite"));
                 }
                 sum.policy_loss += s.policy_loss;
                 sum.value_loss += s.value_loss;
@@ -320,10 +271,17 @@ impl PpoTrainer {
             .chain(&st.value)
             .any(|p| !p.is_finite())
         {
-            return Err(self.diverged("network parameter not finite"));
+            return Err(self.envs.diverged("network parameter not finite"));
         }
-        let (returns, lengths) = self.evaluate(cfg.eval_episodes);
-        self.epoch += 1;
+        // Deterministic episodes (the mean, clipped) with the training statistics, not updated.
+        let (l, b, norm) = (&self.learner, &mut self.bufs, &self.normalizer);
+        let (env, rng) = self.envs.eval_env();
+        let eval = run_episodes(env, rng, cfg.eval_episodes, |obs, action| {
+            norm.normalize_obs(obs, &mut b.norm);
+            let mean = l.actor.forward(&l.state.actor, &b.norm, 1, &mut b.actor_ws);
+            // The rule a PPO policy file names, so a replay of the file acts the same.
+            ActionRule::ClipMean.apply(mean, b.high, action);
+        });
         let per = |x: f64| {
             if updates == 0 {
                 f64::NAN
@@ -331,43 +289,17 @@ impl PpoTrainer {
                 x / updates as f64
             }
         };
-        let (episodes, return_sum) = self.episodes_done;
-        Ok(EpochRecord {
-            epoch: self.epoch,
-            step: self.total_steps,
-            eval_return: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
-            eval_returns: returns,
-            eval_lengths: lengths,
-            rollout_return: if episodes == 0 {
-                f64::NAN
-            } else {
-                return_sum / f64::from(episodes)
-            },
-            rollout_episodes: episodes,
+        let action_std = self.learner.action_std();
+        Ok(self.envs.close_epoch(
+            eval,
             // The clipped surrogate, the value loss and mean V of the updates in the epoch.
-            actor_loss: per(sum.policy_loss),
-            critic_loss: per(sum.value_loss),
-            q_mean: per(sum.value_mean),
-            diagnostics: Diagnostics::new([(&ACTION_STD, self.learner.action_std())]),
-            wall_s: self.wall_s(),
-        })
-    }
-
-    /// Deterministic episodes (the mean, clipped) with the training statistics, not updated.
-    fn evaluate(&mut self, episodes: usize) -> (Vec<f64>, Vec<u32>) {
-        let (l, b, norm) = (&self.learner, &mut self.bufs, &self.normalizer);
-        let r = run_episodes(
-            self.eval_env.as_mut(),
-            &mut self.eval_env_rng,
-            episodes,
-            |obs, action| {
-                norm.normalize_obs(obs, &mut b.norm);
-                let mean = l.actor.forward(&l.state.actor, &b.norm, 1, &mut b.actor_ws);
-                // The rule a PPO policy file names, so a replay of the file acts the same.
-                ActionRule::ClipMean.apply(mean, b.high, action);
-            },
-        );
-        (r.returns, r.lengths)
+            [
+                per(sum.policy_loss),
+                per(sum.value_loss),
+                per(sum.value_mean),
+            ],
+            Diagnostics::new([(&ACTION_STD, action_std)]),
+        ))
     }
 }
 
@@ -389,31 +321,33 @@ impl Agent for PpoTrainer {
         0
     }
     fn epochs_done(&self) -> u32 {
-        self.epoch
+        self.envs.epoch()
     }
     fn next_epoch(&mut self) -> Result<EpochRecord, TrainError> {
         self.run_epoch()
     }
     fn take_snapshot(&self) -> PpoSnapshot {
+        let [train_env, eval_env] = self.envs.streams();
+        // PPO's snapshot keeps the episode's fields flat (its `episode_start` sits among them).
+        let e = self.envs.episode_state();
         PpoSnapshot {
             setup: self.setup.clone(),
-            epoch: self.epoch,
-            total_steps: self.total_steps,
+            progress: self.envs.progress(),
             learner: self.learner.state.clone(),
             normalizer: self.normalizer.clone(),
             rollout: self.rollout.clone(),
             streams: [
                 rng::save(&self.minibatch_rng),
                 rng::save(&self.action_rng),
-                rng::save(&self.train_env_rng),
-                rng::save(&self.eval_env_rng),
+                train_env,
+                eval_env,
             ],
-            train_env: self.env.save_state(),
-            obs: self.obs.clone(),
+            train_env: e.train_env,
+            obs: e.obs,
             episode_start: self.episode_start,
-            episode: self.episode,
-            episodes_done: self.episodes_done,
-            wall_s: self.wall_s(),
+            episode: e.episode,
+            episodes_done: e.episodes_done,
+            wall_s: e.wall_s,
         }
     }
     fn replay_after(&self, _since: u64) -> Batch {
@@ -449,7 +383,7 @@ impl Agent for PpoTrainer {
             action_rule: ActionRule::ClipMean,
             action_high: s.robot.action_high(),
             seed: s.seed,
-            epoch: snap.epoch,
+            epoch: snap.progress.epoch,
             eval_episodes: s.cfg.eval_episodes,
         })
     }

@@ -8,7 +8,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::EpochRecord;
-use super::memory::Batch;
+use super::memory::{Batch, LogMismatch};
 use super::record::Diagnostic;
 use super::trained::TrainedPolicy;
 use crate::arch::Arch;
@@ -54,6 +54,12 @@ pub enum TrainError {
     /// A checkpoint does not fit this run.
     #[error("checkpoint does not fit this run: {0}")]
     Snapshot(String),
+}
+
+impl From<LogMismatch> for TrainError {
+    fn from(e: LogMismatch) -> Self {
+        TrainError::Snapshot(e.to_string())
+    }
 }
 
 /// What the sink tells the loop after an epoch.

@@ -3,6 +3,16 @@
 
 use rand::Rng;
 
+/// A replay log that does not hold the transitions its snapshot says it covers.
+#[derive(Debug, thiserror::Error)]
+#[error("replay log holds {held} transitions, snapshot expects {expected}")]
+pub struct LogMismatch {
+    /// Transitions in the log.
+    pub held: usize,
+    /// Transitions the snapshot says were ever appended.
+    pub expected: u64,
+}
+
 /// A minibatch of raw (unnormalised) transitions, row-major.
 #[derive(Clone, Debug, Default)]
 pub struct Batch {
@@ -203,6 +213,24 @@ impl ReplayMemory {
         let mut b = Batch::default();
         self.gather(&idx, &mut b);
         b
+    }
+
+    /// The memory of a resumed run: rebuilt from the replay log its snapshot covers, which
+    /// must hold the last `min(total_added, capacity)` transitions.
+    pub fn resume(
+        capacity: usize,
+        obs_dim: usize,
+        act_dim: usize,
+        log: &Batch,
+        total_added: u64,
+    ) -> Result<Self, LogMismatch> {
+        if log.rewards.len() as u64 != total_added.min(capacity as u64) {
+            return Err(LogMismatch {
+                held: log.rewards.len(),
+                expected: total_added,
+            });
+        }
+        Ok(Self::from_log(capacity, obs_dim, act_dim, log, total_added))
     }
 
     /// Rebuilds a memory from its log: every transition ever appended, oldest first, as

@@ -4,13 +4,16 @@
 //! - the runner's interface ([`agent`]): a run's setup ([`RunSetup`]), the trainer the grid
 //!   drives ([`Agent`]), the sink its records go to ([`RunSink`], [`MemorySink`]);
 //! - the per-epoch [`record`] the store writes;
+//! - the run's training and evaluation envs with the progress every algorithm counts alike
+//!   on them ([`envs`]);
 //! - the replay [`memory`] and the run's random streams ([`rng`]);
 //! - evaluation ([`eval`]) of a deterministic actor ([`policy`], [`normalizer`]), and the
 //!   trained policy a finished run publishes and `wsrl play` replays ([`trained`]).
 //!
-//! The algorithms (`ddpg`, `sac`, `ppo`) are siblings above it; none imports another, and
+//! The algorithms (`ddpg`, `sac`, `ppo`, `td3`) are siblings above it; none imports another, and
 //! nothing here names one.
 pub mod agent;
+pub mod envs;
 pub mod eval;
 pub mod explain;
 #[cfg(test)]

@@ -8,8 +8,6 @@
 //! [`crate::run::eval::evaluate`] and [`Policy`] (tanh outputs times the action bound; no
 //! observation normalisation), so the policy a run exports replays them bit for bit.
 
-use std::time::Instant;
-
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -18,8 +16,8 @@ use serde::{Deserialize, Serialize};
 use super::learner::{Td3Learner, Td3State, Td3Stats};
 use super::{ACTOR_UPDATES, Td3Config};
 use crate::arch::{ArchForm, Commander};
-use crate::env::{Env, EnvState, make_env_with};
 use crate::nn::{Actor, ActorLayout, ValueNet, torch_init_params};
+use crate::run::envs::{EpisodeState, Progress, RunEnvs};
 use crate::run::eval::evaluate;
 use crate::run::memory::{Batch, ReplayMemory};
 use crate::run::normalizer::ObsNormalizer;
@@ -35,26 +33,16 @@ use crate::run::{
 pub struct Td3Snapshot {
     /// The run this belongs to.
     pub setup: RunSetup<Td3Config>,
-    /// Epochs completed.
-    pub epoch: u32,
-    /// Training env steps done.
-    pub total_steps: u64,
+    /// Epochs completed and training env steps done.
+    pub progress: Progress,
     /// Networks, targets, optimisers, update count.
     pub learner: Td3State,
     /// Replay entries ever appended.
     pub replay_total: u64,
     /// Random stream positions: replay, exploration, update, train env, eval env.
     pub streams: [StreamPos; 5],
-    /// Physics of the training env mid-episode.
-    pub train_env: EnvState,
-    /// The current training observation.
-    pub obs: Vec<f64>,
-    /// Return and length of the running training episode.
-    pub episode: (f64, u32),
-    /// Finished training episodes and the sum of their returns.
-    pub episodes_done: (u32, f64),
-    /// Wall seconds spent before this snapshot.
-    pub wall_s: f64,
+    /// The training episode in progress and the clock.
+    pub episode: EpisodeState,
 }
 
 /// One TD3 run's complete mutable state.
@@ -65,17 +53,7 @@ pub struct Td3Trainer {
     replay_rng: ChaCha8Rng,
     explore_rng: ChaCha8Rng,
     update_rng: ChaCha8Rng,
-    train_env_rng: ChaCha8Rng,
-    eval_env_rng: ChaCha8Rng,
-    env: Box<dyn Env>,
-    eval_env: Box<dyn Env>,
-    obs: Vec<f64>,
-    episode: (f64, u32),
-    episodes_done: (u32, f64),
-    epoch: u32,
-    total_steps: u64,
-    wall_before: f64,
-    started: Instant,
+    envs: RunEnvs,
     policy: Policy,
     normalizer: ObsNormalizer,
     act: Acting,
@@ -142,9 +120,7 @@ impl Td3Trainer {
             .collect();
         let learner = Td3Learner::new(actor, critic, actor_params, critics, &setup.cfg);
         let mut t = Self::assemble(setup, learner)?;
-        let mut obs = std::mem::take(&mut t.obs);
-        t.env.reset(&mut t.train_env_rng, &mut obs);
-        t.obs = obs;
+        t.envs.reset();
         Ok(t)
     }
 
@@ -166,35 +142,19 @@ impl Td3Trainer {
                 "parameter counts differ from the architecture".into(),
             ));
         }
-        let cap = setup.cfg.buffer_size;
-        if replay_log.rewards.len() as u64 != snap.replay_total.min(cap as u64) {
-            return Err(TrainError::Snapshot(format!(
-                "replay log holds {} transitions, snapshot expects {}",
-                replay_log.rewards.len(),
-                snap.replay_total
-            )));
-        }
+        let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
+        let memory =
+            ReplayMemory::resume(setup.cfg.buffer_size, d, a, replay_log, snap.replay_total)?;
         let learner = Td3Learner::from_state(actor, critic, snap.learner, &setup.cfg);
         let mut t = Self::assemble(setup, learner)?;
-        let (seed, d, a) = (
-            t.setup.seed,
-            t.setup.robot.obs_dim(),
-            t.setup.robot.act_dim(),
-        );
-        t.memory = ReplayMemory::from_log(cap, d, a, replay_log, snap.replay_total);
-        let s = snap.streams;
-        t.replay_rng = rng::restore(seed, Purpose::Replay, s[0]);
-        t.explore_rng = rng::restore(seed, Purpose::Noise, s[1]);
-        t.update_rng = rng::restore(seed, Purpose::Update, s[2]);
-        t.train_env_rng = rng::restore(seed, Purpose::TrainEnv, s[3]);
-        t.eval_env_rng = rng::restore(seed, Purpose::EvalEnv, s[4]);
-        t.env.restore_state(&snap.train_env)?;
-        t.obs = snap.obs;
-        t.episode = snap.episode;
-        t.episodes_done = snap.episodes_done;
-        t.epoch = snap.epoch;
-        t.total_steps = snap.total_steps;
-        t.wall_before = snap.wall_s;
+        let seed = t.setup.seed;
+        t.memory = memory;
+        let [replay, explore, update, train_env, eval_env] = snap.streams;
+        t.replay_rng = rng::restore(seed, Purpose::Replay, replay);
+        t.explore_rng = rng::restore(seed, Purpose::Noise, explore);
+        t.update_rng = rng::restore(seed, Purpose::Update, update);
+        t.envs
+            .restore(seed, snap.progress, [train_env, eval_env], snap.episode)?;
         Ok(t)
     }
 
@@ -213,17 +173,7 @@ impl Td3Trainer {
             replay_rng: rng::stream(seed, Purpose::Replay),
             explore_rng: rng::stream(seed, Purpose::Noise),
             update_rng: rng::stream(seed, Purpose::Update),
-            train_env_rng: rng::stream(seed, Purpose::TrainEnv),
-            eval_env_rng: rng::stream(seed, Purpose::EvalEnv),
-            env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
-            eval_env: Box::new(make_env_with(setup.robot, None, &setup.physics)?),
-            obs: vec![0.0; d],
-            episode: (0.0, 0),
-            episodes_done: (0, 0.0),
-            epoch: 0,
-            total_steps: 0,
-            wall_before: 0.0,
-            started: Instant::now(),
+            envs: RunEnvs::new(&setup)?,
             policy: Policy::new(&learner.actor, setup.robot.action_high()),
             normalizer: no_normalizer(d),
             act,
@@ -244,26 +194,15 @@ impl Td3Trainer {
         &self.learner.state
     }
 
-    fn wall_s(&self) -> f64 {
-        self.wall_before + self.started.elapsed().as_secs_f64()
-    }
-
-    fn diverged(&self, reason: &str) -> TrainError {
-        TrainError::Diverged {
-            epoch: self.epoch + 1,
-            reason: reason.to_string(),
-        }
-    }
-
     /// One env step: act (with the action noise), store the transition, reset at an
     /// episode's end.
     fn rollout_step(&mut self) -> Result<(), TrainError> {
         let cfg = &self.setup.cfg;
         let b = &mut self.act;
-        for (o, &x) in b.obs32.iter_mut().zip(&self.obs) {
+        for (o, &x) in b.obs32.iter_mut().zip(&self.envs.obs) {
             *o = x as f32;
         }
-        if self.total_steps < cfg.learning_starts as u64 {
+        if self.envs.total_steps() < cfg.learning_starts as u64 {
             // SB3 samples the action space uniformly before learning starts.
             for x in &mut b.action {
                 *x = self.explore_rng.random_range(-1.0f32..=1.0);
@@ -271,7 +210,7 @@ impl Td3Trainer {
         } else {
             let l = &self.learner;
             self.policy
-                .act(&l.actor, &l.state.actor, &self.normalizer, &self.obs);
+                .act(&l.actor, &l.state.actor, &self.normalizer, &self.envs.obs);
             b.action.copy_from_slice(self.policy.action());
         }
         // NormalActionNoise: N(0, std) in float32, added to the scaled action, clipped.
@@ -282,28 +221,14 @@ impl Td3Trainer {
             *x = (*x + noise).clamp(-1.0, 1.0);
             *e = f64::from(*x) * high;
         }
-        let step = self.env.step(&b.env_action, &mut b.next_obs);
-        if !step.reward.is_finite() || b.next_obs.iter().any(|x| !x.is_finite()) {
-            return Err(self.diverged("observation or reward not finite"));
-        }
+        let step = self.envs.step(&b.env_action, &mut b.next_obs)?;
         for (o, &x) in b.next32.iter_mut().zip(&b.next_obs) {
             *o = x as f32;
         }
         let terminal = step.terminated || (step.truncated && cfg.timeout_terminal);
         self.memory
             .push(&b.obs32, &b.action, step.reward as f32, &b.next32, terminal);
-        std::mem::swap(&mut self.obs, &mut b.next_obs);
-        self.episode.0 += step.reward;
-        self.episode.1 += 1;
-        self.total_steps += 1;
-        if step.terminated || step.truncated {
-            self.episodes_done.0 += 1;
-            self.episodes_done.1 += self.episode.0;
-            self.episode = (0.0, 0);
-            let mut obs = std::mem::take(&mut self.obs);
-            self.env.reset(&mut self.train_env_rng, &mut obs);
-            self.obs = obs;
-        }
+        self.envs.advance(&step, &mut b.next_obs);
         Ok(())
     }
 
@@ -321,11 +246,11 @@ impl Td3Trainer {
         let (mut actor_loss, mut actor_updates) = (0.0f64, 0usize);
         for _ in 0..cfg.steps_per_epoch {
             self.rollout_step()?;
-            if self.total_steps > cfg.learning_starts as u64 {
+            if self.envs.total_steps() > cfg.learning_starts as u64 {
                 for _ in 0..cfg.gradient_steps {
                     let s = self.train_step();
                     if !(s.critic_loss.is_finite() && s.actor_loss.is_none_or(f64::is_finite)) {
-                        return Err(self.diverged("actor or critic loss not finite"));
+                        return Err(self.envs.diverged("actor or critic loss not finite"));
                     }
                     critic_loss += s.critic_loss;
                     q_mean += s.q_mean;
@@ -344,41 +269,31 @@ impl Td3Trainer {
             .chain(st.critics.iter().flatten())
             .any(|p| !p.is_finite())
         {
-            return Err(self.diverged("network parameter not finite"));
+            return Err(self.envs.diverged("network parameter not finite"));
         }
-        let (returns, lengths) = self.evaluate(cfg.eval_episodes);
-        self.epoch += 1;
-        let mean = |sum: f64, k: usize| if k == 0 { f64::NAN } else { sum / k as f64 };
-        let (episodes, return_sum) = self.episodes_done;
-        Ok(EpochRecord {
-            epoch: self.epoch,
-            step: self.total_steps,
-            eval_return: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
-            eval_returns: returns,
-            eval_lengths: lengths,
-            rollout_return: mean(return_sum, episodes as usize),
-            rollout_episodes: episodes,
-            actor_loss: mean(actor_loss, actor_updates),
-            critic_loss: mean(critic_loss, updates),
-            q_mean: mean(q_mean, updates),
-            diagnostics: Diagnostics::new([(&ACTOR_UPDATES, self.learner.actor_updates() as f64)]),
-            wall_s: self.wall_s(),
-        })
-    }
-
-    /// Noise-free episodes of the current actor on the evaluation env.
-    fn evaluate(&mut self, episodes: usize) -> (Vec<f64>, Vec<u32>) {
+        // Noise-free episodes of the current actor on the evaluation env.
         let l = &self.learner;
-        let r = evaluate(
-            self.eval_env.as_mut(),
-            &mut self.eval_env_rng,
+        let (env, rng) = self.envs.eval_env();
+        let eval = evaluate(
+            env,
+            rng,
             &l.actor,
             &l.state.actor,
             &self.normalizer,
-            episodes,
+            cfg.eval_episodes,
             &mut self.policy,
         );
-        (r.returns, r.lengths)
+        let mean = |sum: f64, k: usize| if k == 0 { f64::NAN } else { sum / k as f64 };
+        let actor_updates_so_far = self.learner.actor_updates() as f64;
+        Ok(self.envs.close_epoch(
+            eval,
+            [
+                mean(actor_loss, actor_updates),
+                mean(critic_loss, updates),
+                mean(q_mean, updates),
+            ],
+            Diagnostics::new([(&ACTOR_UPDATES, actor_updates_so_far)]),
+        ))
     }
 }
 
@@ -401,30 +316,26 @@ impl Agent for Td3Trainer {
         snap.replay_total
     }
     fn epochs_done(&self) -> u32 {
-        self.epoch
+        self.envs.epoch()
     }
     fn next_epoch(&mut self) -> Result<EpochRecord, TrainError> {
         self.run_epoch()
     }
     fn take_snapshot(&self) -> Td3Snapshot {
+        let [train_env, eval_env] = self.envs.streams();
         Td3Snapshot {
             setup: self.setup.clone(),
-            epoch: self.epoch,
-            total_steps: self.total_steps,
+            progress: self.envs.progress(),
             learner: self.learner.state.clone(),
             replay_total: self.memory.total_added(),
             streams: [
                 rng::save(&self.replay_rng),
                 rng::save(&self.explore_rng),
                 rng::save(&self.update_rng),
-                rng::save(&self.train_env_rng),
-                rng::save(&self.eval_env_rng),
+                train_env,
+                eval_env,
             ],
-            train_env: self.env.save_state(),
-            obs: self.obs.clone(),
-            episode: self.episode,
-            episodes_done: self.episodes_done,
-            wall_s: self.wall_s(),
+            episode: self.envs.episode_state(),
         }
     }
     fn replay_after(&self, since: u64) -> Batch {
@@ -447,7 +358,7 @@ impl Agent for Td3Trainer {
             action_rule: ActionRule::ClipTanh,
             action_high: s.robot.action_high(),
             seed: s.seed,
-            epoch: snap.epoch,
+            epoch: snap.progress.epoch,
             eval_episodes: s.cfg.eval_episodes,
         })
     }
