@@ -115,7 +115,9 @@ impl Sim {
         if !path.is_file() {
             return Err(EnvError::Model {
                 path: path.to_path_buf(),
-                reason: "no such file".into(),
+                reason: "no such file (`just setup` fetches the robots' models; WSRL_ASSETS names \
+                         the folder they are in)"
+                    .into(),
             });
         }
         let mut model = physics::compile(path, physics).map_err(|reason| EnvError::Model {

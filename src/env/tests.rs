@@ -64,6 +64,12 @@ fn missing_model_is_a_model_error() {
     )
     .unwrap_err();
     assert!(matches!(err, EnvError::Model { .. }), "{err}");
+    // It names the file and how to get it.
+    let msg = err.to_string();
+    assert!(
+        msg.contains("/nonexistent/ant.xml") && msg.contains("just setup"),
+        "{msg}"
+    );
 }
 
 #[test]
