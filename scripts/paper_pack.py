@@ -113,7 +113,7 @@ def main():
     ap.add_argument("--bin", required=True, help="the wsrl binary the grid runs")
     ap.add_argument("--store", required=True, help="the grid's store (outside the clone)")
     ap.add_argument("--commit", action="store_true", help="commit each checked run")
-    ap.add_argument("--every", type=float, help="repeat every SECONDS until --stop-file exists")
+    ap.add_argument("--every", type=float, help="repeat every SECONDS until --stop-file exists (one last round after it appears)")
     ap.add_argument("--stop-file", default=os.path.expanduser("~/wsrl-grid/STOP"))
     args = ap.parse_args()
     args.bin = os.path.abspath(os.path.expanduser(args.bin))
@@ -123,9 +123,9 @@ def main():
         print(f"paper_pack: {n} new run(s) packed at {time.strftime('%H:%M:%S')}", flush=True)
         if args.every is None or os.path.exists(args.stop_file):
             return
+        # A stop file found after the sleep still gets one more round: the runs the stopped
+        # grid finished last are packed before the packer exits.
         time.sleep(args.every)
-        if os.path.exists(args.stop_file):
-            return
 
 
 if __name__ == "__main__":
