@@ -30,7 +30,7 @@ pub struct RunEnvs {
     started: Instant,
 }
 
-/// Epochs completed and training env steps done: the first fields of every snapshot.
+/// Epochs completed and training env steps done: the fields after the setup in every snapshot.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
     /// Epochs completed.
