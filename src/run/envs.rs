@@ -138,7 +138,7 @@ impl RunEnvs {
     }
 
     /// Wall seconds spent on the run, over all its sessions.
-    pub fn wall_s(&self) -> f64 {
+    fn wall_s(&self) -> f64 {
         self.wall_before + self.started.elapsed().as_secs_f64()
     }
 

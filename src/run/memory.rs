@@ -235,7 +235,7 @@ impl ReplayMemory {
 
     /// Rebuilds a memory from its log: every transition ever appended, oldest first, as
     /// columns (only the last `capacity` matter).
-    pub fn from_log(
+    fn from_log(
         capacity: usize,
         obs_dim: usize,
         act_dim: usize,
