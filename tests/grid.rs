@@ -11,7 +11,7 @@ use wsrl::store::{RunState, Store};
 
 mod common;
 use common::grid_cli::{
-    BIN, grid, random_delay, results, spawn_grid, spec, wait_for_checkpoint, walk,
+    BIN, grid, grid_command, random_delay, results, spawn_grid, spec, wait_for_checkpoint, walk,
 };
 
 const SMALL: &str = r#"
@@ -380,4 +380,40 @@ fn a_cell_with_physics_options_resumes_from_its_checkpoint_with_the_same_bits() 
         assert!(err.contains("done (resumed from epoch"), "{err}");
     }
     assert_eq!(results(&s, &clean), results(&s, &store));
+}
+
+#[test]
+fn a_grid_without_the_robot_models_says_so_once_and_starts_nothing() {
+    // Four runs of two robots: one error before any worker starts, naming the missing file and
+    // how to get it, not one per run; the store gets no run.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "small", SMALL);
+    let store = tmp.path().join("s");
+    let out = grid_command(&s, &store, &["--jobs", "2"])
+        .env("WSRL_ASSETS", tmp.path().join("no-models"))
+        .output()
+        .expect("wsrl runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.matches("no such file").count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("no-models/half_cheetah.xml")
+            && stderr.contains("just setup")
+            && stderr.contains("no run was started"),
+        "{stderr}"
+    );
+    let st = Store::open(&store).expect("store");
+    let exp = resolve_file(&s, None).expect("spec resolves");
+    for cell in &exp.cells {
+        for (seed, _) in cell.runs() {
+            assert!(
+                matches!(
+                    st.run_state(&cell.hash, seed, cell.epochs),
+                    RunState::Missing
+                ),
+                "{} seed {seed} was started",
+                cell.hash
+            );
+        }
+    }
 }

@@ -8,6 +8,7 @@ mod estimate;
 mod interrupt;
 mod pace;
 mod policies;
+mod preflight;
 mod progress;
 mod resources;
 mod runner;

@@ -101,6 +101,9 @@ pub fn run(cmd: GridCmd) -> Result<i32, CliError> {
             let started = std::time::Instant::now();
             // A packed results folder is read-only: refuse before any worker starts.
             store.check_writable().map_err(CliError::bad_input)?;
+            // Missing robot models fail here once, not in every run.
+            plan.check_models()
+                .map_err(|e| CliError::other(format!("grid: {e}")))?;
             let interrupt = Interrupt::install()
                 .map_err(|e| CliError::other(format!("cannot install signal handlers: {e}")))?;
             let deadline = args.stop_after.map(|after| interrupt.trigger_after(after));
