@@ -7,6 +7,8 @@
 //! - the run's training and evaluation envs with the progress every algorithm counts alike
 //!   on them ([`envs`]);
 //! - the replay [`memory`] and the run's random streams ([`rng`]);
+//! - Stable-Baselines3's off-policy loop ([`offpolicy`]), which SAC and TD3 each fill in with
+//!   their learner and how they act;
 //! - evaluation ([`eval`]) of a deterministic actor ([`policy`], [`normalizer`]), and the
 //!   trained policy a finished run publishes and `wsrl play` replays ([`trained`]).
 //!
@@ -20,6 +22,7 @@ pub mod explain;
 pub(crate) mod export_check;
 pub mod memory;
 pub mod normalizer;
+pub mod offpolicy;
 pub mod policy;
 pub mod record;
 pub mod rng;

@@ -3,9 +3,10 @@
 //! architecture as a squashed Gaussian policy, trained as Stable-Baselines3 2.9 trains SAC.
 //!
 //! The policy ([`squashed`]) over a Gaussian head ([`crate::nn::ActorLayout::gaussian`]), the
-//! learner (twin critics, learned entropy coefficient: [`learner`]), the loop ([`trainer`]);
-//! the defaults are rl-zoo's ([`SacConfig`]). Replay memory, random streams, records and the
-//! runner's interface ([`crate::run::Agent`]) are the shared [`crate::run`] layer's.
+//! learner (twin critics, learned entropy coefficient: [`learner`]), how it acts and evaluates
+//! on SB3's off-policy loop ([`trainer`]); the defaults are rl-zoo's ([`SacConfig`]). The loop
+//! itself ([`crate::run::offpolicy`]), replay memory, random streams, records and the runner's
+//! interface ([`crate::run::Agent`]) are the shared [`crate::run`] layer's.
 
 mod config;
 pub mod learner;

@@ -7,9 +7,10 @@
 //! What makes it TD3 rather than DDPG: twin critics whose smaller target is used (clipped
 //! double-Q), target policy smoothing (clipped Gaussian noise on the target actor's actions)
 //! and delayed actor and target updates ([`grads`], [`learner`]); exploration is Gaussian
-//! noise on the action ([`trainer`]). The defaults are rl-zoo's ([`Td3Config`]). Replay
-//! memory, random streams, evaluation, records, the exported policy and the runner's interface
-//! ([`crate::run::Agent`]) are the shared [`crate::run`] layer's; nothing here is DDPG's.
+//! noise on the action ([`trainer`]). The defaults are rl-zoo's ([`Td3Config`]). SB3's
+//! off-policy loop ([`crate::run::offpolicy`]), replay memory, random streams, evaluation,
+//! records, the exported policy and the runner's interface ([`crate::run::Agent`]) are the
+//! shared [`crate::run`] layer's; nothing here is DDPG's.
 
 mod config;
 pub mod grads;
