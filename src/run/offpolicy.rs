@@ -208,12 +208,7 @@ impl<L: OffPolicy> OffPolicyTrainer<L> {
         &self.setup
     }
 
-    /// The algorithm: its learner and acting buffers.
-    pub fn learner(&self) -> &L {
-        &self.learner
-    }
-
-    /// The algorithm, mutably (tests that act with it).
+    /// The algorithm: its learner and acting buffers (tests act with it).
     pub fn learner_mut(&mut self) -> &mut L {
         &mut self.learner
     }
