@@ -151,7 +151,9 @@ impl<L: OffPolicy> OffPolicyTrainer<L> {
     pub fn new(setup: RunSetup<L::Config>) -> Result<Self, TrainError> {
         let mut init = rng::stream(setup.seed, Purpose::Init);
         let learner = L::init(&setup, &mut init)?;
-        let mut t = Self::assemble(setup, learner)?;
+        let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
+        let memory = ReplayMemory::new(L::schedule(&setup.cfg).buffer_size, d, a);
+        let mut t = Self::assemble(setup, learner, memory)?;
         t.envs.reset();
         Ok(t)
     }
@@ -166,9 +168,8 @@ impl<L: OffPolicy> OffPolicyTrainer<L> {
         let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
         let buffer = L::schedule(&setup.cfg).buffer_size;
         let memory = ReplayMemory::resume(buffer, d, a, replay_log, snap.replay_total)?;
-        let mut t = Self::assemble(setup, learner)?;
+        let mut t = Self::assemble(setup, learner, memory)?;
         let seed = t.setup.seed;
-        t.memory = memory;
         let [replay, explore, update, train_env, eval_env] = snap.streams;
         t.replay_rng = rng::restore(seed, Purpose::Replay, replay);
         t.explore_rng = rng::restore(seed, Purpose::Noise, explore);
@@ -178,12 +179,16 @@ impl<L: OffPolicy> OffPolicyTrainer<L> {
         Ok(t)
     }
 
-    fn assemble(setup: RunSetup<L::Config>, learner: L) -> Result<Self, TrainError> {
+    fn assemble(
+        setup: RunSetup<L::Config>,
+        learner: L,
+        memory: ReplayMemory,
+    ) -> Result<Self, TrainError> {
         let (d, a) = (setup.robot.obs_dim(), setup.robot.act_dim());
         let seed = setup.seed;
         let schedule = L::schedule(&setup.cfg);
         Ok(OffPolicyTrainer {
-            memory: ReplayMemory::new(schedule.buffer_size, d, a),
+            memory,
             replay_rng: rng::stream(seed, Purpose::Replay),
             explore_rng: rng::stream(seed, Purpose::Noise),
             update_rng: rng::stream(seed, Purpose::Update),
