@@ -61,11 +61,20 @@ fn a_clip_films_the_recorded_episode_and_no_egl_is_a_message() {
     assert_eq!(code, 0, "{text}\n{err}");
     let gif = std::fs::read(clip_dir.join("gait.gif")).expect("gif");
     assert!(gif.starts_with(b"GIF89a"), "an animated GIF");
-    // The filmstrip: six frames side by side, not a blank image.
-    let decoder = png::Decoder::new(std::io::BufReader::new(
+    // One palette for the whole clip: the screen's global colour table of 64 entries
+    // (packed field: flag 0x80, size 2^(n+1) in the low bits).
+    assert_eq!(gif[10] & 0x87, 0x80 | 5, "a global table of 64 colours");
+    // The filmstrip: six frames side by side in the clip's palette, not a blank image.
+    let mut decoder = png::Decoder::new(std::io::BufReader::new(
         std::fs::File::open(clip_dir.join("gait-strip.png")).expect("strip"),
     ));
+    decoder.set_transformations(png::Transformations::EXPAND);
     let mut reader = decoder.read_info().expect("png");
+    assert_eq!(reader.info().color_type, png::ColorType::Indexed);
+    assert_eq!(
+        reader.info().palette.as_ref().map(|p| p.len()),
+        Some(64 * 3)
+    );
     let mut buf = vec![0; reader.output_buffer_size().expect("size")];
     let info = reader.next_frame(&mut buf).expect("frame");
     assert_eq!((info.width, info.height), (6 * 240, 180));
@@ -93,6 +102,21 @@ fn a_clip_films_the_recorded_episode_and_no_egl_is_a_message() {
         caption["episode_return"], played["recorded"]["returns"][0],
         "{caption}"
     );
+
+    // A palette GIF cannot hold: bad input, exit 2, naming the flag.
+    let (code, _, err) = run(
+        &[
+            "render",
+            s(&run_dir),
+            "--out",
+            s(&clip_dir),
+            "--colours",
+            "300",
+        ],
+        None,
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--colours 300: must be 64 to 256"), "{err}");
 
     // Without EGL: a message naming what to install, exit 1, nothing half-written.
     let none = tmp.path().join("none");

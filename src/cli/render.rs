@@ -29,6 +29,9 @@ pub struct RenderArgs {
     /// Frame height (pixels).
     #[arg(long, default_value_t = ClipOptions::default().height)]
     pub height: u32,
+    /// Colours of the clip's palette (64 to 256; more is larger and finer).
+    #[arg(long, default_value_t = ClipOptions::default().colours)]
+    pub colours: usize,
 }
 
 /// Runs `wsrl render`.
@@ -44,6 +47,12 @@ pub fn run(args: RenderArgs) -> Result<i32, CliError> {
             args.width, args.height
         )));
     }
+    if !(64..=256).contains(&args.colours) {
+        return Err(CliError::bad_input(format!(
+            "--colours {}: must be 64 to 256 (a GIF palette, NeuQuant's range)",
+            args.colours
+        )));
+    }
     let super::play::OpenedRun {
         manifest: m,
         policy: p,
@@ -54,14 +63,15 @@ pub fn run(args: RenderArgs) -> Result<i32, CliError> {
         height: args.height,
         fps: args.fps,
         seconds: args.seconds,
+        colours: args.colours,
         ..ClipOptions::default()
     };
     let started = std::time::Instant::now();
     let trace =
         render::record(&p, &m.cell.physics, crate::env::TIME_LIMIT).map_err(CliError::other)?;
     let frames = render::film(&trace, &opts).map_err(CliError::other)?;
-    let files = render::write_clip(&args.out, "gait", &frames, &trace, opts.strip_frames)
-        .map_err(CliError::other)?;
+    let files =
+        render::write_clip(&args.out, "gait", &frames, &trace, &opts).map_err(CliError::other)?;
     println!(
         "{} {} seed index {} at epoch {}: episode of {} steps, return {:.1}{}",
         p.robot.id(),

@@ -134,7 +134,7 @@ pub fn gallery(
             let clip = if g.render_error.is_none() {
                 match film(&trace, opts)
                     .map_err(|e| e.to_string())
-                    .and_then(|frames| write_clip(&dir, &stem, &frames, &trace, opts.strip_frames))
+                    .and_then(|frames| write_clip(&dir, &stem, &frames, &trace, opts))
                 {
                     Ok(files) => {
                         g.bytes += files.clip_bytes + files.strip_bytes;

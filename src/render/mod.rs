@@ -32,6 +32,8 @@ pub struct ClipOptions {
     pub seconds: f64,
     /// Frames in the filmstrip still.
     pub strip_frames: usize,
+    /// Colours of the palette the clip and its filmstrip share (64 to 256).
+    pub colours: usize,
 }
 
 impl Default for ClipOptions {
@@ -42,6 +44,7 @@ impl Default for ClipOptions {
             fps: 12.0,
             seconds: 3.0,
             strip_frames: 6,
+            colours: 64,
         }
     }
 }
