@@ -98,6 +98,12 @@ verdict-physics: build setup-venv
     {{bin}} report experiments/physics/ant-mujoco317.toml --profile seeds20 --store results/mujoco150-100 --compare original --out reports/ant-mujoco317-100
     .deps/venv/bin/python scripts/compare_cells.py reports/ant-mujoco317-100/report.json reports/ant-mujoco150-100/report.json Ant-v2 commander2-controller1
 
+# Does Humanoid's slower climb follow MuJoCo's version? Reports of commander1-controller2 to epoch 750 with MuJoCo 1.50's model options (results/humanoid-mujoco150-750/) and with 3.17's (figure 3's cell read from results/paper-1000/), 5 seeds each, against the shipped original runs, and the two compared.
+humanoid-physics: build setup-venv
+    {{bin}} report experiments/physics/humanoid-mujoco150.toml --store results/humanoid-mujoco150-750 --compare original --out reports/humanoid-mujoco150-750
+    {{bin}} report experiments/physics/humanoid-mujoco317.toml --store results/paper-1000 --compare original --out reports/humanoid-mujoco317-750
+    .deps/venv/bin/python scripts/compare_cells.py reports/humanoid-mujoco317-750/report.json reports/humanoid-mujoco150-750/report.json Humanoid-v2 commander1-controller2
+
 # One part of the verdict grid (e.g. `just verdict-run env=Ant-v2`, or `just verdict-run "env=Ant-v2 seed=0..5"`: several filters in one quoted argument, all of which a run must pass): run it into runs/, then add its done runs to results/verdict-100/.
 verdict-run ONLY: build
     {{bin}} grid run experiments/paper/figure3.toml experiments/paper/figure5.toml experiments/paper/humanoid-mirrored.toml --profile verdict $(printf -- '--only %s ' {{ONLY}})
