@@ -147,11 +147,20 @@ struct Palette {
 }
 
 impl Palette {
-    /// Learns `colours` colours (64 to 256, NeuQuant's range) from every frame of `rgb`.
+    /// Most pixels the palette is learnt from (4M: 16 MB of RGBA; a default clip has 1.6M).
+    const SAMPLE: usize = 4_000_000;
+
+    /// Learns `colours` colours (64 to 256, NeuQuant's range) from every frame of `rgb`: all
+    /// their pixels, or every k-th where there are more than [`Self::SAMPLE`] (a long clip at
+    /// a large size), so the sample stays a few MB.
     fn learn(rgb: &[Vec<u8>], colours: usize) -> Palette {
+        let pixels: usize = rgb.iter().map(|f| f.len() / 3).sum();
+        let every = pixels.div_ceil(Self::SAMPLE).max(1);
         let rgba: Vec<u8> = rgb
             .iter()
-            .flat_map(|f| f.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]))
+            .flat_map(|f| f.chunks_exact(3))
+            .step_by(every)
+            .flat_map(|p| [p[0], p[1], p[2], 255])
             .collect();
         // Sample factor 10: `gif`'s own default speed, its documented quality compromise.
         let quant = color_quant::NeuQuant::new(10, colours.clamp(64, 256), &rgba);
@@ -184,4 +193,31 @@ fn write_atomic(
     file.sync_all()
         .map_err(|e| format!("{}: {e}", path.display()))?;
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Palette;
+
+    /// Two flat colours in halves: every pixel maps back to its own colour, from all the
+    /// pixels and from a strided sample alike.
+    #[test]
+    fn a_palette_maps_a_clips_colours_back_from_a_full_or_a_strided_sample() {
+        let (red, blue) = ([200u8, 30, 30], [20u8, 40, 220]);
+        let frame: Vec<u8> = (0..240 * 180)
+            .flat_map(|i| if i % 240 < 120 { red } else { blue })
+            .collect();
+        for frames in [2, Palette::SAMPLE / (240 * 180) + 5] {
+            let rgb = vec![frame.clone(); frames];
+            let p = Palette::learn(&rgb, 64);
+            assert_eq!(p.rgb.len(), 64 * 3);
+            let idx = p.index(&frame);
+            for (k, c) in [(0, red), (239, blue)] {
+                let i = usize::from(idx[k]) * 3;
+                let got = &p.rgb[i..i + 3];
+                let off = got.iter().zip(c).map(|(&a, b)| a.abs_diff(b)).max();
+                assert!(off <= Some(8), "{frames} frames: {got:?} for {c:?}");
+            }
+        }
+    }
 }
