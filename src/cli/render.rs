@@ -47,10 +47,12 @@ pub fn run(args: RenderArgs) -> Result<i32, CliError> {
             args.width, args.height
         )));
     }
-    if !(64..=256).contains(&args.colours) {
+    if !render::COLOURS.contains(&args.colours) {
         return Err(CliError::bad_input(format!(
-            "--colours {}: must be 64 to 256 (a GIF palette, NeuQuant's range)",
-            args.colours
+            "--colours {}: must be {} to {} (a GIF palette, NeuQuant's range)",
+            args.colours,
+            render::COLOURS.start(),
+            render::COLOURS.end()
         )));
     }
     let super::play::OpenedRun {

@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::ClipOptions;
 use super::film::Frames;
 use super::trace::EpisodeTrace;
+use super::{COLOURS, ClipOptions};
 
 /// The files of one clip and their sizes.
 #[derive(Clone, Debug, Serialize)]
@@ -72,8 +72,14 @@ pub fn write_clip(
             .map_err(|e| e.to_string())?;
         let delay = (100.0 / fps).round().max(2.0) as u16;
         for px in &indexed {
-            let mut f = gif::Frame::from_indexed_pixels(w as u16, h as u16, px.clone(), None);
-            f.delay = delay;
+            // Borrowed: the strip below reads the same indexed frames.
+            let f = gif::Frame {
+                width: w as u16,
+                height: h as u16,
+                buffer: std::borrow::Cow::Borrowed(px),
+                delay,
+                ..gif::Frame::default()
+            };
             enc.write_frame(&f).map_err(|e| e.to_string())?;
         }
         Ok(())
@@ -163,7 +169,8 @@ impl Palette {
             .flat_map(|p| [p[0], p[1], p[2], 255])
             .collect();
         // Sample factor 10: `gif`'s own default speed, its documented quality compromise.
-        let quant = color_quant::NeuQuant::new(10, colours.clamp(64, 256), &rgba);
+        let (least, most) = (*COLOURS.start(), *COLOURS.end());
+        let quant = color_quant::NeuQuant::new(10, colours.clamp(least, most), &rgba);
         Palette {
             rgb: quant.color_map_rgb(),
             quant,

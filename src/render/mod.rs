@@ -19,6 +19,10 @@ pub use encode::{ClipFiles, write_clip};
 pub use film::{Frames, RenderError, film};
 pub use trace::{EpisodeTrace, LimbSeries, record};
 
+/// The palette sizes a clip may have: a GIF holds at most 256 colours, and NeuQuant wants 64
+/// or more.
+pub const COLOURS: std::ops::RangeInclusive<usize> = 64..=256;
+
 /// What a clip is made of: its size, frame rate and length.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ClipOptions {
@@ -32,7 +36,7 @@ pub struct ClipOptions {
     pub seconds: f64,
     /// Frames in the filmstrip still.
     pub strip_frames: usize,
-    /// Colours of the palette the clip and its filmstrip share (64 to 256).
+    /// Colours of the palette the clip and its filmstrip share (within [`COLOURS`]).
     pub colours: usize,
 }
 
